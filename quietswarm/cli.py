@@ -1,0 +1,106 @@
+"""The `swarm` command: run, world, robot, check (and the study tools that read records)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from quietswarm.keys import DEFAULT_PREFIX, Keys
+from quietswarm.scenario import ScenarioError, load_scenario
+from quietswarm.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
+
+EXIT_USAGE = 2
+DEFAULT_PORT = 7447
+
+
+def _scenario_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", type=Path, help="a scenario TOML file (see docs/scenarios.md)")
+    p.add_argument("--dt", type=float, help="override run.dt_s: the period, seconds")
+    p.add_argument("--steps", type=int, help="override run.steps")
+    p.add_argument("--seed", type=int, help="override run.seed")
+    p.add_argument("--robots", type=int, help="override robots.count (random placements only)")
+    p.add_argument("--record", type=Path, help="record file (default: runs/<scenario>.qsrec)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="wait for every live robot's answer each period instead of keeping real "
+                        "time: fast, deterministic runs")
+    p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix of this run")
+    p.add_argument("--quiet", "-q", action="store_true", help="no live progress line")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="swarm", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="world server and its robot processes on this machine")
+    _scenario_args(run)
+    add_zenoh_args(run, default_mode="router")
+
+    world = sub.add_parser("world", help="the world server alone; robots join from anywhere")
+    _scenario_args(world)
+    add_zenoh_args(world, default_mode="router")
+
+    robot = sub.add_parser("robot", help="one robot process (start one per robot)")
+    add_zenoh_args(robot, default_mode="client")
+    robot.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix of the run to join")
+    robot.add_argument("--join-timeout", type=float, default=60.0,
+                       help="give up if no world answers within this many seconds")
+    robot.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
+
+    check = sub.add_parser("check", help="check a record against the swarm's invariants")
+    check.add_argument("record", type=Path)
+    return parser
+
+
+def _load(args) -> "Scenario":
+    return load_scenario(args.scenario, dt_s=args.dt, steps=args.steps, seed=args.seed,
+                         robots=args.robots)
+
+
+def cmd_world(args, spawn_robots: bool) -> int:
+    from quietswarm.launch import LaunchOptions, free_tcp_port, run_world
+    scenario = _load(args)
+    zargs = zenoh_args_from(args)
+    if not zargs.listen:
+        port = free_tcp_port() if spawn_robots else DEFAULT_PORT
+        zargs = ZenohArgs(zargs.mode, zargs.connect, (f"tcp/127.0.0.1:{port}",), zargs.config_file)
+    record = args.record or Path("runs") / f"{scenario.name}.qsrec"
+    options = LaunchOptions(record, zargs, Keys(args.prefix), args.lockstep, args.quiet)
+    return run_world(scenario, options, fleet_size=scenario.robots.count if spawn_robots else 0)
+
+
+def cmd_robot(args) -> int:
+    from robot_agent.agent import RobotOptions, run_robot
+    zargs = zenoh_args_from(args)
+    if not zargs.connect and not zargs.listen:
+        zargs = ZenohArgs(zargs.mode, (f"tcp/127.0.0.1:{DEFAULT_PORT}",), (), zargs.config_file)
+    return run_robot(RobotOptions(zargs, Keys(args.prefix), args.join_timeout, args.parent_pid))
+
+
+def cmd_check(args) -> int:
+    from quietswarm.invariants import check_record, format_report
+    from quietswarm.record import read_record
+    report = check_record(read_record(args.record))
+    print(format_report(report))
+    return 0 if report.ok else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "run":
+            return cmd_world(args, spawn_robots=True)
+        if args.command == "world":
+            return cmd_world(args, spawn_robots=False)
+        if args.command == "robot":
+            return cmd_robot(args)
+        if args.command == "check":
+            return cmd_check(args)
+    except (ScenarioError, ValueError, ConnectionError) as exc:
+        print(f"swarm {args.command}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,42 @@
+"""Counting what is dropped: every refused message is counted by kind, and logged once per kind
+per interval so a flood of garbage cannot flood the log (or slow the loop that receives it)."""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections import Counter
+from typing import Callable, TextIO
+
+
+class DropCounter:
+    def __init__(self, who: str, interval_s: float = 5.0, stream: TextIO | None = None,
+                 now: Callable[[], float] = time.monotonic):
+        self.who = who
+        self.interval_s = interval_s
+        self.stream = stream if stream is not None else sys.stderr
+        self._now = now
+        self._counts: Counter[str] = Counter()
+        self._last_logged: dict[str, float] = {}
+        self._lock = threading.Lock()
+
+    def drop(self, kind: str, detail: str) -> None:
+        with self._lock:
+            self._counts[kind] += 1
+            now = self._now()
+            last = self._last_logged.get(kind)
+            if last is not None and now - last < self.interval_s:
+                return
+            self._last_logged[kind] = now
+            total = self._counts[kind]
+        print(f"{self.who}: dropped a message ({kind}, {total} so far): {detail}",
+              file=self.stream, flush=True)
+
+    def counts(self) -> dict[str, int]:
+        with self._lock:
+            return dict(self._counts)
+
+    def __getitem__(self, kind: str) -> int:
+        with self._lock:
+            return self._counts[kind]

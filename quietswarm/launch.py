@@ -1,0 +1,133 @@
+"""`swarm world` and `swarm run`: a world server alone, or a world with its robots on this host."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from quietswarm.keys import Keys
+from quietswarm.scenario import Scenario
+from quietswarm.supervisor import RobotFleet
+from quietswarm.zenoh_config import ZenohArgs
+from world_server.world import Progress, WorldOptions, WorldServer
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class LaunchOptions:
+    record_path: Path
+    zenoh: ZenohArgs
+    keys: Keys
+    lockstep: bool
+    quiet: bool = False
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class ProgressLine:
+    """Live progress on a terminal; silence when piped (only the summary is printed then)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self._last = 0.0
+
+    def __call__(self, p: Progress) -> None:
+        now = time.monotonic()
+        if not self.enabled or (now - self._last < 0.2 and p.step < p.steps):
+            return
+        self._last = now
+        print(f"\rstep {p.step}/{p.steps}  links {p.links}  applied {p.applied}/{p.live}   ",
+              end="", file=sys.stderr, flush=True)
+
+    def done(self) -> None:
+        if self.enabled:
+            print(file=sys.stderr)
+
+
+def _sigterm_as_interrupt(*_args) -> None:
+    raise KeyboardInterrupt
+
+
+def format_summary(summary: dict, record_path: Path) -> str:
+    reached = summary.get("leader_reached_end_step")
+    lines = [
+        f"run {summary['reason']}: {summary['steps']} steps in {summary['duration_s']:.1f} s",
+        f"links: min {summary['links_min']}  max {summary['links_max']}",
+        f"commands: applied {summary['commands_applied']}  stale {summary['commands_stale']}  "
+        f"missing {summary['commands_missing']}  (overruns {summary['overruns']})",
+        "leader: reached its last waypoint at step " + str(reached) if reached is not None
+        else "leader: did not reach its last waypoint",
+    ]
+    dropped = summary.get("dropped") or {}
+    if dropped:
+        lines.append("dropped messages: " + ", ".join(f"{k} {v}" for k, v in sorted(dropped.items())))
+    lines.append(f"record: {record_path}")
+    return "\n".join(lines)
+
+
+def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -> int:
+    """The world server; with `fleet_size` > 0 it also spawns that many robots on this host."""
+    signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    progress = ProgressLine(sys.stderr.isatty() and not options.quiet)
+    world = WorldServer(scenario, WorldOptions(options.record_path, options.zenoh, options.keys,
+                                               options.lockstep), on_progress=progress)
+    fleet = None
+    summary = None
+    try:
+        world.open()
+        if fleet_size:
+            fleet = RobotFleet(robot_argv(options), world_label(world))
+            fleet.start(fleet_size)
+        else:
+            print(f"world: waiting for {scenario.robots.count} robots on "
+                  f"{', '.join(options.zenoh.listen)} (key prefix {options.keys.prefix})",
+                  file=sys.stderr, flush=True)
+        if not world.wait_for_robots():
+            held = len(world.slots.held())
+            print(f"world: only {held} of {scenario.robots.count} robots joined within "
+                  f"{scenario.run.join_timeout_s:g} s; not starting", file=sys.stderr)
+            summary = world.finish("join_timeout")
+            return EXIT_FAILED
+        summary = world.run()
+        progress.done()
+    except KeyboardInterrupt:
+        summary = world.finish("interrupted") if world.record and not world.record.closed else summary
+    finally:
+        if fleet is not None:
+            try:
+                fleet.stop()
+            except KeyboardInterrupt:
+                fleet.signal_all(signal.SIGKILL)
+        world.close()
+    if summary is not None:
+        print(format_summary(summary, options.record_path), flush=True)
+    return EXIT_OK if summary is not None and summary["reason"] == "completed" else EXIT_FAILED
+
+
+def world_label(world: WorldServer):
+    """Label a child's output by its slot once it has one (remembered after it leaves)."""
+    known: dict[int, str] = {}
+
+    def label(pid: int) -> str:
+        if pid not in known:
+            for slot, tenant in world.slots.tenants().items():
+                if tenant.pid == pid:
+                    known[pid] = f"slot {slot}"
+        return known.get(pid, f"pid {pid}")
+    return label
+
+
+def robot_argv(options: LaunchOptions) -> list[str]:
+    endpoint = options.zenoh.listen[0].replace("0.0.0.0", "127.0.0.1")
+    return [sys.executable, "-m", "robot_agent", "--connect", endpoint,
+            "--prefix", options.keys.prefix, "--parent-pid", str(os.getpid())]

@@ -1,0 +1,294 @@
+"""Scenario files: TOML in, frozen dataclasses out, every mistake named by its key.
+
+The fields are documented one by one in docs/scenarios.md. ``load_scenario`` checks types,
+ranges and cross-references (a group naming an unknown cost, a leader slot out of range, a
+position inside a wall is checked later by the world's placement, which knows the geometry).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from quietswarm.wire import RobotParams
+from quietswarm.specs import (CostSpec, LeaderPathSpec, SpecError, SwitchPlanSpec, Vector,
+                              check_keys, number, vector)
+
+OCCLUSION_RULES = ("cone", "line_of_sight")
+MAX_ROBOTS = 5_000
+
+
+class ScenarioError(ValueError):
+    """One line naming the key and what is wrong with it."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    dt_s: float = 0.1
+    steps: int = 500
+    seed: int = 0
+    join_timeout_s: float = 60.0        # how long the world waits for every robot to join
+    lockstep_timeout_s: float = 5.0     # lockstep: how long it waits for one period's answers
+
+
+@dataclass(frozen=True)
+class SensingSpec:
+    dmax: float = 30.0
+    range_error: float = 0.9
+    angle_error_deg: float = 12.0
+    robot_diameter: float = 1.5
+    occlusion: str = "cone"
+    fix_error: float = 0.5      # bound of the localization fix used only for switching / the path
+
+    @property
+    def dm(self) -> float:
+        return self.dmax - self.range_error
+
+
+@dataclass(frozen=True)
+class RandomPlacement:
+    center: Vector
+    spacing: float          # one robot per spacing^2 of area: the disk grows with the count
+    min_gap: float          # free space between disks at the start
+
+    def radius(self, count: int) -> float:
+        return self.spacing * math.sqrt(count / math.pi)
+
+
+@dataclass(frozen=True)
+class RobotsSpec:
+    count: int
+    leader: int
+    positions: tuple[Vector, ...] | None = None
+    random: RandomPlacement | None = None
+
+
+@dataclass(frozen=True)
+class GroupSpec:
+    name: str
+    slots: tuple[int, ...]
+    plan: SwitchPlanSpec
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    run: RunSpec
+    sensing: SensingSpec
+    dim: int
+    walls: tuple[tuple[Vector, Vector], ...]
+    robots: RobotsSpec
+    leader_path: LeaderPathSpec
+    gamma: float
+    costs: dict[str, CostSpec]
+    groups: tuple[GroupSpec, ...]
+
+    def group_of(self, slot: int) -> GroupSpec:
+        return next(g for g in self.groups if slot in g.slots)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def robot_params(self, slot: int) -> RobotParams:
+        """What the world tells the robot process that takes `slot` on joining."""
+        return RobotParams(dim=self.dim, dt_s=self.run.dt_s, dm=self.sensing.dm, gamma=self.gamma,
+                           costs=dict(self.costs), plan=self.group_of(slot).plan,
+                           leader_path=self.leader_path if slot == self.robots.leader else None)
+
+
+TOP_KEYS = {"name", "description", "run", "sensing", "world", "robots", "leader",
+            "steering", "costs", "groups"}
+
+
+def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
+    """Read and check a scenario file; ``overrides`` are dt_s, steps, seed, robots (a count)."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    try:
+        return parse_scenario(raw, default_name=path.stem, **overrides)
+    except SpecError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
+
+
+def parse_scenario(raw: dict, default_name: str = "scenario", dt_s: float | None = None,
+                   steps: int | None = None, seed: int | None = None,
+                   robots: int | None = None) -> Scenario:
+    check_keys(raw, "scenario", {"robots", "leader", "costs", "groups"}, TOP_KEYS - {"robots"})
+    run = _run(raw.get("run", {}))
+    run = dataclasses.replace(run, **{k: v for k, v in
+                                      (("dt_s", dt_s), ("steps", steps), ("seed", seed)) if v is not None})
+    if run.dt_s <= 0 or run.steps < 0:
+        raise SpecError("run: --dt must be > 0 and --steps >= 0")
+    sensing = _sensing(raw.get("sensing", {}))
+    world = check_keys(raw.get("world", {}), "world", set(), {"dim", "walls"})
+    dim = int(number(world, "dim", "world", 2, 3)) if "dim" in world else 2
+    walls = _walls(world.get("walls", []), dim)
+    robots_spec = _robots(raw["robots"], dim, robots)
+    leader_path = LeaderPathSpec.from_dict(raw["leader"], "leader")
+    if len(leader_path.waypoints[0]) != dim:
+        raise SpecError(f"leader.waypoints: points have {len(leader_path.waypoints[0])} coordinates, the world has {dim}")
+    steering = check_keys(raw.get("steering", {}), "steering", {"gamma"})
+    gamma = number(steering, "gamma", "steering", 0.0, lo_open=True)
+    costs = _costs(raw["costs"], dim)
+    groups = _groups(raw["groups"], robots_spec.count, costs)
+    name = raw.get("name", default_name)
+    description = raw.get("description", "")
+    if not isinstance(name, str) or not isinstance(description, str):
+        raise SpecError("name/description: must be strings")
+    return Scenario(name, description, run, sensing, dim, walls, robots_spec, leader_path,
+                    gamma, costs, groups)
+
+
+def _run(table: Any) -> RunSpec:
+    d = RunSpec()
+    check_keys(table, "run", set(), {f.name for f in dataclasses.fields(RunSpec)})
+    steps, seed = table.get("steps", d.steps), table.get("seed", d.seed)
+    for key, value in (("steps", steps), ("seed", seed)):
+        if type(value) is not int or value < 0:
+            raise SpecError(f"run.{key}: must be a non-negative integer, got {value!r}")
+    return RunSpec(
+        dt_s=number(table, "dt_s", "run", 0.0, 3600.0, lo_open=True) if "dt_s" in table else d.dt_s,
+        steps=steps, seed=seed,
+        join_timeout_s=number(table, "join_timeout_s", "run", 0.0, lo_open=True)
+        if "join_timeout_s" in table else d.join_timeout_s,
+        lockstep_timeout_s=number(table, "lockstep_timeout_s", "run", 0.0, lo_open=True)
+        if "lockstep_timeout_s" in table else d.lockstep_timeout_s)
+
+
+def _sensing(table: Any) -> SensingSpec:
+    d = SensingSpec()
+    check_keys(table, "sensing", set(), {f.name for f in dataclasses.fields(SensingSpec)})
+    values = {f.name: getattr(d, f.name) for f in dataclasses.fields(SensingSpec)}
+    for key in ("dmax", "robot_diameter"):
+        if key in table:
+            values[key] = number(table, key, "sensing", 0.0, lo_open=True)
+    for key in ("range_error", "fix_error"):
+        if key in table:
+            values[key] = number(table, key, "sensing", 0.0)
+    if "angle_error_deg" in table:
+        values["angle_error_deg"] = number(table, "angle_error_deg", "sensing", 0.0, 90.0)
+    if "occlusion" in table:
+        if table["occlusion"] not in OCCLUSION_RULES:
+            raise SpecError(f"sensing.occlusion: must be one of {', '.join(OCCLUSION_RULES)}, "
+                            f"got {table['occlusion']!r}")
+        values["occlusion"] = table["occlusion"]
+    spec = SensingSpec(**values)
+    if not spec.range_error < spec.dmax:
+        raise SpecError("sensing.range_error: must be smaller than sensing.dmax (dm = dmax - range_error > 0)")
+    if spec.robot_diameter >= spec.dm / 2:
+        raise SpecError("sensing.robot_diameter: must be well below dm/2 = (dmax - range_error)/2")
+    return spec
+
+
+def _walls(raw: Any, dim: int) -> tuple[tuple[Vector, Vector], ...]:
+    if not isinstance(raw, list):
+        raise SpecError("world.walls: must be a list of segments [[x1, y1], [x2, y2]]")
+    if raw and dim != 2:
+        raise SpecError("world.walls: walls are segments in 2-D; a 3-D world has none yet")
+    walls = []
+    for i, seg in enumerate(raw):
+        if not isinstance(seg, list) or len(seg) != 2:
+            raise SpecError(f"world.walls[{i}]: must be [[x1, y1], [x2, y2]]")
+        a, b = (vector(p, f"world.walls[{i}]", 2) for p in seg)
+        if a == b:
+            raise SpecError(f"world.walls[{i}]: both ends are the same point")
+        walls.append((a, b))
+    return tuple(walls)
+
+
+def _robots(table: Any, dim: int, count_override: int | None) -> RobotsSpec:
+    check_keys(table, "robots", {"leader"}, {"count", "positions", "random"})
+    if ("positions" in table) == ("random" in table):
+        raise SpecError("robots: give exactly one of robots.positions or [robots.random]")
+    if "positions" in table:
+        raw = table["positions"]
+        if not isinstance(raw, list) or len(raw) < 2:
+            raise SpecError("robots.positions: must list at least two positions")
+        positions = tuple(vector(p, f"robots.positions[{i}]", dim) for i, p in enumerate(raw))
+        count = table.get("count", len(positions))
+        if count != len(positions):
+            raise SpecError(f"robots.count: is {count} but robots.positions lists {len(positions)}")
+        if count_override is not None and count_override != count:
+            raise SpecError(f"--robots {count_override}: this scenario lists fixed positions for "
+                            f"{count} robots; use a scenario with [robots.random]")
+        placement = None
+    else:
+        positions = None
+        r = check_keys(table["random"], "robots.random", {"center", "spacing"}, {"min_gap"})
+        placement = RandomPlacement(vector(r["center"], "robots.random.center", dim),
+                                    number(r, "spacing", "robots.random", 0.0, lo_open=True),
+                                    number(r, "min_gap", "robots.random", 0.0) if "min_gap" in r else 0.5)
+        if "count" not in table and count_override is None:
+            raise SpecError("robots.count: missing (needed with [robots.random])")
+        count = count_override if count_override is not None else table["count"]
+    if type(count) is not int or not 2 <= count <= MAX_ROBOTS:
+        raise SpecError(f"robots.count: must be an integer in [2, {MAX_ROBOTS}], got {count!r}")
+    leader = table["leader"]
+    if leader == "last":
+        leader = count - 1
+    if type(leader) is not int or not 0 <= leader < count:
+        raise SpecError(f"robots.leader: must be a slot in [0, {count - 1}] or \"last\", got {leader!r}")
+    return RobotsSpec(count, leader, positions, placement)
+
+
+def _costs(table: Any, dim: int) -> dict[str, CostSpec]:
+    if not isinstance(table, dict) or not table:
+        raise SpecError("costs: must hold at least one [costs.NAME] table")
+    costs = {name: CostSpec.from_dict(spec, f"costs.{name}") for name, spec in table.items()}
+    for name, spec in costs.items():
+        if spec.kind == "line" and len(spec.direction) != dim:
+            raise SpecError(f"costs.{name}.direction: has {len(spec.direction)} coordinates, the world has {dim}")
+    return costs
+
+
+def _groups(raw: Any, count: int, costs: dict[str, CostSpec]) -> tuple[GroupSpec, ...]:
+    if not isinstance(raw, list) or not raw:
+        raise SpecError("groups: must be a list of [[groups]] tables")
+    groups, owner = [], {}
+    for i, table in enumerate(raw):
+        where = f"groups[{i}]"
+        check_keys(table, where, {"slots", "initial"}, {"name", "switches"})
+        slots = _slots(table["slots"], f"{where}.slots", count, len(raw))
+        plan = SwitchPlanSpec.from_dict({k: table[k] for k in ("initial", "switches") if k in table}, where)
+        for name in (plan.initial, *(c for _, c in plan.switches)):
+            if name not in costs:
+                raise SpecError(f"{where}: names cost {name!r}, which is not defined under [costs]")
+        for s in slots:
+            if s in owner:
+                raise SpecError(f"{where}.slots: slot {s} is already in groups[{owner[s]}]")
+            owner[s] = i
+        groups.append(GroupSpec(str(table.get("name", f"group{i}")), slots, plan))
+    missing = sorted(set(range(count)) - set(owner))
+    if missing:
+        raise SpecError(f"groups: slots {missing[:8]} belong to no group")
+    return tuple(groups)
+
+
+def _slots(value: Any, where: str, count: int, n_groups: int) -> tuple[int, ...]:
+    if value == "all":
+        if n_groups != 1:
+            raise SpecError(f"{where}: \"all\" only fits a single group")
+        return tuple(range(count))
+    if isinstance(value, dict):     # {from = a, to = b}: a half-open range, scales with --robots
+        check_keys(value, where, set(), {"from", "to", "fraction_from", "fraction_to"})
+        lo = value.get("from", math.floor(value.get("fraction_from", 0.0) * count))
+        hi = value.get("to", math.floor(value.get("fraction_to", 1.0) * count))
+        if type(lo) is not int or type(hi) is not int or not 0 <= lo <= hi <= count:
+            raise SpecError(f"{where}: range must satisfy 0 <= from <= to <= {count}")
+        return tuple(range(lo, hi))
+    if not isinstance(value, list) or not all(type(s) is int for s in value):
+        raise SpecError(f"{where}: must be \"all\", a list of slot numbers or {{from, to}}")
+    for s in value:
+        if not 0 <= s < count:
+            raise SpecError(f"{where}: slot {s} is out of range [0, {count - 1}]")
+    return tuple(value)

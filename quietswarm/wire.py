@@ -1,0 +1,260 @@
+"""The wire contract between the world server and robot processes, defined once.
+
+Every message is a msgpack map with ``v`` (the wire version) and ``type``. Decoders trust
+nothing: msgpack's own limits bound the buffer, arrays and maps; then every field is checked for
+presence, type and finiteness, and unknown fields are refused. A failure raises ``WireError``
+whose ``kind`` is a short counter name (``undecodable``, ``version``, ``field``, ...), so the
+receiver can count it by kind, drop the message and go on.
+
+Vectors travel as lists of floats; a scan's points as a list of such lists (an outside tool can
+read them without knowing numpy).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import msgpack
+
+from quietswarm.specs import CostSpec, LeaderPathSpec, SwitchPlanSpec, SpecError
+
+WIRE_VERSION = 1
+
+# Hard ceilings, far above any real message: 10,000 neighbours in a scan is already absurd.
+MAX_MESSAGE_BYTES = 1 << 20
+MAX_ARRAY_LEN = 10_000
+MAX_MAP_LEN = 64
+MAX_STR_LEN = 4_096
+MAX_DIM = 3
+
+
+class WireError(ValueError):
+    """A message that must be dropped; ``kind`` names the counter it belongs to."""
+
+    def __init__(self, kind: str, message: str):
+        super().__init__(f"{kind}: {message}")
+        self.kind = kind
+
+
+Vector = tuple[float, ...]
+
+
+# ---------------------------------------------------------------- messages
+
+@dataclass(frozen=True)
+class JoinRequest:
+    pid: int
+    host: str
+    zid: str
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """What a robot is told on joining: everything it needs, nothing about the others."""
+    dim: int
+    dt_s: float
+    dm: float                      # dmax - range error: the constraint radius of Theorem 1
+    gamma: float                   # gain of the gradient step (11)
+    costs: dict[str, CostSpec]     # named costs this robot may switch between
+    plan: SwitchPlanSpec           # its group's pre-loaded switch locations
+    leader_path: LeaderPathSpec | None   # set for the (hidden) leader only
+
+
+@dataclass(frozen=True)
+class Welcome:
+    slot: int
+    lease: int          # secret of this tenancy of the slot; every command must carry it
+    params: RobotParams
+
+
+@dataclass(frozen=True)
+class Refusal:
+    reason: str
+
+
+@dataclass(frozen=True)
+class Scan:
+    slot: int
+    seq: int            # the period this scan opens; the answering command must carry it
+    t_s: float          # world clock at publication, seconds since the run started
+    points: tuple[Vector, ...]   # relative positions of sensed robots, robot frame, unlabeled
+    fix: Vector         # own world position with bounded noise: for switching and the path only
+
+
+@dataclass(frozen=True)
+class Command:
+    slot: int
+    lease: int
+    seq: int            # the scan this command answers
+    step: Vector        # displacement the robot asks for, its own frame (= world axes)
+    compute_s: float = 0.0   # the robot's own time from scan arrival to publish (timing studies)
+
+
+@dataclass(frozen=True)
+class Stop:
+    reason: str
+
+
+# ---------------------------------------------------------------- encoding
+
+def _pack(type_: str, body: dict[str, Any]) -> bytes:
+    return msgpack.packb({"v": WIRE_VERSION, "type": type_, **body}, use_bin_type=True)
+
+
+def encode_join_request(m: JoinRequest) -> bytes:
+    return _pack("join", {"pid": m.pid, "host": m.host, "zid": m.zid})
+
+
+def encode_welcome(m: Welcome) -> bytes:
+    p = m.params
+    params = {
+        "dim": p.dim, "dt_s": p.dt_s, "dm": p.dm, "gamma": p.gamma,
+        "costs": {name: spec.to_dict() for name, spec in p.costs.items()},
+        "plan": p.plan.to_dict(),
+        "leader_path": None if p.leader_path is None else p.leader_path.to_dict(),
+    }
+    return _pack("welcome", {"slot": m.slot, "lease": m.lease, "params": params})
+
+
+def encode_refusal(m: Refusal) -> bytes:
+    return _pack("refusal", {"reason": m.reason})
+
+
+def encode_scan(m: Scan) -> bytes:
+    return _pack("scan", {"slot": m.slot, "seq": m.seq, "t_s": m.t_s,
+                          "points": [list(p) for p in m.points], "fix": list(m.fix)})
+
+
+def encode_command(m: Command) -> bytes:
+    return _pack("cmd", {"slot": m.slot, "lease": m.lease, "seq": m.seq,
+                         "step": list(m.step), "compute_s": m.compute_s})
+
+
+def encode_stop(m: Stop) -> bytes:
+    return _pack("stop", {"reason": m.reason})
+
+
+# ---------------------------------------------------------------- decoding
+
+def _unpack(payload: bytes, type_: str, fields: set[str]) -> dict[str, Any]:
+    if len(payload) > MAX_MESSAGE_BYTES:
+        raise WireError("too_large", f"{len(payload)} bytes > {MAX_MESSAGE_BYTES}")
+    try:
+        # unpackb has no buffer limit of its own: the length check above is that limit.
+        obj = msgpack.unpackb(payload, raw=False, strict_map_key=True, use_list=True,
+                              max_array_len=MAX_ARRAY_LEN,
+                              max_map_len=MAX_MAP_LEN, max_str_len=MAX_STR_LEN,
+                              max_bin_len=MAX_STR_LEN, max_ext_len=0)
+    except ValueError as exc:   # msgpack's limit errors are ValueErrors too
+        raise WireError("undecodable", f"not a msgpack message ({exc})") from None
+    except Exception as exc:    # ExtraData, FormatError, StackError, ...
+        raise WireError("undecodable", f"not a msgpack message ({type(exc).__name__})") from None
+    if not isinstance(obj, dict):
+        raise WireError("undecodable", f"expected a map, got {type(obj).__name__}")
+    if obj.get("v") != WIRE_VERSION:
+        raise WireError("version", f"wire version {obj.get('v')!r}, this build speaks {WIRE_VERSION}")
+    if obj.get("type") != type_:
+        raise WireError("type", f"expected a {type_!r} message, got {obj.get('type')!r}")
+    keys = set(obj) - {"v", "type"}
+    if keys != fields:
+        missing, extra = sorted(fields - keys), sorted(keys - fields)
+        raise WireError("field", f"{type_}: missing {missing}, unexpected {extra}")
+    return obj
+
+
+def _int(obj: dict, key: str, lo: int = 0, hi: int = (1 << 63) - 1) -> int:
+    value = obj[key]
+    if type(value) is not int or not lo <= value <= hi:
+        raise WireError("field", f"{key!r} must be an integer in [{lo}, {hi}], got {value!r}")
+    return value
+
+
+def _float(obj: dict, key: str) -> float:
+    value = obj[key]
+    if type(value) not in (int, float):
+        raise WireError("field", f"{key!r} must be a number, got {type(value).__name__}")
+    if not math.isfinite(value):
+        raise WireError("non_finite", f"{key!r} is {value!r}")
+    return float(value)
+
+
+def _str(obj: dict, key: str) -> str:
+    value = obj[key]
+    if not isinstance(value, str):
+        raise WireError("field", f"{key!r} must be a string, got {type(value).__name__}")
+    return value
+
+
+def _vector(value: Any, what: str, dim: int | None = None) -> Vector:
+    if not isinstance(value, list) or not 1 <= len(value) <= MAX_DIM:
+        raise WireError("field", f"{what} must be a list of 1..{MAX_DIM} numbers")
+    if dim is not None and len(value) != dim:
+        raise WireError("field", f"{what} has {len(value)} coordinates, expected {dim}")
+    for x in value:
+        if type(x) not in (int, float):
+            raise WireError("field", f"{what} holds a {type(x).__name__}, not a number")
+        if not math.isfinite(x):
+            raise WireError("non_finite", f"{what} holds {x!r}")
+    return tuple(float(x) for x in value)
+
+
+def decode_join_request(payload: bytes) -> JoinRequest:
+    obj = _unpack(payload, "join", {"pid", "host", "zid"})
+    return JoinRequest(pid=_int(obj, "pid"), host=_str(obj, "host"), zid=_str(obj, "zid"))
+
+
+def decode_reply(payload: bytes) -> Welcome | Refusal:
+    """A join reply: a welcome with a slot, or a refusal that says why."""
+    try:
+        obj = _unpack(payload, "refusal", {"reason"})
+        return Refusal(reason=_str(obj, "reason"))
+    except WireError as exc:
+        if exc.kind != "type":
+            raise
+    obj = _unpack(payload, "welcome", {"slot", "lease", "params"})
+    raw = obj["params"]
+    if not isinstance(raw, dict):
+        raise WireError("field", "'params' must be a map")
+    expected = {"dim", "dt_s", "dm", "gamma", "costs", "plan", "leader_path"}
+    if set(raw) != expected:
+        raise WireError("field", f"params: missing {sorted(expected - set(raw))}, "
+                                 f"unexpected {sorted(set(raw) - expected)}")
+    try:
+        if not isinstance(raw["costs"], dict):
+            raise SpecError("params.costs must be a map of name -> cost")
+        costs = {str(name): CostSpec.from_dict(spec, f"costs.{name}")
+                 for name, spec in raw["costs"].items()}
+        plan = SwitchPlanSpec.from_dict(raw["plan"], "plan")
+        path = None if raw["leader_path"] is None else LeaderPathSpec.from_dict(raw["leader_path"], "leader_path")
+    except SpecError as exc:
+        raise WireError("field", str(exc)) from None
+    params = RobotParams(dim=_int(raw, "dim", 1, MAX_DIM), dt_s=_float(raw, "dt_s"),
+                         dm=_float(raw, "dm"), gamma=_float(raw, "gamma"),
+                         costs=costs, plan=plan, leader_path=path)
+    unknown = {plan.initial, *(name for _, name in plan.switches)} - set(costs)
+    if unknown:
+        raise WireError("field", f"plan names costs {sorted(unknown)} that are not in params.costs")
+    return Welcome(slot=_int(obj, "slot"), lease=_int(obj, "lease"), params=params)
+
+
+def decode_scan(payload: bytes, dim: int) -> Scan:
+    obj = _unpack(payload, "scan", {"slot", "seq", "t_s", "points", "fix"})
+    points = obj["points"]
+    if not isinstance(points, list):
+        raise WireError("field", "'points' must be a list of vectors")
+    return Scan(slot=_int(obj, "slot"), seq=_int(obj, "seq"), t_s=_float(obj, "t_s"),
+                points=tuple(_vector(p, "a scan point", dim) for p in points),
+                fix=_vector(obj["fix"], "'fix'", dim))
+
+
+def decode_command(payload: bytes, dim: int) -> Command:
+    obj = _unpack(payload, "cmd", {"slot", "lease", "seq", "step", "compute_s"})
+    return Command(slot=_int(obj, "slot"), lease=_int(obj, "lease"), seq=_int(obj, "seq"),
+                   step=_vector(obj["step"], "'step'", dim), compute_s=_float(obj, "compute_s"))
+
+
+def decode_stop(payload: bytes) -> Stop:
+    obj = _unpack(payload, "stop", {"reason"})
+    return Stop(reason=_str(obj, "reason"))

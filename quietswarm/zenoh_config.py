@@ -1,0 +1,64 @@
+"""Zenoh connection flags, as in Zenoh's own examples, turned into a ``zenoh.Config`` in one place.
+
+``--mode``, ``--connect``, ``--listen`` and ``--config FILE.json5``; flags given on the command
+line win over the file. Multicast scouting is off unless the config file turns it on: the world
+is a router that robots connect to, a star, not a peer mesh (that is what scales to hundreds of
+robot processes on one host, and what crosses machines and containers predictably).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+
+import zenoh
+
+
+@dataclass(frozen=True)
+class ZenohArgs:
+    mode: str
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    config_file: str | None = None
+
+
+def add_zenoh_args(parser: argparse.ArgumentParser, default_mode: str) -> None:
+    group = parser.add_argument_group("zenoh")
+    group.add_argument("--mode", "-m", choices=("router", "peer", "client"), default=default_mode,
+                       help=f"the Zenoh session mode (default: {default_mode})")
+    group.add_argument("--connect", "-e", action="append", default=[], metavar="ENDPOINT",
+                       help="endpoint to connect to, e.g. tcp/192.168.1.5:7447 (repeatable)")
+    group.add_argument("--listen", "-l", action="append", default=[], metavar="ENDPOINT",
+                       help="endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
+    group.add_argument("--config", "-c", dest="zenoh_config", metavar="FILE.json5",
+                       help="a Zenoh configuration file (access control, TLS, ...)")
+
+
+def zenoh_args_from(ns: argparse.Namespace) -> ZenohArgs:
+    return ZenohArgs(ns.mode, tuple(ns.connect), tuple(ns.listen), ns.zenoh_config)
+
+
+def make_config(args: ZenohArgs) -> zenoh.Config:
+    if args.config_file:
+        try:
+            config = zenoh.Config.from_file(args.config_file)
+        except Exception as exc:   # zenoh raises its own ZError with a long message
+            raise ValueError(f"--config {args.config_file}: not a usable Zenoh config ({exc})") from None
+    else:
+        config = zenoh.Config()
+        config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("mode", json.dumps(args.mode))
+    if args.connect:
+        config.insert_json5("connect/endpoints", json.dumps(list(args.connect)))
+    if args.listen:
+        config.insert_json5("listen/endpoints", json.dumps(list(args.listen)))
+    return config
+
+
+def open_session(args: ZenohArgs) -> zenoh.Session:
+    try:
+        return zenoh.open(make_config(args))
+    except zenoh.ZError as exc:
+        where = ", ".join(args.listen or args.connect) or "default endpoints"
+        raise ConnectionError(f"cannot open a Zenoh {args.mode} session on {where}: {exc}") from None

@@ -1,0 +1,176 @@
+"""The robot process: a sensor client and its steering, nothing else.
+
+It starts with no identity, declares a liveliness token (its presence, as the world sees it),
+asks the world for a slot, then answers each scan of its slot with one command. It keeps no
+history of others and talks to no other robot. It stops when the world says the run is over,
+when the world's own liveliness token goes, or on SIGINT / SIGTERM.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+from quietswarm.drops import DropCounter
+from quietswarm.keys import Keys
+from quietswarm.wire import (Command, JoinRequest, Refusal, Welcome, WireError, decode_reply,
+                             decode_scan, encode_command, encode_join_request)
+from quietswarm.zenoh_config import ZenohArgs, open_session
+from robot_agent.brain import Brain
+
+EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD = 0, 3, 4
+
+
+class LatestScan:
+    """The newest scan payload only: an older one could only produce a command the world refuses."""
+
+    def __init__(self):
+        self._payload: bytes | None = None
+        self._ready = threading.Event()
+        self._lock = threading.Lock()
+        self.overwritten = 0
+
+    def put(self, payload: bytes) -> None:
+        with self._lock:
+            if self._payload is not None:
+                self.overwritten += 1
+            self._payload = payload
+            self._ready.set()
+
+    def take(self, timeout_s: float) -> bytes | None:
+        if not self._ready.wait(timeout_s):
+            return None
+        with self._lock:
+            payload, self._payload = self._payload, None
+            self._ready.clear()
+            return payload
+
+
+@dataclass(frozen=True)
+class RobotOptions:
+    zenoh: ZenohArgs
+    keys: Keys = Keys()
+    join_timeout_s: float = 60.0
+    parent_pid: int | None = None     # set by `swarm run`: die with the supervisor
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Ask Linux to SIGTERM us if the supervisor dies, so a killed `swarm run` leaves no orphans."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+    if os.getppid() != parent_pid:      # the parent died before prctl took effect
+        raise SystemExit(EXIT_NO_WORLD)
+
+
+def _sigterm_as_interrupt(*_args) -> None:
+    raise KeyboardInterrupt
+
+
+def join_world(session, keys: Keys, zid: str, deadline: float, log) -> Welcome | int:
+    request = encode_join_request(JoinRequest(pid=os.getpid(), host=socket.gethostname(), zid=zid))
+    delay = 0.05
+    said_waiting = False
+    while time.monotonic() < deadline:
+        reply = None
+        for answer in session.get(keys.join, payload=request, timeout=2.0):
+            if answer.ok is not None:
+                try:
+                    reply = decode_reply(answer.ok.payload.to_bytes())
+                except WireError as exc:
+                    log(f"unusable join reply ({exc}); asking again")
+                break
+        if isinstance(reply, Welcome):
+            return reply
+        if isinstance(reply, Refusal) and "slots are held" in reply.reason:
+            log(f"the world refused: {reply.reason}")
+            return EXIT_NO_SLOT
+        if reply is None and not said_waiting:
+            log(f"waiting for a world on {keys.join} ...")
+            said_waiting = True
+        time.sleep(delay)
+        delay = min(delay * 2, 1.0)
+    log("no world answered before the join deadline")
+    return EXIT_NO_WORLD
+
+
+def run_robot(options: RobotOptions) -> int:
+    if options.parent_pid is not None:
+        _die_with_parent(options.parent_pid)
+    signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    # A supervisor prefixes our lines with the slot already; alone, we say who we are.
+    supervised = options.parent_pid is not None
+    prefix = [f"robot pid {os.getpid()}"]
+
+    def log(message: str) -> None:
+        print(message if supervised else f"{prefix[0]}: {message}", file=sys.stderr, flush=True)
+
+    keys = options.keys
+    try:
+        session = open_session(options.zenoh)
+    except (ConnectionError, ValueError) as exc:
+        log(str(exc))
+        return EXIT_NO_WORLD
+    held = []    # every declared entity: dropping one would undeclare it
+    try:
+        zid = str(session.info.zid())
+        held.append(session.liveliness().declare_token(keys.robot_alive(zid)))
+        stop = threading.Event()
+        held.append(session.declare_subscriber(keys.stop, lambda _s: stop.set()))
+        held.append(session.liveliness().declare_subscriber(
+            keys.world_alive, lambda s: stop.set() if str(s.kind).endswith("DELETE") else None))
+        welcome = join_world(session, keys, zid, time.monotonic() + options.join_timeout_s, log)
+        if isinstance(welcome, int):
+            return welcome
+        slot, lease = welcome.slot, welcome.lease
+        brain = Brain(welcome.params)
+        prefix[0] = f"robot slot {slot} (pid {os.getpid()})"
+        log("joined" + (" as the leader" if brain.is_leader else ""))
+        latest = LatestScan()
+        held.append(session.declare_subscriber(keys.scan(slot),
+                                               lambda s: latest.put(s.payload.to_bytes())))
+        publisher = session.declare_publisher(keys.cmd(slot))
+        held.append(publisher)
+        drops = DropCounter(prefix[0])
+        answer_scans(brain, latest, publisher, slot, lease, welcome.params.dim, stop, drops)
+        log("the run is over")
+        return EXIT_OK
+    except KeyboardInterrupt:
+        log("interrupted")
+        return EXIT_OK
+    finally:
+        held.clear()
+        session.close()
+
+
+def answer_scans(brain: Brain, latest: LatestScan, publisher, slot: int, lease: int, dim: int,
+                 stop: threading.Event, drops: DropCounter) -> None:
+    last_seq = -1
+    while not stop.is_set():
+        payload = latest.take(timeout_s=0.2)
+        if payload is None:
+            continue
+        started = time.perf_counter()
+        try:
+            scan = decode_scan(payload, dim)
+        except WireError as exc:
+            drops.drop(exc.kind, str(exc))
+            continue
+        if scan.slot != slot:
+            drops.drop("wrong_slot", f"scan for slot {scan.slot} on my key")
+            continue
+        if scan.seq <= last_seq:
+            drops.drop("old_scan", f"scan {scan.seq} after scan {last_seq}")
+            continue
+        last_seq = scan.seq
+        step = brain.decide(scan)
+        compute_s = time.perf_counter() - started
+        publisher.put(encode_command(Command(slot, lease, scan.seq, step, compute_s)))

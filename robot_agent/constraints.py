@@ -1,0 +1,121 @@
+"""Theorem 1's motion constraints (1) and (2), as an exact clamp on a proposed step.
+
+Frames and units: every vector here is in the robot's own frame (robot at the origin, axes
+parallel to the world's), in world length units. ``neighbours`` is the robot's scan: the
+relative positions x_k of the robots it senses, unlabeled, possibly empty. ``dm`` is
+dmax - dr (section III).
+
+For a step x, S_p = {k : x . x_k <= 0} and S_q = {k : x . x_k > 0}, and Theorem 1 asks
+
+    (1)  |x|   <= (dm - max_{p in S_p} |x_p|) / 2        (dm / 2 when S_p is empty)
+    (2)  |x|^2 <= min_{q in S_q} x . x_q                (no bound when S_q is empty)
+
+Both sets depend only on the direction u = x / |x|, and dividing (2) by |x| gives
+|x| <= min_q u . x_q. So along u the allowed lengths form the interval [0, s_max(u)] with
+s_max(u) = max(0, min(bound (1), min_q u . x_q)). Section V's "the movement is realized only if
+it satisfies (1) and (2)" becomes: shorten the gradient step to s_max, never stretch it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from robot_agent.vec import Vector, dot, norm, scale, zero
+
+Neighbours = Sequence[Sequence[float]]
+
+
+def _check_dm(dm: float) -> None:
+    if not (math.isfinite(dm) and dm > 0.0):
+        raise ValueError(f"dm: must be a finite number > 0, got {dm!r}")
+
+
+def max_step_length(u: Sequence[float], neighbours: Neighbours, dm: float) -> float:
+    """s_max(u): the longest step along unit direction ``u`` that satisfies (1) and (2).
+
+    Never negative: a neighbour measured beyond dm behind the robot (possible with range
+    noise) makes bound (1) negative, and the answer is then 0, i.e. "do not move this way".
+    """
+    _check_dm(dm)
+    farthest_behind = 0.0          # max_{p in S_p} |x_p|; 0 makes bound (1) dm/2 when S_p is empty
+    nearest_ahead = math.inf       # min_{q in S_q} u . x_q; inf when S_q is empty
+    for x_k in neighbours:
+        along = dot(u, x_k)
+        if along > 0.0:
+            nearest_ahead = min(nearest_ahead, along)
+        else:
+            farthest_behind = max(farthest_behind, norm(x_k))
+    return max(0.0, min((dm - farthest_behind) / 2.0, nearest_ahead))
+
+
+def clamp_step(step: Sequence[float], neighbours: Neighbours, dm: float) -> Vector:
+    """``step`` shortened (same direction) to at most s_max of its direction; eq. (1), (2).
+
+    A zero step stays zero; a step already short enough is returned unchanged (as a tuple).
+    """
+    _check_dm(dm)
+    length = norm(step)
+    if length == 0.0:
+        return zero(len(step))
+    u = tuple(c / length for c in step)     # divide: 1/length overflows for subnormal steps
+    allowed = max_step_length(u, neighbours, dm)
+    if length <= allowed:
+        return tuple(float(c) for c in step)
+    if allowed == 0.0:
+        return zero(len(step))
+    return scale(u, allowed)
+
+
+def satisfies_constraints(step: Sequence[float], neighbours: Neighbours, dm: float,
+                          tol: float = 1e-9) -> bool:
+    """True when ``step`` obeys (1) and (2) as the paper writes them, up to ``tol``.
+
+    (1) is a bound by a max and (2) by a min, so both hold exactly when every neighbour passes
+    its own test: |x| <= (dm - |x_p|)/2 for p in S_p, |x|^2 <= x . x_q for q in S_q. The
+    zero step passes trivially (the theorem is about motion).
+
+    ``tol`` (world units, or units^2 for (2)) absorbs rounding. It also applies to the split
+    into S_p and S_q: a neighbour with |x . x_k| <= tol is almost exactly sideways, where
+    rounding in a clamped step can flip the sign of x . x_k; such a neighbour passes if it
+    satisfies the test of either set. Geometrically both readings are equally safe there.
+    """
+    _check_dm(dm)
+    length = norm(step)
+    if length == 0.0:
+        return True
+    if length > dm / 2.0 + tol:       # (1) with max_p |x_p| >= 0, and its S_p-empty case
+        return False
+    for x_k in neighbours:
+        along = dot(step, x_k)
+        ok_as_p = length <= (dm - norm(x_k)) / 2.0 + tol
+        ok_as_q = length * length <= along + tol
+        if along > tol:
+            ok = ok_as_q
+        elif along <= -tol:
+            ok = ok_as_p
+        else:
+            ok = ok_as_p or ok_as_q
+        if not ok:
+            return False
+    return True
+
+
+def constraint_violations(step: Sequence[float], neighbours: Neighbours, dm: float,
+                          tol: float = 1e-9) -> list[str]:
+    """Why ``satisfies_constraints`` fails, one message per offending neighbour (for checkers)."""
+    out = []
+    length = norm(step)
+    if length > dm / 2.0 + tol:
+        out.append(f"|x| = {length:.6g} > dm/2 = {dm / 2.0:.6g} (constraint (1))")
+    for i, x_k in enumerate(neighbours):
+        if length == 0.0 or satisfies_constraints(step, (x_k,), dm, tol):
+            continue
+        along = dot(step, x_k)
+        if along > 0.0:
+            out.append(f"neighbour {i} at {tuple(x_k)!r}: moving toward it, |x|^2 = "
+                       f"{length * length:.6g} > x . x_q = {along:.6g} (constraint (2))")
+        else:
+            out.append(f"neighbour {i} at {tuple(x_k)!r}: moving away, |x| = {length:.6g} > "
+                       f"(dm - |x_p|)/2 = {(dm - norm(x_k)) / 2.0:.6g} (constraint (1))")
+    return out

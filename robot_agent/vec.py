@@ -1,0 +1,79 @@
+"""Tiny vector helpers on tuples of floats, any dimension.
+
+Pure Python on purpose: every robot is its own OS process and we want hundreds of them, so the
+robot side avoids numpy (tens of MB per process) for vectors that have 2 or 3 coordinates.
+
+Every binary helper zips with ``strict=True``: mixing a 2-D scan with a 3-D direction is a bug
+that must raise, not silently drop a coordinate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+Vector = tuple[float, ...]
+
+
+def dot(a: Sequence[float], b: Sequence[float]) -> float:
+    return math.fsum(x * y for x, y in zip(a, b, strict=True))
+
+
+def norm(a: Sequence[float]) -> float:
+    # hypot scales internally, so it neither overflows nor loses tiny components
+    return math.hypot(*a)
+
+
+def add(a: Sequence[float], b: Sequence[float]) -> Vector:
+    return tuple(x + y for x, y in zip(a, b, strict=True))
+
+
+def sub(a: Sequence[float], b: Sequence[float]) -> Vector:
+    return tuple(x - y for x, y in zip(a, b, strict=True))
+
+
+def scale(a: Sequence[float], k: float) -> Vector:
+    return tuple(k * x for x in a)
+
+
+def zero(dim: int) -> Vector:
+    return (0.0,) * dim
+
+
+def unit(a: Sequence[float]) -> Vector | None:
+    """``a / |a|``, or None for the zero vector (the caller decides what "no direction" means)."""
+    n = norm(a)
+    if n == 0.0:
+        return None
+    return tuple(x / n for x in a)
+
+
+def unit_or_zero(a: Sequence[float]) -> Vector:
+    """``a / |a|``, or the zero vector: a robot sitting exactly on a neighbour gets no pull from it."""
+    u = unit(a)
+    return zero(len(a)) if u is None else u
+
+
+def vsum(vectors: Iterable[Sequence[float]], dim: int) -> Vector:
+    """Coordinate-wise sum; ``dim`` is needed so that an empty sum has a shape."""
+    acc = [0.0] * dim
+    for v in vectors:
+        if len(v) != dim:
+            raise ValueError(f"vector {tuple(v)!r} has {len(v)} coordinates, expected {dim}")
+        for i, x in enumerate(v):
+            acc[i] += x
+    return tuple(acc)
+
+
+def is_finite(a: Sequence[float]) -> bool:
+    return all(math.isfinite(x) for x in a)
+
+
+def as_vector(a: Iterable[float], what: str) -> Vector:
+    """Validated copy as a tuple of finite floats; ``what`` names the field in the error."""
+    v = tuple(float(x) for x in a)
+    if not v:
+        raise ValueError(f"{what}: must have at least one coordinate")
+    if not is_finite(v):
+        raise ValueError(f"{what}: must be finite, got {v!r}")
+    return v

@@ -1,0 +1,31 @@
+"""The record's first entry: everything an outside tool needs to read the run without the
+scenario file (docs/record-format.md lists the fields)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from quietswarm.record import FORMAT, VERSION
+from quietswarm.scenario import Scenario
+
+
+def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int,
+                  mode: str = "realtime") -> dict:
+    s = scenario.sensing
+    return {
+        "type": "header", "format": FORMAT, "version": VERSION,
+        "scenario": scenario.to_dict(),
+        "n_robots": scenario.robots.count, "leader": scenario.robots.leader,
+        "dim": scenario.dim, "dt": scenario.run.dt_s, "steps": scenario.run.steps,
+        "seed": scenario.run.seed, "mode": mode,
+        "dmax": s.dmax, "range_error": s.range_error, "dm": s.dm,
+        "angle_error_deg": s.angle_error_deg, "robot_diameter": s.robot_diameter,
+        "occlusion": s.occlusion, "fix_error": s.fix_error,
+        "walls": [[list(a), list(b)] for a, b in scenario.walls],
+        "leader_path": [list(p) for p in scenario.leader_path.waypoints],
+        "leader_tolerance": scenario.leader_path.tolerance,
+        "initial_positions": positions.tolist(),
+        "world_pid": world_pid, "started_at": time.time(),
+    }

@@ -1,0 +1,78 @@
+"""Where motion commands wait for the next tick.
+
+Zenoh delivers commands on its own threads; the world loop takes them once per period. Only a
+command answering the scan of the period now closing is kept: one for an older scan would act on
+positions that have since moved (Theorem 1 no longer covers it), so it is refused as stale and
+counted. Nothing here trusts the sender: slot, lease and sequence are all checked.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from quietswarm.drops import DropCounter
+from quietswarm.wire import Command, WireError, decode_command
+
+
+class CommandInbox:
+    def __init__(self, dim: int, lease_of, drops: DropCounter):
+        self.dim = dim
+        self._lease_of = lease_of          # slot -> current lease or None (SlotTable.lease_of)
+        self.drops = drops
+        self._cond = threading.Condition()
+        self._open_seq = 0                 # the scan sequence whose answers we accept now
+        self._pending: dict[int, tuple[Command, float]] = {}   # slot -> (command, arrival time)
+        self.stale = 0
+        self.duplicates = 0
+
+    def offer(self, key_slot: int | None, payload: bytes) -> None:
+        """Called on Zenoh's thread for every sample on a command key."""
+        arrival = time.monotonic()
+        try:
+            cmd = decode_command(payload, self.dim)
+        except WireError as exc:
+            self.drops.drop(exc.kind, str(exc))
+            return
+        if key_slot is None or cmd.slot != key_slot:
+            self.drops.drop("wrong_slot", f"command for slot {cmd.slot} on the key of slot {key_slot}")
+            return
+        lease = self._lease_of(cmd.slot)
+        if lease is None or cmd.lease != lease:
+            self.drops.drop("wrong_lease", f"slot {cmd.slot}: command from a process that does not hold it")
+            return
+        with self._cond:
+            if cmd.seq < self._open_seq:
+                self.stale += 1
+                return
+            if cmd.seq > self._open_seq:
+                self.drops.drop("future_seq", f"slot {cmd.slot}: seq {cmd.seq} while scan {self._open_seq} is open")
+                return
+            if cmd.slot in self._pending:
+                self.duplicates += 1
+                return
+            self._pending[cmd.slot] = (cmd, arrival)
+            self._cond.notify_all()
+
+    def wait_for(self, slots, timeout_s: float) -> bool:
+        """Lockstep: block until each of `slots` (a callable giving the live ones) has answered."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                if all(s in self._pending for s in slots()):
+                    return True
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return False
+                self._cond.wait(min(remaining, 0.05))   # wake now and then: slots may vacate
+
+    def close_period(self, next_seq: int) -> dict[int, tuple[Command, float]]:
+        """Take the answers to the open scan and open `next_seq`; late answers become stale."""
+        with self._cond:
+            taken, self._pending = self._pending, {}
+            self._open_seq = next_seq
+            return taken
+
+    def wake(self) -> None:
+        with self._cond:
+            self._cond.notify_all()
