@@ -49,6 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     check = sub.add_parser("check", help="check a record against the swarm's invariants")
     check.add_argument("record", type=Path)
+    check.add_argument("--require-leader-end", action="store_true",
+                       help="also fail if the leader never reached its last waypoint")
     return parser
 
 
@@ -80,7 +82,7 @@ def cmd_robot(args) -> int:
 def cmd_check(args) -> int:
     from quietswarm.invariants import check_record, format_report
     from quietswarm.record import read_record
-    report = check_record(read_record(args.record))
+    report = check_record(read_record(args.record), require_leader_end=args.require_leader_end)
     print(format_report(report))
     return 0 if report.ok else 1
 

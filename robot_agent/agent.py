@@ -102,6 +102,26 @@ def join_world(session, keys: Keys, zid: str, deadline: float, log) -> Welcome |
     return EXIT_NO_WORLD
 
 
+def connect(options: RobotOptions, deadline: float, log):
+    """A client session, retried until the deadline: robots may well start before the world."""
+    delay, said = 0.1, False
+    while True:
+        try:
+            return open_session(options.zenoh)
+        except ValueError as exc:       # a bad --config: retrying will not help
+            log(str(exc))
+            return None
+        except ConnectionError as exc:
+            if time.monotonic() + delay > deadline:
+                log(f"{exc}; giving up")
+                return None
+            if not said:
+                log(f"{exc}; retrying until the join deadline")
+                said = True
+        time.sleep(delay)
+        delay = min(delay * 2, 1.0)
+
+
 def run_robot(options: RobotOptions) -> int:
     if options.parent_pid is not None:
         _die_with_parent(options.parent_pid)
@@ -114,10 +134,9 @@ def run_robot(options: RobotOptions) -> int:
         print(message if supervised else f"{prefix[0]}: {message}", file=sys.stderr, flush=True)
 
     keys = options.keys
-    try:
-        session = open_session(options.zenoh)
-    except (ConnectionError, ValueError) as exc:
-        log(str(exc))
+    deadline = time.monotonic() + options.join_timeout_s
+    session = connect(options, deadline, log)
+    if session is None:
         return EXIT_NO_WORLD
     held = []    # every declared entity: dropping one would undeclare it
     try:
@@ -127,18 +146,24 @@ def run_robot(options: RobotOptions) -> int:
         held.append(session.declare_subscriber(keys.stop, lambda _s: stop.set()))
         held.append(session.liveliness().declare_subscriber(
             keys.world_alive, lambda s: stop.set() if str(s.kind).endswith("DELETE") else None))
-        welcome = join_world(session, keys, zid, time.monotonic() + options.join_timeout_s, log)
+        welcome = join_world(session, keys, zid, deadline, log)
         if isinstance(welcome, int):
             return welcome
         slot, lease = welcome.slot, welcome.lease
         brain = Brain(welcome.params)
         prefix[0] = f"robot slot {slot} (pid {os.getpid()})"
         log("joined" + (" as the leader" if brain.is_leader else ""))
+        # Command route first, then the scan subscription: the world starts a run once every
+        # scan publisher matches a subscriber, and by then our first command must not be lost
+        # to a publisher that has not yet learnt of the world's subscription.
+        publisher = session.declare_publisher(keys.cmd(slot))
+        held.append(publisher)
+        matched_by = time.monotonic() + 5.0
+        while not publisher.matching_status.matching and time.monotonic() < matched_by and not stop.is_set():
+            time.sleep(0.01)
         latest = LatestScan()
         held.append(session.declare_subscriber(keys.scan(slot),
                                                lambda s: latest.put(s.payload.to_bytes())))
-        publisher = session.declare_publisher(keys.cmd(slot))
-        held.append(publisher)
         drops = DropCounter(prefix[0])
         answer_scans(brain, latest, publisher, slot, lease, welcome.params.dim, stop, drops)
         log("the run is over")

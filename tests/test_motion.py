@@ -61,13 +61,27 @@ def ref_cap(steps, max_step):
     return steps * scale[:, None]
 
 
-def ref_min_motion_distance(p, a):
-    """(n, n) min over t in [0, 1] of |(p_j + t a_j) - (p_i + t a_i)|; inf on the diagonal."""
-    d0 = p[None, :] - p[:, None]
-    v = a[None, :] - a[:, None]
-    vv = np.sum(v * v, -1)
-    t = np.clip(-np.sum(d0 * v, -1) / np.where(vv > 0, vv, 1.0), 0.0, 1.0)
-    dist = np.linalg.norm(d0 + t[..., None] * v, axis=-1)
+def ref_min_motion_distance(p, cap, stop):
+    """(n, n) min over t in [0, 1] of |x_j(t) - x_i(t)|, x(t) = p + min(t, stop) cap.
+
+    The world's model: full speed along the capped step, halt at the stop time. The
+    offset is linear on [0, t_lo] and on [t_lo, t_hi] (t_lo, t_hi = the pair's two stop
+    times); inf on the diagonal.
+    """
+    def piece(e, v):                               # min over s in [0, 1] of |e + s v|
+        vv = np.sum(v * v, -1)
+        s = np.clip(-np.sum(e * v, -1) / np.where(vv > 0, vv, 1.0), 0.0, 1.0)
+        return np.linalg.norm(e + s[..., None] * v, axis=-1)
+
+    def at(t):                                     # (n, n, dim) offsets at times t (n, n)
+        xi = p[:, None] + np.minimum(t, stop[:, None])[..., None] * cap[:, None]
+        xj = p[None, :] + np.minimum(t, stop[None, :])[..., None] * cap[None, :]
+        return xj - xi
+
+    t_lo = np.minimum(stop[:, None], stop[None, :])
+    t_hi = np.maximum(stop[:, None], stop[None, :])
+    e0, e1, e2 = at(np.zeros_like(t_lo)), at(t_lo), at(t_hi)
+    dist = np.minimum(piece(e0, e1 - e0), piece(e1, e2 - e1))
     np.fill_diagonal(dist, np.inf)
     return dist
 
@@ -87,8 +101,12 @@ def assert_invariants(p, steps, max_step, walls, res):
     perp = a - np.sum(a * unit, axis=1)[:, None] * unit
     assert np.all(np.linalg.norm(perp, axis=1) <= 1e-12 * (1 + a_len))
     # No overlap at the end nor at any moment of the simultaneous motion.
-    start = ref_min_motion_distance(p, np.zeros_like(p))
-    during = ref_min_motion_distance(p, a)
+    stop = np.sum(a * cap, axis=1) / np.where(cap_len > 0, cap_len**2, 1.0)
+    moved = cap_len > 0
+    np.testing.assert_allclose(res.stop_times[moved], stop[moved], rtol=1e-12, atol=1e-12)
+    assert np.all((res.stop_times >= 0) & (res.stop_times <= 1))
+    start = ref_min_motion_distance(p, cap, np.zeros(n))
+    during = ref_min_motion_distance(p, cap, stop)
     assert np.all(during >= np.minimum(D, start) - TOL), during.min()
     assert len(overlapping_pairs(res.positions, D, tol=TOL)) == 0
     # Walls: the whole centre path keeps clearance r, so it cannot cross either.
@@ -208,6 +226,29 @@ def test_following_disk_is_not_stopped_by_leader_moving_away():
     np.testing.assert_array_equal(res.applied_steps, steps)
 
 
+def test_rear_ended_disk_is_not_stopped():
+    # Rear disk (speed 1) closes a 0.2 gap on the front one (speed 0.5) at t = 0.4 and
+    # halts; the front one moves away from the contact and goes on.
+    p = np.array([[0.0, 0.0], [D + 0.2, 0.0]])
+    res = apply_steps(p, np.array([[1.0, 0.0], [0.5, 0.0]]), D, 1.0, None)
+    np.testing.assert_allclose(res.applied_steps[0], [0.4, 0.0], atol=STOP_TOL)
+    np.testing.assert_array_equal(res.applied_steps[1], [0.5, 0.0])
+    np.testing.assert_array_equal(res.blocked_by_disk, [True, False])
+
+
+def test_pushing_again_into_a_stopped_contact_does_not_creep():
+    wall = np.array([[[0.0, 0.0], [10.0, 10.0]]])
+    normal = np.array([1.0, -1.0]) / np.sqrt(2.0)
+    p = np.array([[5.0, 5.0], [5.0 + D, 5.0]]) + 2.0 * normal
+    push = np.array([-normal, [-1.0, 0.0]])           # 0 into the wall, 1 into 0
+    for _ in range(5):
+        res = apply_steps(p, push, D, 3.0, wall)
+        p = res.positions
+    np.testing.assert_array_equal(res.applied_steps, np.zeros((2, 2)))
+    assert wall_clearance(p, wall).min() >= R + CONTACT_GAP / 2
+    assert np.linalg.norm(p[1] - p[0]) >= D + CONTACT_GAP / 2
+
+
 def test_convoy_into_wall_piles_up_behind_the_front():
     # Front disk can go 0.35 before the wall; each one behind it 0.1 further (spacing
     # 1.6 vs D = 1.5), until the 8th one no longer reaches the pile.
@@ -218,7 +259,7 @@ def test_convoy_into_wall_piles_up_behind_the_front():
     res = apply_steps(p, steps, D, 1.0, wall)
     expected = np.minimum(1.0, 0.35 + 0.1 * np.arange(10))
     np.testing.assert_allclose(res.applied_steps[:, 0], expected, atol=1e-7)
-    assert res.rounds >= 7 and not res.unresolved.any()
+    assert res.rounds == 6 and not res.unresolved.any()        # one per queued robot
     assert_invariants(p, steps, 1.0, wall, res)
     # With too few rounds the fallback zeroes the unresolved tail: still safe.
     res = apply_steps(p, steps, D, 1.0, wall, max_rounds=2)
@@ -246,8 +287,9 @@ def test_bad_input_is_rejected():
         apply_steps(p, np.zeros((3, 2)), D, 1.0)
     with pytest.raises(ValueError, match="diameter"):
         apply_steps(p, p, 0.0, 1.0)
-    # dim 3 with an empty wall list is fine.
+    # dim 3 with an empty wall list is fine, and so is an empty world.
     apply_steps(np.zeros((1, 3)), np.ones((1, 3)), D, 1.0, np.empty((0, 2, 2)))
+    assert apply_steps(np.zeros((0, 2)), np.zeros((0, 2)), D, 1.0).positions.shape == (0, 2)
 
 
 # ---------------------------------------------------------------- helpers

@@ -28,11 +28,15 @@ def _empty_pairs() -> tuple[np.ndarray, np.ndarray]:
     return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
 
 
-def close_pairs(points: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
+def close_pairs(
+    points: np.ndarray, cutoff: float, *, sort: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """All pairs i < j with |points[i] - points[j]| <= cutoff, found with a uniform grid.
 
-    points: (n, dim) float64; returns two (m,) int64 arrays (i, j), sorted by (i, j).
-    Cost is O(n + m) numpy work for spread-out points, never an (n, n) matrix.
+    points: (n, dim) float64; returns two (m,) int64 arrays (i, j), sorted by (i, j) if
+    `sort` (otherwise in a fixed order that depends only on the input, for callers that
+    only reduce over pairs). Cost is O(n + m) numpy work for spread-out points, never an
+    (n, n) matrix.
     """
     n, dim = points.shape
     if n < 2 or not cutoff >= 0.0:
@@ -77,6 +81,8 @@ def close_pairs(points: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarr
     near = np.einsum("ij,ij->i", d, d) <= cutoff * cutoff
     a, b = a[near], b[near]
     i, j = np.minimum(a, b), np.maximum(a, b)
+    if not sort:
+        return i, j
     srt = np.lexsort((j, i))
     return i[srt], j[srt]
 

@@ -4,41 +4,44 @@ Pure numpy: no IO, no clock, no randomness. Shapes and units:
   positions, steps: (n, dim) float64, world frame, world length units (the paper's D = 1.5).
   walls: (w, 2, 2) float64 segments [[x1, y1], [x2, y2]]; 2-D only (dim != 2: no walls).
 
-Model. Each period every robot i moves along the straight segment p_i -> p_i + a_i, all at
-the same time (parameter t in [0, 1]), where a_i = f_i * c_i is a prefix (0 <= f_i <= 1) of
-its capped command c_i. A disk stops at first contact, so the world keeps (between periods
-and during them) centre distances >= D and centre-to-wall distances >= D/2, and a centre
-path never crosses a wall. Contacts are not sticky: only motion that would bring a distance
-below its limit is stopped; moving away from, or tangentially along, a contact is free.
+Model. Over one period (time t in [0, 1]) every robot i moves at the same time, at constant
+velocity c_i (its capped command) along the straight segment p_i -> p_i + c_i, and halts
+for good at its stop time T_i in [0, 1]; it ends at p_i + T_i c_i, a prefix of its command.
+A disk halts at first contact: the world keeps centre distances >= D and centre-to-wall
+distances >= D/2 at every moment, and a centre path never crosses a wall. Contacts are not
+sticky: at a contact only a robot whose own velocity points into it (a "pusher") halts; one
+moving away or tangentially goes on. So a robot rear-ended by a faster one is not stopped,
+and a queue piles up behind a blocked leader the way real disks would.
 
 Float safety (`gap`, default 1e-9 units). A robot that must stop is stopped at distance
-limit + gap (disk pair: D + gap; wall: D/2 + gap), but a motion only counts as a conflict
-if it would go below limit + gap/2. The two levels give hysteresis: a pair stopped this
-round never re-triggers on round-off (which is ~1e-15 relative), so rounds terminate, and
-round-off can never produce an overlap (the margin stays gap/2 for coordinates up to ~1e5).
+limit + gap (disk pair: D + gap; wall: D/2 + gap), but motion only counts as a conflict if
+it would go below limit + gap/2. The two levels give hysteresis: a pair stopped this round
+never re-triggers on round-off (~1e-16 relative), so rounds settle, and round-off never
+yields an overlap (the margin stays gap/2 for coordinates up to ~1e5).
 
 Algorithm (no loop over robots; loops are over a bounded number of rounds):
  1. Cap each step at max_step keeping its direction (the world's own guard: dm / 2).
- 2. Walls, once: for each robot and each nearby wall the first time its centre reaches the
-    capsule of radius D/2 + gap around the segment (contact.capsule_entry_time); shorten
-    to the earliest. Walls are static and any prefix of a safe path is safe, so later
-    shortening by disks can never undo this.
- 3. Disks, in rounds: candidate pairs are those whose centres start within
-    |a_i| + |a_j| + D + gap (found with a grid, never an (n, n) matrix); no other pair can
-    come into contact. For each candidate pair, with d0 = p_j - p_i and v = a_j - a_i,
-    |d0 + t v|^2 is a convex quadratic in t: the pair conflicts iff it approaches
-    (d0 . v < 0) and its minimum over [0, 1] is below (D + gap/2)^2. Every robot in a
-    conflict is shortened to its earliest contact time (first t with |d0 + t v| = D + gap,
-    or 0 if it already starts inside that). Shortening changes relative paths, so repeat,
-    rechecking only pairs that touch a robot that was in a conflict (other pairs cannot
-    have changed). Stop when a round finds no conflict.
- 4. After `max_rounds` shortening rounds (long chains of robots pushing into each other),
-    robots still in conflict are zeroed instead; repeat while conflicts remain.
-Termination: a conflicting pair has v != 0, so at least one of its robots still moves; each
-fallback round stops at least one more robot, and a pair of stopped robots cannot
-conflict. So at most max_rounds + n + 1 evaluations. Safety: the loop ends only when no
-candidate pair conflicts, i.e. each pair either never comes within D + gap/2 during the
-motion or never gets closer than it started; walls as in step 2.
+ 2. Walls, once: T_i = first time the centre reaches the capsule of radius D/2 + gap
+    around any nearby wall (contact.capsule_entry_time). Walls are static and any prefix
+    of a safe path is safe, so later disk stops never undo this.
+ 3. Disks, in rounds. Candidate pairs start within |c_i| + |c_j| + D + gap (found with a
+    grid, never an (n, n) matrix); no other pair can touch. A pair's offset
+    d(t) = x_j(t) - x_i(t) is piecewise linear: both move until min(T_i, T_j), then only
+    the later one until max(T_i, T_j). On each piece |d|^2 is a convex quadratic, so the
+    pair conflicts on it iff it approaches (d . v < 0) and its minimum there is below
+    (D + gap/2)^2. At the pair's first conflict, t_c = the first time |d| = D + gap (the
+    piece start if it is already inside that); each pusher at t_c gets T = min(T, t_c).
+    If only one robot pushes, the other moves away from the contact from then on (convex
+    again), so the pair is settled. Stops change other pairs' timelines, so repeat,
+    rechecking only pairs with a robot that was in a conflict (no other pair changed).
+    Stop when a round finds no conflict.
+ 4. After `max_rounds` such rounds (a queue of k robots behind a stop needs about k), every
+    robot still in a conflict is stopped at t = 0 instead; repeat while conflicts remain.
+Termination: a conflicting pair approaches, so at least one of its robots still moves (T > 0);
+each fallback round stops at least one more robot, and two stopped robots cannot conflict:
+at most max_rounds + n + 1 evaluations. Safety: the loop ends only when no candidate pair
+conflicts, i.e. each pair either stays beyond D + gap/2 throughout or never gets closer
+than it started; walls as in step 2.
 """
 
 from __future__ import annotations
@@ -70,8 +73,8 @@ __all__ = [
 ]
 
 CONTACT_GAP = 1e-9        # world units; see "Float safety" above
-DEFAULT_MAX_ROUNDS = 32   # shortening rounds before the zeroing fallback (a chain of k
-                          # robots queued behind a stop needs about k rounds)
+DEFAULT_MAX_ROUNDS = 32   # stop rounds before the zeroing fallback (a queue of k robots
+                          # behind a stop needs about k rounds)
 
 
 @dataclass(frozen=True)
@@ -80,11 +83,13 @@ class MotionResult:
 
     positions: np.ndarray        # (n, dim) new centres, world frame
     applied_steps: np.ndarray    # (n, dim) what each robot actually moved (prefix of capped)
+    stop_times: np.ndarray       # (n,) in [0, 1]: applied = stop_times * capped step; also
+                                 # when it halted, moving at full speed until then
     capped: np.ndarray           # (n,) bool: command longer than max_step, shortened to it
     blocked_by_wall: np.ndarray  # (n,) bool: a wall shortened the (capped) step
     blocked_by_disk: np.ndarray  # (n,) bool: another disk shortened it (after walls)
     unresolved: np.ndarray       # (n,) bool: zeroed by the fallback after max_rounds
-    rounds: int                  # disk shortening rounds used (0: no disk contact at all)
+    rounds: int                  # disk stop rounds used (0: no disk contact at all)
 
 
 def cap_steps(steps: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -93,7 +98,7 @@ def cap_steps(steps: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarra
     Returns (capped_steps (n, dim), was_capped (n,) bool). Lengths are computed on rows
     scaled by their largest component, so huge finite steps keep their direction too.
     """
-    amax = np.abs(steps).max(axis=1) if steps.shape[1] else np.zeros(len(steps))
+    amax = np.abs(steps).max(axis=1, initial=0.0)
     unit = steps / np.where(amax > 0.0, amax, 1.0)[:, None]
     unit_len = np.sqrt(np.einsum("ij,ij->i", unit, unit))         # in [1, sqrt(dim)] or 0
     with np.errstate(over="ignore"):
@@ -145,24 +150,25 @@ def apply_steps(
     w = check_walls(walls, p.shape[1])
 
     commanded, capped = cap_steps(s, float(max_step))
-    frac_wall = _wall_fractions(p, commanded, w, diameter / 2.0, gap)   # (n,) in [0, 1]
-    frac, unresolved, rounds = _resolve_disks(
-        p, commanded, frac_wall.copy(), diameter, gap, int(max_rounds)
+    t_wall = _wall_stop_times(p, commanded, w, diameter / 2.0, gap)      # (n,) in [0, 1]
+    t_stop, unresolved, rounds = _resolve_disks(
+        p, commanded, t_wall.copy(), diameter, gap, int(max_rounds)
     )
-    applied = commanded * frac[:, None]
+    applied = commanded * t_stop[:, None]
     return MotionResult(
         positions=p + applied,
         applied_steps=applied,
+        stop_times=t_stop,
         capped=capped,
-        blocked_by_wall=frac_wall < 1.0,
-        blocked_by_disk=frac < frac_wall,
+        blocked_by_wall=t_wall < 1.0,
+        blocked_by_disk=t_stop < t_wall,
         unresolved=unresolved,
         rounds=rounds,
     )
 
 
-def _wall_fractions(p, steps, walls, radius, gap) -> np.ndarray:
-    """(n,) largest safe fraction of each (n, dim) step against static walls (step 2)."""
+def _wall_stop_times(p, steps, walls, radius, gap) -> np.ndarray:
+    """(n,) stop time (= fraction) of each (n, 2) step against static walls (step 2)."""
     frac = np.ones(len(p))
     moving = np.flatnonzero(np.any(steps != 0.0, axis=1))
     if len(walls) == 0 or len(moving) == 0:
@@ -197,60 +203,90 @@ def _wall_fractions(p, steps, walls, radius, gap) -> np.ndarray:
     return frac
 
 
-def _pair_conflicts(d0, c0, v, floor2, stop2) -> tuple[np.ndarray, np.ndarray]:
-    """Conflicting pairs among (m,) candidates and their safe fractions of this motion.
+def _piece_contact(e, v, h, floor2, stop2) -> tuple[np.ndarray, np.ndarray]:
+    """First conflict on linear pieces d(t) = e + t v, t in [0, h].
 
-    d0, v: (m, dim) start offset and relative motion; c0 = |d0|^2; floor2, stop2: squared
-    conflict and stop distances. Returns (indices (k,), fraction (k,) in [0, 1)).
+    e, v: (m, dim) start offset and relative velocity; h: (m,) duration; floor2, stop2:
+    squared conflict and stop distances. Returns (conflict (m,) bool, local time (m,)
+    of the stop: first |d| = stop, or 0 if it starts inside; meaningful where conflict).
     """
     aa = np.einsum("ij,ij->i", v, v)
-    bh = approach_rate(d0, v)                          # half the slope of |d0 + t v|^2
-    hit = np.flatnonzero(bh < 0.0)
-    aa, bh, c0 = aa[hit], bh[hit], c0[hit]
-    with np.errstate(divide="ignore"):
-        tmin = np.minimum(1.0, -bh / aa)               # where the quadratic bottoms out
+    bh = approach_rate(e, v)                           # half the slope of |d|^2 at t = 0
+    c0 = np.einsum("ij,ij->i", e, e)
+    approaching = (bh < 0.0) & (h > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tmin = np.where(approaching, np.minimum(h, -bh / aa), 0.0)  # where |d| bottoms out
     qmin = c0 + tmin * (2.0 * bh + tmin * aa)
-    sel = qmin < floor2
-    hit, aa, bh, c0 = hit[sel], aa[sel], bh[sel], c0[sel]
+    conflict = approaching & (qmin < floor2)
     c = c0 - stop2
     disc = np.maximum(bh * bh - aa * c, 0.0)           # > 0 in exact arithmetic here
-    tau = np.where(c > 0.0, np.maximum(c, 0.0) / (np.sqrt(disc) - bh), 0.0)
-    return hit, tau
+    root = conflict & (c > 0.0)
+    t = np.zeros(len(e))
+    t[root] = c[root] / (np.sqrt(disc[root]) - bh[root])
+    return conflict, t
 
 
-def _resolve_disks(p, steps, frac, diameter, gap, max_rounds):
-    """Shorten fractions (n,) in rounds until no disk pair conflicts (steps 3 and 4)."""
+def _pair_conflicts(d0, si, sj, ti, tj, floor2, stop2):
+    """Conflicts among (m,) candidate pairs under stop times ti, tj (m,).
+
+    d0: (m, dim) offsets p_j - p_i; si, sj: (m, dim) velocities. Returns (hit (k,) indices,
+    contact time (k,), push_i (k,) bool, push_j (k,) bool).
+    """
+    t_lo = np.minimum(ti, tj)
+    v1 = sj - si                                       # piece 1: both moving
+    hit1, t1 = _piece_contact(d0, v1, t_lo, floor2, stop2)
+    j_later = tj > ti
+    e2 = d0 + t_lo[:, None] * v1
+    v2 = np.where(j_later[:, None], sj, -si)           # piece 2: only the later one moves
+    hit2, t2 = _piece_contact(e2, v2, np.abs(tj - ti), floor2, stop2)
+    hit = np.flatnonzero(hit1 | hit2)
+    first = hit1[hit]
+    t_c = np.where(first, t1[hit], t_lo[hit] + t2[hit])
+    e_c = np.where(first[:, None], d0[hit] + t1[hit, None] * v1[hit],
+                   e2[hit] + t2[hit, None] * v2[hit])  # (k, dim) offset at contact
+    push_i = np.where(first, approach_rate(si[hit], e_c) > 0.0, ~j_later[hit])
+    push_j = np.where(first, approach_rate(sj[hit], e_c) < 0.0, j_later[hit])
+    # Some robot pushes whenever the pair approaches; if round-off hides which, stop both.
+    neither = ~(push_i | push_j)
+    return hit, t_c, push_i | neither, push_j | neither
+
+
+def _resolve_disks(p, steps, stop_t, diameter, gap, max_rounds):
+    """Lower stop times (n,) in rounds until no disk pair conflicts (steps 3 and 4).
+
+    Returns (stop times (n,), unresolved (n,) bool, rounds used)."""
     n = len(p)
     unresolved = np.zeros(n, dtype=bool)
-    length = frac * np.sqrt(np.einsum("ij,ij->i", steps, steps))         # (n,)
-    moving = length > 0.0
+    length = np.sqrt(np.einsum("ij,ij->i", steps, steps))               # (n,) |c_i|
+    moving = stop_t * length > 0.0
     if not moving.any():
-        return frac, unresolved, 0
+        return stop_t, unresolved, 0
     stop, floor = diameter + gap, diameter + gap / 2.0
-    i, j = close_pairs(p, 2.0 * float(length.max()) + stop)
+    reach = np.where(moving, stop_t * length, 0.0)                      # (n,) path length
+    i, j = close_pairs(p, 2.0 * float(reach.max()) + stop, sort=False)
     d0 = p[j] - p[i]                                                     # (m, dim)
     c0 = np.einsum("ij,ij->i", d0, d0)
-    keep = (moving[i] | moving[j]) & (c0 <= np.square(length[i] + length[j] + stop))
-    i, j, d0, c0 = i[keep], j[keep], d0[keep], c0[keep]
+    keep = (moving[i] | moving[j]) & (c0 <= np.square(reach[i] + reach[j] + stop))
+    i, j, d0 = i[keep], j[keep], d0[keep]
     active = np.arange(len(i))
     rounds = 0
     for rnd in range(max_rounds + n + 1):
         ai, aj = i[active], j[active]
-        v = steps[aj] * frac[aj, None] - steps[ai] * frac[ai, None]
-        hit, tau = _pair_conflicts(d0[active], c0[active], v, floor * floor, stop * stop)
+        hit, t_c, push_i, push_j = _pair_conflicts(
+            d0[active], steps[ai], steps[aj], stop_t[ai], stop_t[aj],
+            floor * floor, stop * stop,
+        )
         if len(hit) == 0:
-            return frac, unresolved, rounds
+            return stop_t, unresolved, rounds
         hi, hj = ai[hit], aj[hit]
         if rnd < max_rounds:
-            cut = np.ones(n)
-            np.minimum.at(cut, hi, tau)
-            np.minimum.at(cut, hj, tau)
-            frac *= cut
+            np.minimum.at(stop_t, hi[push_i], t_c[push_i])
+            np.minimum.at(stop_t, hj[push_j], t_c[push_j])
             rounds += 1
         else:
             both = np.concatenate((hi, hj))
-            unresolved[both[(frac[both] > 0.0) & (length[both] > 0.0)]] = True
-            frac[both] = 0.0
+            unresolved[both[stop_t[both] * length[both] > 0.0]] = True
+            stop_t[both] = 0.0
         dirty = np.zeros(n, dtype=bool)
         dirty[hi] = True
         dirty[hj] = True

@@ -11,10 +11,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 OCCLUSION_RULES = ("cone", "line_of_sight")
-# Elements per (chunk, K, K) block: ~0.5 MB of float64 keeps one chunk's work in cache.
-_BLOCK_ELEMENTS = 1 << 18
+# Elements per (chunk, K, K) block: 1 MB of float64 scratch, so one chunk stays in cache.
+_BLOCK_ELEMENTS = 1 << 17
 
 
 @dataclass(frozen=True)
@@ -69,136 +70,155 @@ def _as_positions(positions: np.ndarray) -> np.ndarray:
     return x
 
 
-def _neighbours(x: np.ndarray, radius: float):
-    """Robots within ``radius`` of each robot, nearest first.
+def _close_pairs(x: np.ndarray, radius: float):
+    """All pairs a != b with |X_b - X_a| <= radius, each once (sort-and-sweep on one axis).
 
-    Returns idx (n, K) int64 (-1 padded), dist (n, K) float64 (inf padded). Distances are
-    sqrt(sum over axes of (X_j - X_i)^2), summed axis by axis in order: the reference does the
-    same, so range and nearer-than decisions agree bit for bit.
+    Robots are sorted along their widest axis; robot p's partners lie in the next W sorted
+    slots, read as a (n, W) sliding window (no gathers, no (n, n) matrix). Returns ia, ib
+    (P,) int64 and dist (P,) float64. dist is sqrt of (X_b - X_a)^2 summed axis by axis in
+    order, as the reference does, so range and nearer-than tests agree bit for bit.
     """
     n, dim = x.shape
-    limit = radius * radius * (1 + 1e-9)  # loose prefilter; exact tests use dist below
-    cols_t = [np.ascontiguousarray(x[:, ax]) for ax in range(dim)]  # (n,) per axis
-    rows_l, cols_l, d2_l = [], [], []
-    step = max(1, (1 << 15) // max(n, 1))  # rows per block: small blocks stay in cache
-    for a in range(0, n, step):
-        b = min(n, a + step)
-        d2 = np.square(cols_t[0][None, :] - cols_t[0][a:b, None])  # (b - a, n)
-        for ax in range(1, dim):
-            t = cols_t[ax][None, :] - cols_t[ax][a:b, None]
-            t *= t
-            d2 += t
-        d2[np.arange(b - a), np.arange(a, b)] = np.inf  # a robot is not its own neighbour
-        flat = np.flatnonzero(d2 <= limit)
-        rows_l.append(flat // n + a)
-        cols_l.append(flat % n)
-        d2_l.append(d2.ravel()[flat])
-    rows = np.concatenate(rows_l)
-    cols = np.concatenate(cols_l)
-    dist = np.sqrt(np.concatenate(d2_l))
+    axis = int(np.argmax(np.ptp(x, axis=0)))
+    order = np.argsort(x[:, axis], kind="stable")
+    xs = x[order]  # (n, dim), sorted along `axis`
+    key = xs[:, axis]
+    reach = np.searchsorted(key, key + radius * (1 + 1e-9), side="right")
+    w = int((reach - np.arange(n) - 1).max())
+    if w <= 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, np.zeros(0)
+    d2 = None
+    for ax in range(dim):
+        col = np.concatenate([xs[:, ax], np.full(w, np.nan)])  # nan pads fail every test
+        t = sliding_window_view(col[1:], w) - xs[:, ax, None]  # (n, w): X_b - X_a on ax
+        t *= t
+        d2 = t if d2 is None else np.add(d2, t, out=d2)
+    flat = np.flatnonzero(d2 <= radius * radius * (1 + 1e-9))  # loose; exact test below
+    p = flat // w
+    dist = np.sqrt(d2.ravel()[flat])
+    keep = dist <= radius
+    p, q = p[keep], (p + 1 + flat % w)[keep]
+    return order[p], order[q], dist[keep]
+
+
+def _padded(n: int, ia: np.ndarray, ib: np.ndarray, dist: np.ndarray):
+    """Per-viewer neighbour lists, nearest first; viewers permuted widest first so that
+    chunks of similar width are slices.
+
+    Returns viewers (n,) (row v of every output belongs to robot viewers[v]), idx (n, K)
+    int64 (-1 padded), dist (n, K) float64 (inf padded, ascending) and width (n,) entries
+    per row (descending).
+    """
+    rows = np.concatenate([ia, ib])  # both directions of every pair
+    cols = np.concatenate([ib, ia])
+    dd = np.concatenate([dist, dist])
+    group = np.argsort(rows.astype(np.uint16 if n <= 65535 else np.int64), kind="stable")
+    rows, cols, dd = rows[group], cols[group], dd[group]
     counts = np.bincount(rows, minlength=n)
-    k = int(counts.max()) if n else 0
+    viewers = np.argsort(-counts, kind="stable")
+    rank = np.empty(n, dtype=np.int64)
+    rank[viewers] = np.arange(n)
+    k = int(counts.max()) if rows.size else 0
     slot = np.arange(rows.size) - np.repeat(np.cumsum(counts) - counts, counts)
     pidx = np.full((n, k), -1, dtype=np.int64)
     pdist = np.full((n, k), np.inf)
-    pidx[rows, slot] = cols
-    pdist[rows, slot] = dist
-    order = np.argsort(pdist, axis=1, kind="stable")  # stable: ties keep index order
-    return np.take_along_axis(pidx, order, 1), np.take_along_axis(pdist, order, 1)
+    pidx[rank[rows], slot] = cols
+    pdist[rank[rows], slot] = dd
+    near = np.argsort(pdist, axis=1)  # tie order is irrelevant: see _cone_hidden
+    return viewers, np.take_along_axis(pidx, near, 1), np.take_along_axis(pdist, near, 1), counts[viewers]
 
 
-def _chunks(counts: np.ndarray, width: np.ndarray):
-    """Viewer chunks, widest first, each sized so chunk * K * Kj stays near one block.
+def _chunks(width: np.ndarray):
+    """Row chunks [a, b) (rows sorted widest first) with chunk * k * k near _BLOCK_ELEMENTS,
+    k = the chunk's widest row: bounded scratch memory and little padding per chunk."""
+    a, n = 0, width.size
+    while a < n and width[a] > 0:
+        k = int(width[a])
+        b = min(n, a + max(1, _BLOCK_ELEMENTS // (k * k)))
+        yield a, b, k
+        a = b
 
-    counts (n,): in-range neighbours (j candidates); width (n,): occluder candidates (>= counts).
-    Yields (rows, K, Kj) with K, Kj the chunk's largest width and count.
+
+def _cone_hidden(rel: np.ndarray, dist: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
+    """Cone rule for all viewers. rel (n, K, dim), dist (n, K) ascending -> (n, K) bool.
+
+    k hides j when d_k < d_j and angle(k, j) < h_k + h_j, sin h = r / d. With cosines:
+    u_k . u_j > cos(h_k + h_j) = c_k c_j - s_k s_j, i.e. wj_j . wk_k > 0 for wj = (u, s, c),
+    wk = (u, s, -c): one batched matmul per chunk instead of an arccos per triple.
     """
-    order = np.argsort(-width, kind="stable")
-    a = 0
-    while a < order.size:
-        kk = int(width[order[a]])
-        rows = order[a:a + max(1, _BLOCK_ELEMENTS // max(1, kk * kk))]
-        yield rows, kk, int(counts[rows].max())
-        a += rows.size
-
-
-def _cone_hidden(rel, dist, kj, r):
-    """Cone rule for one chunk. rel (c, kj, dim), dist (c, kj): the kj nearest, sorted.
-
-    k hides j when k is strictly nearer and angle(k, j) < h_k + h_j with sin h = r / d.
-    As cosines: u_k . u_j > cos(h_k + h_j) = c_k c_j - s_k s_j, i.e. w'_k . w_j > 0 with
-    w' = (u, s, -c) and w = (u, s, c): one batched matmul instead of arccos per triple.
-    Returns (c, kj) bool.
-    """
+    n, kmax = dist.shape
     pos = dist > 0
     u = np.divide(rel, dist[..., None], out=np.zeros_like(rel), where=pos[..., None])
-    # d < r (overlapping disks): half-width clipped to 90 deg; d = 0 (coincident): u = 0 and
-    # s = 1 make w'_k . w_j = s_j > 0, so a coincident robot hides everything farther.
-    s = np.minimum(np.divide(r, dist, out=np.ones_like(dist), where=pos), 1.0)  # pad: r/inf = 0
+    # d <= r (overlapping disks): half-width clipped to 90 deg; d = 0 (coincident): u = 0 and
+    # s = 1 give wj . wk = s_j > 0, so a coincident robot hides everything farther.
+    s = np.minimum(np.divide(r, dist, out=np.ones_like(dist), where=pos), 1.0)  # pads: 0
     c = np.sqrt(1.0 - s * s)
-    wk = np.concatenate([u, s[..., None], -c[..., None]], axis=2)  # (c, kj, dim + 2)
-    wj = np.concatenate([u, s[..., None], c[..., None]], axis=2)
-    overlap = np.matmul(wk, wj.transpose(0, 2, 1)) > 0  # (c, k, j)
-    # strictly nearer: k before the first slot holding j's distance (ties never hide).
-    slots = np.arange(kj)
-    new_run = np.ones(dist.shape, dtype=bool)
-    new_run[:, 1:] = dist[:, 1:] != dist[:, :-1]
-    first = np.maximum.accumulate(np.where(new_run, slots, 0), axis=1)  # (c, kj)
-    overlap &= slots[None, :, None] < first[:, None, :]
-    return overlap.any(axis=1)
+    wj = np.concatenate([u, s[..., None], c[..., None]], axis=2)  # (n, K, dim + 2)
+    wk = np.concatenate([u, s[..., None], -c[..., None]], axis=2).transpose(0, 2, 1).copy()
+    # Strictly nearer = a slot before the first slot holding d_j (rows ascend). Without
+    # ties that is k < j, one constant triangle; rows with ties get the exact mask.
+    slots = np.arange(kmax)
+    tie = np.zeros(dist.shape, dtype=bool)
+    tie[:, 1:] = dist[:, 1:] == dist[:, :-1]
+    first = np.maximum.accumulate(np.where(tie, 0, slots), axis=1)  # (n, K)
+    tied_row = (tie & np.isfinite(dist)).any(axis=1)
+    lower = np.tri(kmax, kmax, -1, dtype=bool)  # [j, k]: k < j
+    hidden = np.zeros((n, kmax), dtype=bool)
+    for a, b, k in _chunks(width):
+        hit = np.matmul(wj[a:b, :k], wk[a:b, :, :k]) > 0  # (c, j, k): cones overlap
+        if tied_row[a:b].any():
+            hit &= slots[None, None, :k] < first[a:b, :k, None]
+        else:
+            hit &= lower[:k, :k]
+        hidden[a:b, :k] = hit.any(axis=2)
+    return hidden
 
 
-def _los_hidden(rel, kj, r):
-    """Line-of-sight rule for one chunk. rel (c, K, dim), nearest first, pads far away.
-
-    j (one of the first kj) is hidden when some other k lies closer than r to segment i-j.
-    Returns (c, kj) bool.
-    """
-    xj = rel[:, :kj]
-    p = np.matmul(rel, xj.transpose(0, 2, 1))  # (c, K, kj): x_k . x_j
-    lj = np.einsum("cjd,cjd->cj", xj, xj)[:, None, :]  # (c, 1, kj): |x_j|^2
-    t = np.clip(np.divide(p, lj, out=np.zeros_like(p), where=lj > 0), 0.0, 1.0)
-    nk = np.einsum("ckd,ckd->ck", rel, rel)[:, :, None]  # (c, K, 1): |x_k|^2
-    seg2 = nk - t * (2.0 * p - t * lj)  # squared distance from x_k to the segment
-    blocked = seg2 < r * r
-    blocked[:, np.arange(kj), np.arange(kj)] = False  # j does not block itself
-    return blocked.any(axis=1)
+def _los_hidden(rel: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
+    """Line of sight for all viewers: j is hidden when another k lies closer than r to the
+    segment i-j. rel (n, K, dim), pads far from everything -> (n, K) bool."""
+    n, kmax, _ = rel.shape
+    sq = np.einsum("nkd,nkd->nk", rel, rel)  # (n, K): |x|^2
+    rel_t = rel.transpose(0, 2, 1).copy()  # (n, dim, K)
+    hidden = np.zeros((n, kmax), dtype=bool)
+    for a, b, k in _chunks(width):
+        p = np.matmul(rel[a:b, :k], rel_t[a:b, :, :k])  # (c, j, k): x_j . x_k
+        lj = sq[a:b, :k, None]  # (c, j, 1): |x_j|^2
+        t = np.divide(p, lj, out=np.zeros_like(p), where=lj > 0)
+        np.clip(t, 0.0, 1.0, out=t)  # closest point of the segment: t x_j
+        seg2 = sq[a:b, None, :k] - t * (2.0 * p - t * lj)  # squared distance x_k to segment
+        blocked = seg2 < r * r
+        blocked[:, np.arange(k), np.arange(k)] = False  # j does not block itself
+        hidden[a:b, :k] = blocked.any(axis=2)
+    return hidden
 
 
 def visible(positions: np.ndarray, model: SensorModel) -> np.ndarray:
     """(n, n) bool, directed: [i, j] = "i sees j" (in range and not occluded)."""
     x = _as_positions(positions)
-    n = x.shape[0]
+    n, dim = x.shape
     out = np.zeros((n, n), dtype=bool)
     if n < 2:
         return out
     r = model.robot_diameter / 2
     los = model.occlusion == "line_of_sight"
-    # A line-of-sight blocker can sit up to r beyond j: widen the candidate disk for it.
-    idx, dist = _neighbours(x, model.dmax + (model.robot_diameter + 1e-9 * model.dmax) * los)
-    in_range = dist <= model.dmax  # (n, K): a prefix of each sorted row
-    counts = in_range.sum(axis=1)
-    width = np.isfinite(dist).sum(axis=1) if los else counts
-    far = np.zeros(x.shape[1])
-    far[0] = 4.0 * (model.dmax + model.robot_diameter) + 1.0  # pad slot: blocks nothing
-    for rows, kk, kj in _chunks(counts, width):
-        if kj == 0:
-            continue
-        cidx = idx[rows, :kk]  # (c, kk), -1 padded
-        rel = x[cidx] - x[rows, None]  # (c, kk, dim): X_j - X_i, as in the reference
-        pad = cidx < 0
-        if r == 0:  # point robots occlude nothing (and rounding must not pretend they do)
-            hidden = np.zeros((rows.size, kj), dtype=bool)
-        elif los:
-            rel[pad] = far
-            hidden = _los_hidden(rel, kj, r)
-        else:
-            d = dist[rows, :kj]
-            rel[pad] = 0.0
-            hidden = _cone_hidden(rel, d, kj, r)
-        seen = in_range[rows, :kj] & ~hidden  # (c, kj)
-        ci, cj = np.nonzero(seen)
-        out[rows[ci], cidx[ci, cj]] = True
+    # A line-of-sight blocker can sit up to r beyond j: widen its candidate disk. Cone
+    # occluders are strictly nearer than j, so within dmax like j itself.
+    reach = model.dmax + model.robot_diameter * (1 + 1e-9) if los else model.dmax
+    viewers, idx, dist, width = _padded(n, *_close_pairs(x, reach))
+    rel = x[idx] - x[viewers, None]  # (n, K, dim): X_j - X_i, as in the reference
+    pad = idx < 0
+    rel[pad] = 0.0
+    if r == 0:  # point robots occlude nothing (and rounding must not pretend they do)
+        hidden = np.zeros(idx.shape, dtype=bool)
+    elif los:
+        rel[pad, 0] = 4.0 * reach + 1.0  # pad slots: far from every segment, block nothing
+        hidden = _los_hidden(rel, width, r)
+    else:
+        hidden = _cone_hidden(rel, dist, width, r)
+    v, slot = np.nonzero((dist <= model.dmax) & ~hidden)  # pads are inf: never in range
+    out[viewers[v], idx[v, slot]] = True
     return out
 
 
@@ -219,14 +239,26 @@ def _check_links(links: np.ndarray, symmetric: bool) -> np.ndarray:
     return a
 
 
+def _entries(links: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the True entries, row-major (grouped by row, then by column)."""
+    flat = np.flatnonzero(links)
+    return flat // links.shape[0], flat % links.shape[0]
+
+
+def _pairs(links: np.ndarray) -> np.ndarray:
+    rows, cols = _entries(links)
+    upper = rows < cols
+    return np.stack([rows[upper], cols[upper]], axis=1).astype(np.int64).reshape(-1, 2)
+
+
 def link_pairs(links: np.ndarray) -> np.ndarray:
     """(m, 2) int64 pairs i < j, lexicographically sorted, of symmetric ``links``."""
-    return np.argwhere(np.triu(_check_links(links, True), 1)).astype(np.int64)
+    return _pairs(_check_links(links, True))
 
 
 def link_count(links: np.ndarray) -> int:
     """Number of mutual links (the paper's Fig. 4 "links")."""
-    return int(np.count_nonzero(np.triu(_check_links(links, True), 1)))
+    return int(np.count_nonzero(_check_links(links, True))) // 2
 
 
 def _perturb(rel: np.ndarray, model: SensorModel, rng: np.random.Generator) -> np.ndarray:
@@ -255,6 +287,18 @@ def _perturb(rel: np.ndarray, model: SensorModel, rng: np.random.Generator) -> n
     return u * np.maximum(dist + rng_err, 0.0)[:, None]
 
 
+def _scans(x, rows, cols, model, rng) -> list[np.ndarray]:
+    n = x.shape[0]
+    meas = _perturb(x[cols] - x[rows], model, rng)  # (E, dim), rows grouped by observer
+    # Shuffle within each scan (order must carry no identity): a random permutation, then
+    # a stable regroup by observer keeps each scan's rows in random order.
+    perm = rng.permutation(rows.size)
+    perm = perm[np.argsort(rows[perm].astype(np.uint16 if n <= 65535 else np.int64), kind="stable")]
+    meas = meas[perm]
+    ends = np.cumsum(np.bincount(rows, minlength=n)).tolist()
+    return [meas[a:b] for a, b in zip([0] + ends[:-1], ends)]
+
+
 def noisy_scans(
     positions: np.ndarray, links: np.ndarray, model: SensorModel, rng: np.random.Generator
 ) -> list[np.ndarray]:
@@ -266,12 +310,7 @@ def noisy_scans(
     a = _check_links(links, False)
     if a.shape[0] != x.shape[0]:
         raise ValueError(f"links is {a.shape} but there are {x.shape[0]} positions")
-    rows, cols = np.nonzero(a)  # row-major: grouped by observer
-    meas = _perturb(x[cols] - x[rows], model, rng)  # (E, dim)
-    keys = rng.random(rows.size)  # shuffle within each scan: order carries no identity
-    meas = meas[np.lexsort((keys, rows))]
-    counts = np.bincount(rows, minlength=x.shape[0])
-    return np.split(meas, np.cumsum(counts)[:-1])
+    return _scans(x, *_entries(a), model, rng)
 
 
 def localization_fixes(positions: np.ndarray, fix_error: float, rng: np.random.Generator) -> np.ndarray:
@@ -295,5 +334,7 @@ def sense(positions: np.ndarray, model: SensorModel, rng: np.random.Generator) -
     x = _as_positions(positions)
     seen = visible(x, model)
     links = seen & seen.T
-    pairs = np.argwhere(np.triu(links, 1)).astype(np.int64)
-    return SensorFrame(visible=seen, links=links, pairs=pairs, scans=noisy_scans(x, links, model, rng))
+    rows, cols = _entries(links)
+    upper = rows < cols
+    pairs = np.stack([rows[upper], cols[upper]], axis=1).astype(np.int64).reshape(-1, 2)
+    return SensorFrame(visible=seen, links=links, pairs=pairs, scans=_scans(x, rows, cols, model, rng))

@@ -148,11 +148,16 @@ class WorldServer:
 
     # ------------------------------------------------------------ the run
     def wait_for_robots(self) -> bool:
-        """Wait (with the scenario's deadline) until every slot is held."""
+        """Wait (with the scenario's deadline) until every slot is held and listening.
+
+        Listening is Zenoh's own matching status of the slot's scan publisher: a robot that has
+        its slot but whose subscriber has not reached the router yet would miss scan 0.
+        """
         deadline = time.monotonic() + self.scenario.run.join_timeout_s
         while time.monotonic() < deadline:
             self._drain_events()
-            if self.slots.wait_full(min(0.1, max(0.0, deadline - time.monotonic()))):
+            if self.slots.wait_full(min(0.05, max(0.0, deadline - time.monotonic()))) and \
+                    all(self.publishers[s].matching_status.matching for s in range(self.n)):
                 self._drain_events()
                 return True
         self._drain_events()

@@ -1,0 +1,31 @@
+# quietswarm: `make run` and `make test` do all set-up on a fresh machine.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+RUNS   := runs
+
+.PHONY: install run test test-slow faults bench clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+# The paper's corridor scenario: a world server (the Zenoh router) and 10 robot processes on loopback.
+run: install
+	$(BIN)/swarm run scenarios/paper_corridor.toml --record $(RUNS)/paper_corridor.qsrec
+	$(BIN)/swarm check $(RUNS)/paper_corridor.qsrec --require-leader-end
+
+test: install
+	$(BIN)/python -m pytest -q
+
+# Long end-to-end runs, not part of `make test`.
+test-slow: install
+	$(BIN)/python -m pytest -q -m slow
+
+clean:
+	rm -rf $(RUNS) .pytest_cache

@@ -1,0 +1,88 @@
+"""End to end: `swarm run` with real robot processes over real Zenoh on loopback, judged by the
+one invariant checker."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import numpy as np
+
+from quietswarm.invariants import check_record, format_report
+from quietswarm.record import read_record
+from quietswarm.scenario import load_scenario
+from quietswarm.simulate import simulate
+from tests.conftest import ROOT, pid_alive, run_swarm, wait_until
+
+OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
+
+
+def _assert_good(record, require_leader_end=True):
+    report = check_record(record, require_leader_end=require_leader_end)
+    assert report.ok, format_report(report)
+    pids = [j["pid"] for j in record.joins]
+    assert len(set(pids)) == record.n_robots == len(pids)
+    assert record.header["world_pid"] not in pids
+    return report
+
+
+def test_lockstep_runs_repeat_bit_for_bit_and_match_the_reference(tmp_path):
+    records = []
+    for name in ("a", "b"):
+        path = tmp_path / f"{name}.qsrec"
+        done = run_swarm(["run", OPEN_FIELD, "--lockstep", "--record", str(path)])
+        assert done.returncode == 0, done.stderr[-3000:]
+        assert "run completed" in done.stdout and "record:" in done.stdout
+        records.append(read_record(path))
+    for record in records:
+        _assert_good(record)
+        assert record.summary["commands_missing"] == 0
+    a, b = (r.positions() for r in records)
+    assert np.array_equal(a, b)
+    reference = simulate(load_scenario(OPEN_FIELD)).positions
+    assert np.array_equal(a, reference)
+
+
+def test_realtime_run_keeps_every_invariant(tmp_path):
+    path = tmp_path / "rt.qsrec"
+    done = run_swarm(["run", OPEN_FIELD, "--steps", "150", "--dt", "0.04", "--record", str(path)])
+    assert done.returncode == 0, done.stderr[-3000:]
+    record = read_record(path)
+    _assert_good(record, require_leader_end=True)
+    s = record.summary
+    assert s["reason"] == "completed" and s["steps"] == 150
+    total = s["commands_applied"] + s["commands_missing"]
+    assert total == 150 * record.n_robots
+    assert s["commands_applied"] >= 0.9 * total, s       # a loaded CI box may miss a few
+    # piped, `swarm run` prints the summary and no progress line
+    assert "\r" not in done.stderr
+
+
+def test_world_and_robots_run_apart(tmp_path, procs):
+    from quietswarm.launch import free_tcp_port
+    port = free_tcp_port()
+    path = tmp_path / "apart.qsrec"
+    world = procs.start(["world", OPEN_FIELD, "--listen", f"tcp/127.0.0.1:{port}", "--lockstep",
+                         "--steps", "60", "--record", str(path), "--prefix", "apart"])
+    robots = [procs.start(["robot", "--connect", f"tcp/127.0.0.1:{port}", "--prefix", "apart"])
+              for _ in range(6)]
+    assert world.wait(timeout=90) == 0, world.stderr.read().decode()[-3000:]
+    for r in robots:
+        assert r.wait(timeout=30) == 0
+    record = read_record(path)
+    _assert_good(record, require_leader_end=False)
+    assert len(record.steps) == 61
+
+
+def test_ctrl_c_leaves_no_orphans_and_a_closed_record(tmp_path, procs):
+    path = tmp_path / "int.qsrec"
+    run = procs.start(["run", OPEN_FIELD, "--steps", "100000", "--record", str(path)])
+    wait_until(lambda: path.exists() and len(read_record(path).steps) > 20, 60, "steps in the record")
+    pids = [j["pid"] for j in read_record(path).joins]
+    assert len(pids) == 6
+    os.kill(run.pid, signal.SIGINT)
+    assert run.wait(timeout=30) == 1     # interrupted is not a completed run
+    record = read_record(path)
+    assert record.summary is not None and record.summary["reason"] == "interrupted"
+    assert not record.truncated
+    wait_until(lambda: not any(pid_alive(p) for p in pids), 15, "robot processes to exit")
