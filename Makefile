@@ -19,6 +19,7 @@ $(STAMP): pyproject.toml
 run: install
 	$(BIN)/swarm run scenarios/paper_corridor.toml --record $(RUNS)/paper_corridor.qsrec
 	$(BIN)/swarm check $(RUNS)/paper_corridor.qsrec --require-leader-end
+	$(BIN)/swarm plot $(RUNS)/paper_corridor.qsrec
 
 test: install
 	$(BIN)/python -m pytest -q
@@ -26,6 +27,10 @@ test: install
 # Long end-to-end runs, not part of `make test`.
 test-slow: install
 	$(BIN)/python -m pytest -q -m slow
+
+# The fault campaign: 500 short seeded runs with random mixes of faults (about half an hour).
+faults: install
+	$(BIN)/swarm faults scenarios/open_field.toml --runs 500 --seed 1000 --report docs/faults-campaign.md
 
 clean:
 	rm -rf $(RUNS) .pytest_cache

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from quietswarm.keys import DEFAULT_PREFIX, Keys
 from quietswarm.scenario import ScenarioError, load_scenario
+from quietswarm.fault_flags import add_fault_args, fault_overrides
 from quietswarm.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
 
 EXIT_USAGE = 2
@@ -26,6 +27,7 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
                         "time: fast, deterministic runs")
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix of this run")
     p.add_argument("--quiet", "-q", action="store_true", help="no live progress line")
+    add_fault_args(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,12 +53,33 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("record", type=Path)
     check.add_argument("--require-leader-end", action="store_true",
                        help="also fail if the leader never reached its last waypoint")
+    from quietswarm.plots import add_plot_parser
+    add_plot_parser(sub)
+
+    faults = sub.add_parser("faults", help="a campaign of short seeded runs with random faults")
+    faults.add_argument("scenario", type=Path)
+    faults.add_argument("--runs", type=int, default=20)
+    faults.add_argument("--seed", type=int, default=1, help="run i uses seed SEED + i")
+    faults.add_argument("--steps", type=int, default=60)
+    faults.add_argument("--dt", type=float, default=0.03)
+    faults.add_argument("--out", type=Path, help="keep the records in this folder")
+    faults.add_argument("--report", type=Path, help="also write the table (markdown) here")
     return parser
+
+
+def cmd_faults(args) -> int:
+    from quietswarm.campaign import format_table, run_campaign
+    results = run_campaign(args.scenario, args.runs, args.seed, args.steps, args.dt, args.out)
+    table = format_table(results)
+    print(table)
+    if args.report:
+        args.report.write_text(table + "\n")
+    return 1 if any(r.failed for r in results) else 0
 
 
 def _load(args) -> "Scenario":
     return load_scenario(args.scenario, dt_s=args.dt, steps=args.steps, seed=args.seed,
-                         robots=args.robots)
+                         robots=args.robots, faults=fault_overrides(args))
 
 
 def cmd_world(args, spawn_robots: bool) -> int:
@@ -98,6 +121,11 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_robot(args)
         if args.command == "check":
             return cmd_check(args)
+        if args.command == "faults":
+            return cmd_faults(args)
+        if args.command == "plot":
+            from quietswarm.plots import cmd_plot
+            return cmd_plot(args)
     except (ScenarioError, ValueError, ConnectionError) as exc:
         print(f"swarm {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quietswarm.keys import Keys
+from quietswarm.process_faults import ProcessFaults
 from quietswarm.scenario import Scenario
 from quietswarm.supervisor import RobotFleet
 from quietswarm.zenoh_config import ZenohArgs
@@ -80,21 +81,25 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     progress = ProgressLine(sys.stderr.isatty() and not options.quiet)
     world = WorldServer(scenario, WorldOptions(options.record_path, options.zenoh, options.keys,
-                                               options.lockstep), on_progress=progress)
+                                               options.lockstep, scenario.faults),
+                        on_progress=progress)
     fleet = None
+    process_faults = None
     summary = None
     try:
         world.open()
         if fleet_size:
             fleet = RobotFleet(robot_argv(options), world_label(world))
-            fleet.start(fleet_size)
+            fleet.start(fleet_size - scenario.faults.late_count)
+            process_faults = ProcessFaults(scenario.faults, fleet, world)
+            world.step_hooks.append(process_faults)
         else:
             print(f"world: waiting for {scenario.robots.count} robots on "
                   f"{', '.join(options.zenoh.listen)} (key prefix {options.keys.prefix})",
                   file=sys.stderr, flush=True)
         if not world.wait_for_robots():
             held = len(world.slots.held())
-            print(f"world: only {held} of {scenario.robots.count} robots joined within "
+            print(f"world: only {held} of {scenario.robots.count - scenario.faults.late_count} robots joined within "
                   f"{scenario.run.join_timeout_s:g} s; not starting", file=sys.stderr)
             summary = world.finish("join_timeout")
             return EXIT_FAILED
@@ -105,6 +110,7 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     finally:
         if fleet is not None:
             try:
+                process_faults.release()
                 fleet.stop()
             except KeyboardInterrupt:
                 fleet.signal_all(signal.SIGKILL)

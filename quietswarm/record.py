@@ -47,15 +47,26 @@ class RecordWriter:
         return self._file is None
 
 
-def _entries(unpacker: msgpack.Unpacker) -> Iterator[dict[str, Any]]:
-    """Every whole entry in order; stops quietly at a cut-short tail."""
-    while True:
-        try:
-            entry = unpacker.unpack()
-        except msgpack.OutOfData:
-            return
-        if isinstance(entry, dict):
-            yield entry
+class _Entries:
+    """Every whole entry in order; stops quietly at a cut-short or corrupt tail.
+
+    ``end`` is the offset just past the last whole entry (msgpack's own ``tell`` runs on to
+    the end of the data once an unpack fails, so it cannot say where the good part ends).
+    """
+
+    def __init__(self, unpacker: msgpack.Unpacker):
+        self.unpacker = unpacker
+        self.end = 0
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        while True:
+            try:
+                entry = self.unpacker.unpack()
+            except (msgpack.OutOfData, ValueError, msgpack.UnpackException):
+                return
+            self.end = self.unpacker.tell()
+            if isinstance(entry, dict):
+                yield entry
 
 
 @dataclass
@@ -93,7 +104,8 @@ def read_record(path: str | Path) -> Record:
         raise RecordError(f"{path}: no such record file") from None
     unpacker = msgpack.Unpacker(raw=False, strict_map_key=False, max_buffer_size=max(len(data), 1))
     unpacker.feed(data)
-    entries = _entries(unpacker)
+    reader = _Entries(unpacker)
+    entries = iter(reader)
     header = next(entries, None)
     if not header or header.get("type") != "header" or header.get("format") != FORMAT:
         raise RecordError(f"{path}: not a quietswarm record (no header entry first)")
@@ -110,5 +122,5 @@ def read_record(path: str | Path) -> Record:
             record.summary = entry
         elif isinstance(kind, str):
             record.events.setdefault(kind, []).append(entry)
-    record.truncated = unpacker.tell() < len(data)
+    record.truncated = reader.end < len(data)
     return record

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from quietswarm.faults import NO_FAULTS, FaultSpec, parse_faults
 from quietswarm.wire import RobotParams
 from quietswarm.specs import (CostSpec, LeaderPathSpec, SpecError, SwitchPlanSpec, Vector,
                               check_keys, number, vector)
@@ -87,6 +88,7 @@ class Scenario:
     gamma: float
     costs: dict[str, CostSpec]
     groups: tuple[GroupSpec, ...]
+    faults: FaultSpec = NO_FAULTS
 
     def group_of(self, slot: int) -> GroupSpec:
         return next(g for g in self.groups if slot in g.slots)
@@ -102,11 +104,11 @@ class Scenario:
 
 
 TOP_KEYS = {"name", "description", "run", "sensing", "world", "robots", "leader",
-            "steering", "costs", "groups"}
+            "steering", "costs", "groups", "faults"}
 
 
 def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
-    """Read and check a scenario file; ``overrides`` are dt_s, steps, seed, robots (a count)."""
+    """Read and check a scenario file; ``overrides``: dt_s, steps, seed, robots (a count), faults."""
     path = Path(path)
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -122,7 +124,8 @@ def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
 
 def parse_scenario(raw: dict, default_name: str = "scenario", dt_s: float | None = None,
                    steps: int | None = None, seed: int | None = None,
-                   robots: int | None = None) -> Scenario:
+                   robots: int | None = None, faults: dict | None = None) -> Scenario:
+    """`faults` (in the TOML table's form) overrides keys of the file's [faults] table."""
     check_keys(raw, "scenario", {"robots", "leader", "costs", "groups"}, TOP_KEYS - {"robots"})
     run = _run(raw.get("run", {}))
     run = dataclasses.replace(run, **{k: v for k, v in
@@ -141,12 +144,18 @@ def parse_scenario(raw: dict, default_name: str = "scenario", dt_s: float | None
     gamma = number(steering, "gamma", "steering", 0.0, lo_open=True)
     costs = _costs(raw["costs"], dim)
     groups = _groups(raw["groups"], robots_spec.count, costs)
+    table = raw.get("faults", {})
+    if faults:
+        if not isinstance(table, dict):
+            raise SpecError("faults: must be a table")
+        table = {**table, **faults}
+    fault_spec = parse_faults(table, robots_spec.count)
     name = raw.get("name", default_name)
     description = raw.get("description", "")
     if not isinstance(name, str) or not isinstance(description, str):
         raise SpecError("name/description: must be strings")
     return Scenario(name, description, run, sensing, dim, walls, robots_spec, leader_path,
-                    gamma, costs, groups)
+                    gamma, costs, groups, fault_spec)
 
 
 def _run(table: Any) -> RunSpec:

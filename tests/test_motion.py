@@ -412,5 +412,4 @@ def test_many_periods_in_a_crowded_box_stay_safe_and_do_not_creep():
         p = res.positions
     assert res.blocked_by_disk.any()                   # the crowd really is in contact
     d = np.linalg.norm(p[:, None] - p[None], axis=-1) + np.eye(len(p)) * 1e9
-    assert d.min() >= D and d.min() < D + 1e-6
-    assert CONTACT_GAP < 1e-6
+    assert D <= d.min() < D + 1e-6                      # touching, never overlapping

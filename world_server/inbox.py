@@ -16,13 +16,15 @@ from quietswarm.wire import Command, WireError, decode_command
 
 
 class CommandInbox:
-    def __init__(self, dim: int, lease_of, drops: DropCounter):
+    def __init__(self, dim: int, lease_of, drops: DropCounter, faults=None):
         self.dim = dim
         self._lease_of = lease_of          # slot -> current lease or None (SlotTable.lease_of)
         self.drops = drops
+        self.faults = faults               # NetworkFaults or None
         self._cond = threading.Condition()
         self._open_seq = 0                 # the scan sequence whose answers we accept now
         self._pending: dict[int, tuple[Command, float]] = {}   # slot -> (command, arrival time)
+        self._excused: set[int] = set()    # lockstep: slots that cannot answer this period
         self.stale = 0
         self.duplicates = 0
 
@@ -41,6 +43,20 @@ class CommandInbox:
         if lease is None or cmd.lease != lease:
             self.drops.drop("wrong_lease", f"slot {cmd.slot}: command from a process that does not hold it")
             return
+        if self.faults is None:
+            self._accept(cmd, arrival)
+        elif not self.faults.deliver("command", cmd.slot, cmd.seq,
+                                     lambda: self._accept(cmd, time.monotonic())):
+            self.excuse(cmd.slot, cmd.seq)
+
+    def excuse(self, slot: int, seq: int) -> None:
+        """Lockstep: this slot's answer to `seq` was dropped on purpose; do not wait for it."""
+        with self._cond:
+            if seq == self._open_seq:
+                self._excused.add(slot)
+                self._cond.notify_all()
+
+    def _accept(self, cmd: Command, arrival: float) -> None:
         with self._cond:
             if cmd.seq < self._open_seq:
                 self.stale += 1
@@ -59,7 +75,7 @@ class CommandInbox:
         deadline = time.monotonic() + timeout_s
         with self._cond:
             while True:
-                if all(s in self._pending for s in slots()):
+                if all(s in self._pending or s in self._excused for s in slots()):
                     return True
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
@@ -70,6 +86,7 @@ class CommandInbox:
         """Take the answers to the open scan and open `next_seq`; late answers become stale."""
         with self._cond:
             taken, self._pending = self._pending, {}
+            self._excused = set()
             self._open_seq = next_seq
             return taken
 

@@ -24,13 +24,14 @@ Algorithm (no loop over robots; loops are over a bounded number of rounds):
  2. Walls, once: T_i = first time the centre reaches the capsule of radius D/2 + gap
     around any nearby wall (contact.capsule_entry_time). Walls are static and any prefix
     of a safe path is safe, so later disk stops never undo this.
- 3. Disks, in rounds. Candidate pairs start within |c_i| + |c_j| + D + gap (found with a
-    grid, never an (n, n) matrix); no other pair can touch. A pair's offset
-    d(t) = x_j(t) - x_i(t) is piecewise linear: both move until min(T_i, T_j), then only
-    the later one until max(T_i, T_j). On each piece |d|^2 is a convex quadratic, so the
-    pair conflicts on it iff it approaches (d . v < 0) and its minimum there is below
-    (D + gap/2)^2. At the pair's first conflict, t_c = the first time |d| = D + gap (the
-    piece start if it is already inside that); each pusher at t_c gets T = min(T, t_c).
+ 3. Disks, in rounds. Candidate pairs start within L_i + L_j + D + gap, L = path length
+    left after walls (found with a grid, never an (n, n) matrix); no other pair can touch.
+    A pair's offset d(t) = x_j(t) - x_i(t) is piecewise linear: both move until
+    min(T_i, T_j), then only the later one until max(T_i, T_j). On each piece |d|^2 is a
+    convex quadratic, so the pair conflicts on it iff it approaches (d . v < 0) and its
+    minimum there is below (D + gap/2)^2. At the pair's first conflict, t_c = the first
+    time |d| = D + gap (the piece start if it is already inside that); each pusher at t_c
+    gets T = min(T, t_c).
     If only one robot pushes, the other moves away from the contact from then on (convex
     again), so the pair is settled. Stops change other pairs' timelines, so repeat,
     rechecking only pairs with a robot that was in a conflict (no other pair changed).

@@ -1,8 +1,8 @@
 """The world server's sensor model: range limit, occlusion, mutual links, bounded noise.
 
 Pure functions of ground truth (no IO, no clock); randomness only through an explicit
-``np.random.Generator``. Positions are one ``(n, dim)`` float64 array in world coordinates.
-``sensing_reference.py`` holds the plain-loop oracle that the tests compare against.
+``np.random.Generator``. Positions are one ``(n, dim)`` float64 array in world coordinates,
+dim >= 2. ``sensing_reference.py`` holds the plain-loop oracle the tests compare against.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 OCCLUSION_RULES = ("cone", "line_of_sight")
-# Elements per (chunk, K, K) block: 1 MB of float64 scratch, so one chunk stays in cache.
-_BLOCK_ELEMENTS = 1 << 17
+# Elements per (chunk, K, K) block: 0.5 MB of float64 scratch, so a chunk stays in cache.
+_BLOCK_ELEMENTS = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -25,35 +25,30 @@ class SensorModel:
     dmax: float  # sensing range, world units
     range_error: float  # bound on the additive range error, world units
     angle_error_deg: float  # bound on the bearing error, degrees
-    robot_diameter: float  # world units; occluders are disks (balls) of this size
+    robot_diameter: float  # world units; occluders are disks (balls in 3D) of this size
     occlusion: str = "cone"  # "cone" (the paper's rule) or "line_of_sight" (symmetric)
 
     def __post_init__(self) -> None:
         for name in ("dmax", "range_error", "angle_error_deg", "robot_diameter"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-                raise ValueError(f"SensorModel.{name} must be a number, got {value!r}")
-            if not math.isfinite(value):
-                raise ValueError(f"SensorModel.{name} must be finite, got {value!r}")
-        if self.dmax <= 0:
-            raise ValueError(f"SensorModel.dmax must be > 0, got {self.dmax!r}")
-        if not 0 <= self.range_error < self.dmax:
-            raise ValueError(f"SensorModel.range_error must be in [0, dmax), got {self.range_error!r}")
-        if not 0 <= self.angle_error_deg <= 180:
-            raise ValueError(
-                f"SensorModel.angle_error_deg must be in [0, 180], got {self.angle_error_deg!r}"
-            )
-        if self.robot_diameter < 0:
-            raise ValueError(f"SensorModel.robot_diameter must be >= 0, got {self.robot_diameter!r}")
-        if self.occlusion not in OCCLUSION_RULES:
-            raise ValueError(
-                f"SensorModel.occlusion must be one of {OCCLUSION_RULES}, got {self.occlusion!r}"
-            )
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) \
+                    or not math.isfinite(value):
+                raise ValueError(f"SensorModel.{name} must be a finite number, got {value!r}")
+        rules = (
+            ("dmax", self.dmax > 0, "> 0"),
+            ("range_error", 0 <= self.range_error < self.dmax, "in [0, dmax)"),
+            ("angle_error_deg", 0 <= self.angle_error_deg <= 180, "in [0, 180]"),
+            ("robot_diameter", self.robot_diameter >= 0, ">= 0"),
+            ("occlusion", self.occlusion in OCCLUSION_RULES, f"one of {OCCLUSION_RULES}"),
+        )
+        for name, ok, rule in rules:
+            if not ok:
+                raise ValueError(f"SensorModel.{name} must be {rule}, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)
 class SensorFrame:
-    """One tick of sensing, from ground truth."""
+    """One tick of sensing from ground truth (arrays read-only)."""
 
     visible: np.ndarray  # (n, n) bool, directed: visible[i, j] = "i sees j"
     links: np.ndarray  # (n, n) bool, symmetric mutual links, diagonal False
@@ -71,44 +66,37 @@ def _as_positions(positions: np.ndarray) -> np.ndarray:
 
 
 def _close_pairs(x: np.ndarray, radius: float):
-    """All pairs a != b with |X_b - X_a| <= radius, each once (sort-and-sweep on one axis).
+    """Pairs a != b with |X_b - X_a| <= radius, each once, by sort-and-sweep on one axis.
 
-    Robots are sorted along their widest axis; robot p's partners lie in the next W sorted
-    slots, read as a (n, W) sliding window (no gathers, no (n, n) matrix). Returns ia, ib
-    (P,) int64 and dist (P,) float64. dist is sqrt of (X_b - X_a)^2 summed axis by axis in
-    order, as the reference does, so range and nearer-than tests agree bit for bit.
+    Robots are sorted along their widest axis, so robot p's partners lie in the next w
+    sorted slots, read as an (n, w) sliding window: no gathers and no (n, n) matrix.
+    Returns ia, ib (P,) int64 and dist (P,): sqrt of (X_b - X_a)^2 summed axis by axis in
+    order, as the reference does, so range and nearer-than tests agree with it bit for bit.
     """
     n, dim = x.shape
     axis = int(np.argmax(np.ptp(x, axis=0)))
     order = np.argsort(x[:, axis], kind="stable")
-    xs = x[order]  # (n, dim), sorted along `axis`
+    xs = x[order]  # (n, dim), sorted along the widest axis
     key = xs[:, axis]
-    reach = np.searchsorted(key, key + radius * (1 + 1e-9), side="right")
-    w = int((reach - np.arange(n) - 1).max())
+    w = int((np.searchsorted(key, key + radius * (1 + 1e-9), side="right") - np.arange(n)).max()) - 1
     if w <= 0:
-        empty = np.zeros(0, dtype=np.int64)
-        return empty, empty, np.zeros(0)
-    d2 = None
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
+    d2 = np.zeros((n, w))
     for ax in range(dim):
         col = np.concatenate([xs[:, ax], np.full(w, np.nan)])  # nan pads fail every test
         t = sliding_window_view(col[1:], w) - xs[:, ax, None]  # (n, w): X_b - X_a on ax
-        t *= t
-        d2 = t if d2 is None else np.add(d2, t, out=d2)
+        d2 += t * t
     flat = np.flatnonzero(d2 <= radius * radius * (1 + 1e-9))  # loose; exact test below
-    p = flat // w
     dist = np.sqrt(d2.ravel()[flat])
     keep = dist <= radius
-    p, q = p[keep], (p + 1 + flat % w)[keep]
-    return order[p], order[q], dist[keep]
+    p = flat[keep] // w
+    return order[p], order[p + 1 + flat[keep] % w], dist[keep]
 
 
 def _padded(n: int, ia: np.ndarray, ib: np.ndarray, dist: np.ndarray):
-    """Per-viewer neighbour lists, nearest first; viewers permuted widest first so that
-    chunks of similar width are slices.
-
-    Returns viewers (n,) (row v of every output belongs to robot viewers[v]), idx (n, K)
-    int64 (-1 padded), dist (n, K) float64 (inf padded, ascending) and width (n,) entries
-    per row (descending).
+    """Per-viewer neighbour lists, nearest first, viewers permuted widest first so chunks
+    of similar width are slices. Returns viewers (n,) (row v belongs to robot viewers[v]),
+    idx (n, K) int64 (-1 padded), dist (n, K) (inf padded, ascending), width (n,) (desc.).
     """
     rows = np.concatenate([ia, ib])  # both directions of every pair
     cols = np.concatenate([ib, ia])
@@ -120,17 +108,18 @@ def _padded(n: int, ia: np.ndarray, ib: np.ndarray, dist: np.ndarray):
     rank = np.empty(n, dtype=np.int64)
     rank[viewers] = np.arange(n)
     k = int(counts.max()) if rows.size else 0
-    slot = np.arange(rows.size) - np.repeat(np.cumsum(counts) - counts, counts)
-    pidx = np.full((n, k), -1, dtype=np.int64)
-    pdist = np.full((n, k), np.inf)
-    pidx[rank[rows], slot] = cols
-    pdist[rank[rows], slot] = dd
-    near = np.argsort(pdist, axis=1)  # tie order is irrelevant: see _cone_hidden
-    return viewers, np.take_along_axis(pidx, near, 1), np.take_along_axis(pdist, near, 1), counts[viewers]
+    flat = rank[rows] * k + np.arange(rows.size) - np.repeat(np.cumsum(counts) - counts, counts)
+    pidx = np.full(n * k, -1, dtype=np.int64)
+    pdist = np.full(n * k, np.inf)
+    pidx[flat] = cols
+    pdist[flat] = dd
+    # Nearest first; the order among equal distances is irrelevant (see _cone_hidden).
+    near = (np.argsort(pdist.reshape(n, k), axis=1) + (np.arange(n) * k)[:, None]).ravel()
+    return viewers, pidx[near].reshape(n, k), pdist[near].reshape(n, k), counts[viewers]
 
 
 def _chunks(width: np.ndarray):
-    """Row chunks [a, b) (rows sorted widest first) with chunk * k * k near _BLOCK_ELEMENTS,
+    """Row chunks [a, b) (rows sorted widest first), chunk * k * k near _BLOCK_ELEMENTS,
     k = the chunk's widest row: bounded scratch memory and little padding per chunk."""
     a, n = 0, width.size
     while a < n and width[a] > 0:
@@ -140,44 +129,50 @@ def _chunks(width: np.ndarray):
         a = b
 
 
-def _cone_hidden(rel: np.ndarray, dist: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
-    """Cone rule for all viewers. rel (n, K, dim), dist (n, K) ascending -> (n, K) bool.
+def _cone_hidden(rel: list[np.ndarray], dist: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
+    """Cone rule. rel: dim arrays (n, K) of X_j - X_i, dist (n, K) ascending -> (n, K) bool.
 
     k hides j when d_k < d_j and angle(k, j) < h_k + h_j, sin h = r / d. With cosines:
-    u_k . u_j > cos(h_k + h_j) = c_k c_j - s_k s_j, i.e. wj_j . wk_k > 0 for wj = (u, s, c),
-    wk = (u, s, -c): one batched matmul per chunk instead of an arccos per triple.
+    u_k . u_j > cos(h_k + h_j) = c_k c_j - s_k s_j, i.e. wk_k . wj_j > 0 for wk = (u, s, -c),
+    wj = (u, s, c): one batched matmul per chunk instead of an arccos per triple.
     """
     n, kmax = dist.shape
-    pos = dist > 0
-    u = np.divide(rel, dist[..., None], out=np.zeros_like(rel), where=pos[..., None])
-    # d <= r (overlapping disks): half-width clipped to 90 deg; d = 0 (coincident): u = 0 and
-    # s = 1 give wj . wk = s_j > 0, so a coincident robot hides everything farther.
-    s = np.minimum(np.divide(r, dist, out=np.ones_like(dist), where=pos), 1.0)  # pads: 0
+    dim = len(rel)
+    with np.errstate(divide="ignore"):
+        s = np.minimum(r / dist, 1.0)  # (n, K) sin h; d <= r (overlap): 90 deg; pads: 0
     c = np.sqrt(1.0 - s * s)
-    wj = np.concatenate([u, s[..., None], c[..., None]], axis=2)  # (n, K, dim + 2)
-    wk = np.concatenate([u, s[..., None], -c[..., None]], axis=2).transpose(0, 2, 1).copy()
+    # d = 0 (coincident): u = 0 and s = 1 give wk . wj = s_j > 0: it hides all farther.
+    d_u = np.where(dist > 0, dist, 1.0)
+    wj = np.empty((n, dim + 2, kmax))  # (n, dim + 2, K): columns j, as matmul wants
+    wk = np.empty((n, kmax, dim + 2))  # (n, K, dim + 2): rows k
+    for ax, comp in enumerate(rel):
+        np.divide(comp, d_u, out=wj[:, ax])  # pads: garbage / inf = 0
+        wk[..., ax] = wj[:, ax]
+    wj[:, dim], wk[..., dim] = s, s
+    wj[:, dim + 1], wk[..., dim + 1] = c, -c
     # Strictly nearer = a slot before the first slot holding d_j (rows ascend). Without
-    # ties that is k < j, one constant triangle; rows with ties get the exact mask.
+    # ties that is k < j: one constant threshold, +inf where k >= j. Tied rows get the
+    # exact mask (ties are common on lattices, and equal distances never hide).
     slots = np.arange(kmax)
     tie = np.zeros(dist.shape, dtype=bool)
-    tie[:, 1:] = dist[:, 1:] == dist[:, :-1]
-    first = np.maximum.accumulate(np.where(tie, 0, slots), axis=1)  # (n, K)
-    tied_row = (tie & np.isfinite(dist)).any(axis=1)
-    lower = np.tri(kmax, kmax, -1, dtype=bool)  # [j, k]: k < j
+    tie[:, 1:] = (dist[:, 1:] == dist[:, :-1]) & np.isfinite(dist[:, 1:])
+    tied_row = tie.any(axis=1)
+    first = np.maximum.accumulate(np.where(tie, 0, slots), axis=1)  # (n, K) slot of run start
+    threshold = np.where(slots[:, None] < slots[None, :], 0.0, np.inf)  # [k, j]
     hidden = np.zeros((n, kmax), dtype=bool)
     for a, b, k in _chunks(width):
-        hit = np.matmul(wj[a:b, :k], wk[a:b, :, :k]) > 0  # (c, j, k): cones overlap
+        overlap = np.matmul(wk[a:b, :k], wj[a:b, :, :k])  # (c, k, j): > 0 if cones overlap
         if tied_row[a:b].any():
-            hit &= slots[None, None, :k] < first[a:b, :k, None]
+            hit = (overlap > 0) & (slots[None, :k, None] < first[a:b, None, :k])
         else:
-            hit &= lower[:k, :k]
-        hidden[a:b, :k] = hit.any(axis=2)
+            hit = overlap > threshold[:k, :k]
+        hidden[a:b, :k] = hit.any(axis=1)
     return hidden
 
 
 def _los_hidden(rel: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
-    """Line of sight for all viewers: j is hidden when another k lies closer than r to the
-    segment i-j. rel (n, K, dim), pads far from everything -> (n, K) bool."""
+    """Line of sight: j is hidden when another k lies closer than r to the segment i-j.
+    rel (n, K, dim) X_j - X_i, pads far from everything -> (n, K) bool."""
     n, kmax, _ = rel.shape
     sq = np.einsum("nkd,nkd->nk", rel, rel)  # (n, K): |x|^2
     rel_t = rel.transpose(0, 2, 1).copy()  # (n, dim, K)
@@ -185,9 +180,8 @@ def _los_hidden(rel: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
     for a, b, k in _chunks(width):
         p = np.matmul(rel[a:b, :k], rel_t[a:b, :, :k])  # (c, j, k): x_j . x_k
         lj = sq[a:b, :k, None]  # (c, j, 1): |x_j|^2
-        t = np.divide(p, lj, out=np.zeros_like(p), where=lj > 0)
-        np.clip(t, 0.0, 1.0, out=t)  # closest point of the segment: t x_j
-        seg2 = sq[a:b, None, :k] - t * (2.0 * p - t * lj)  # squared distance x_k to segment
+        t = np.clip(np.divide(p, lj, out=np.zeros_like(p), where=lj > 0), 0.0, 1.0)
+        seg2 = sq[a:b, None, :k] - t * (2.0 * p - t * lj)  # |x_k - t x_j|^2, t x_j closest
         blocked = seg2 < r * r
         blocked[:, np.arange(k), np.arange(k)] = False  # j does not block itself
         hidden[a:b, :k] = blocked.any(axis=2)
@@ -195,7 +189,7 @@ def _los_hidden(rel: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
 
 
 def visible(positions: np.ndarray, model: SensorModel) -> np.ndarray:
-    """(n, n) bool, directed: [i, j] = "i sees j" (in range and not occluded)."""
+    """(n, n) bool, directed: [i, j] = "i sees j" (j != i, within dmax, not occluded)."""
     x = _as_positions(positions)
     n, dim = x.shape
     out = np.zeros((n, n), dtype=bool)
@@ -203,22 +197,22 @@ def visible(positions: np.ndarray, model: SensorModel) -> np.ndarray:
         return out
     r = model.robot_diameter / 2
     los = model.occlusion == "line_of_sight"
-    # A line-of-sight blocker can sit up to r beyond j: widen its candidate disk. Cone
-    # occluders are strictly nearer than j, so within dmax like j itself.
+    # Cone occluders are strictly nearer than j, so within dmax as j is; a line-of-sight
+    # blocker may sit up to r beyond j, so its candidates reach further.
     reach = model.dmax + model.robot_diameter * (1 + 1e-9) if los else model.dmax
     viewers, idx, dist, width = _padded(n, *_close_pairs(x, reach))
-    rel = x[idx] - x[viewers, None]  # (n, K, dim): X_j - X_i, as in the reference
-    pad = idx < 0
-    rel[pad] = 0.0
+    rel = [x[:, ax][idx] - x[viewers, ax][:, None] for ax in range(dim)]  # (n, K) per axis
     if r == 0:  # point robots occlude nothing (and rounding must not pretend they do)
         hidden = np.zeros(idx.shape, dtype=bool)
     elif los:
-        rel[pad, 0] = 4.0 * reach + 1.0  # pad slots: far from every segment, block nothing
-        hidden = _los_hidden(rel, width, r)
+        rel3 = np.stack(rel, axis=2)  # (n, K, dim)
+        rel3[idx < 0] = 0.0
+        rel3[idx < 0, 0] = 4.0 * reach + 1.0  # pad slots: far from every segment
+        hidden = _los_hidden(rel3, width, r)
     else:
         hidden = _cone_hidden(rel, dist, width, r)
-    v, slot = np.nonzero((dist <= model.dmax) & ~hidden)  # pads are inf: never in range
-    out[viewers[v], idx[v, slot]] = True
+    seen = np.flatnonzero((dist <= model.dmax) & ~hidden)  # pads are inf: never in range
+    out.ravel()[viewers[seen // idx.shape[1]] * n + idx.ravel()[seen]] = True
     return out
 
 
@@ -245,15 +239,14 @@ def _entries(links: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return flat // links.shape[0], flat % links.shape[0]
 
 
-def _pairs(links: np.ndarray) -> np.ndarray:
-    rows, cols = _entries(links)
-    upper = rows < cols
-    return np.stack([rows[upper], cols[upper]], axis=1).astype(np.int64).reshape(-1, 2)
+def _upper(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    keep = rows < cols  # row-major entries, so the kept pairs come out lexicographic
+    return np.stack([rows[keep], cols[keep]], axis=1).astype(np.int64).reshape(-1, 2)
 
 
 def link_pairs(links: np.ndarray) -> np.ndarray:
     """(m, 2) int64 pairs i < j, lexicographically sorted, of symmetric ``links``."""
-    return _pairs(_check_links(links, True))
+    return _upper(*_entries(_check_links(links, True)))
 
 
 def link_count(links: np.ndarray) -> int:
@@ -262,7 +255,8 @@ def link_count(links: np.ndarray) -> int:
 
 
 def _perturb(rel: np.ndarray, model: SensorModel, rng: np.random.Generator) -> np.ndarray:
-    """Bounded bearing and range noise on every row of rel (E, dim), all at once."""
+    """Bounded bearing and range noise on every row of rel (E, dim) at once. Draws are
+    uniform inside the bounds (never a raw Gaussian), so no reading ever leaves them."""
     e, dim = rel.shape
     dist = np.sqrt(np.einsum("ed,ed->e", rel, rel))  # (E,)
     u = np.divide(rel, dist[:, None], out=np.zeros_like(rel), where=dist[:, None] > 0)
@@ -273,25 +267,25 @@ def _perturb(rel: np.ndarray, model: SensorModel, rng: np.random.Generator) -> n
         u = np.stack([cs * u[:, 0] - sn * u[:, 1], sn * u[:, 0] + cs * u[:, 1]], axis=1)
     else:
         phi = rng.uniform(0.0, bound, e)  # tilt toward a random perpendicular, radians
-        g = rng.standard_normal((e, dim))
+        g = rng.standard_normal((e, dim))  # a direction only: its length is divided out
         perp = g - np.einsum("ed,ed->e", g, u)[:, None] * u
         norm = np.sqrt(np.einsum("ed,ed->e", perp, perp))
-        bad = norm < 1e-12  # g (almost) parallel to u: tilt toward the least-aligned axis
+        bad = norm < 1e-12  # g (almost) parallel to u: use the least-aligned axis instead
         if bad.any():
             axis = np.eye(dim)[np.argmin(np.abs(u[bad]), axis=1)]
             perp[bad] = axis - np.einsum("ed,ed->e", axis, u[bad])[:, None] * u[bad]
             norm[bad] = np.sqrt(np.einsum("ed,ed->e", perp[bad], perp[bad]))
         u = np.cos(phi)[:, None] * u + (np.sin(phi) / norm)[:, None] * perp
-    # A range can't be negative; clipping keeps |error| <= bound since dist >= 0.
+    # A range can't be negative; clipping at 0 keeps |error| <= bound since dist >= 0.
     rng_err = rng.uniform(-model.range_error, model.range_error, e)
     return u * np.maximum(dist + rng_err, 0.0)[:, None]
 
 
 def _scans(x, rows, cols, model, rng) -> list[np.ndarray]:
     n = x.shape[0]
-    meas = _perturb(x[cols] - x[rows], model, rng)  # (E, dim), rows grouped by observer
-    # Shuffle within each scan (order must carry no identity): a random permutation, then
-    # a stable regroup by observer keeps each scan's rows in random order.
+    meas = _perturb(x[cols] - x[rows], model, rng)  # (E, dim), grouped by observer
+    # Unlabeled scans: order must carry no identity. A random permutation, then a stable
+    # regroup by observer, leaves each scan's rows in random order.
     perm = rng.permutation(rows.size)
     perm = perm[np.argsort(rows[perm].astype(np.uint16 if n <= 65535 else np.int64), kind="stable")]
     meas = meas[perm]
@@ -303,9 +297,7 @@ def noisy_scans(
     positions: np.ndarray, links: np.ndarray, model: SensorModel, rng: np.random.Generator
 ) -> list[np.ndarray]:
     """Robot i's unlabeled scan: noisy X_j - X_i for every j with links[i, j], shuffled.
-
-    Returns n arrays of shape (deg_i, dim), float64, in robot i's world-parallel frame.
-    """
+    Returns n arrays (deg_i, dim) float64 in robot i's frame (axes parallel to the world's)."""
     x = _as_positions(positions)
     a = _check_links(links, False)
     if a.shape[0] != x.shape[0]:
@@ -314,27 +306,27 @@ def noisy_scans(
 
 
 def localization_fixes(positions: np.ndarray, fix_error: float, rng: np.random.Generator) -> np.ndarray:
-    """(n, dim) own world positions with noise uniform in the ball of radius fix_error.
-
-    For formation-switch decisions and the leader's path only, never for relative steering.
-    """
+    """(n, dim) own world positions plus noise uniform in the ball of radius fix_error.
+    For formation-switch decisions and the leader's path only, never for relative steering."""
     x = _as_positions(positions)
-    if not (math.isfinite(fix_error) and fix_error >= 0):
-        raise ValueError(f"fix_error must be finite and >= 0, got {fix_error!r}")
+    if isinstance(fix_error, bool) or not (math.isfinite(fix_error) and fix_error >= 0):
+        raise ValueError(f"fix_error must be a finite number >= 0, got {fix_error!r}")
     n, dim = x.shape
-    g = rng.standard_normal((n, dim))
+    g = rng.standard_normal((n, dim))  # uniform direction
     norm = np.sqrt(np.einsum("nd,nd->n", g, g))
     g = np.divide(g, norm[:, None], out=np.zeros_like(g), where=norm[:, None] > 0)
-    radius = fix_error * rng.random(n) ** (1.0 / dim)  # uniform in the ball, not the sphere
+    radius = fix_error * rng.random(n) ** (1.0 / dim)  # uniform in the ball, not the shell
     return x + g * radius[:, None]
 
 
 def sense(positions: np.ndarray, model: SensorModel, rng: np.random.Generator) -> SensorFrame:
-    """Everything the world needs for one tick: links from ground truth, noisy scans."""
+    """One tick: visibility and mutual links from ground truth, then the noisy scans.
+    Arrays are read-only: one frame may feed both the recorder and the publisher."""
     x = _as_positions(positions)
     seen = visible(x, model)
     links = seen & seen.T
     rows, cols = _entries(links)
-    upper = rows < cols
-    pairs = np.stack([rows[upper], cols[upper]], axis=1).astype(np.int64).reshape(-1, 2)
-    return SensorFrame(visible=seen, links=links, pairs=pairs, scans=_scans(x, rows, cols, model, rng))
+    frame = SensorFrame(seen, links, _upper(rows, cols), _scans(x, rows, cols, model, rng))
+    for arr in (frame.visible, frame.links, frame.pairs, *frame.scans):
+        arr.flags.writeable = False
+    return frame

@@ -1,0 +1,94 @@
+"""One bare Zenoh client of the bare-floor benchmark (started by benchmarks.bare_floor / memory).
+
+    python -m benchmarks.bare_client --connect tcp/127.0.0.1:PORT --slot K [--prefix bench]
+
+Opens a client session, declares a publisher on ``{prefix}/slot/K/cmd`` and waits until it
+matches the router's subscriber, subscribes to ``{prefix}/slot/K/scan``, then says hello on
+its command key (seq -1, with its own time.monotonic() stamps: start of main module, imports
+done, session open, ready; CLOCK_MONOTONIC is one clock for every process of the machine).
+Each scan is msgpack-decoded and answered at once, from the Zenoh callback, with a
+command-sized msgpack map echoing the scan's sequence number. Nothing but zenoh and msgpack is
+imported (``--import MODULE`` adds one, e.g. numpy, to measure what it costs). It runs until
+killed; ``--parent-pid`` asks Linux to SIGKILL it when that process dies.
+"""
+
+import time
+
+T_START = time.monotonic()
+
+import argparse  # noqa: E402
+import os  # noqa: E402
+import sys  # noqa: E402
+import threading  # noqa: E402
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    import ctypes
+    import signal
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
+    if os.getppid() != parent_pid:
+        sys.exit(4)
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--connect", required=True)
+    p.add_argument("--slot", type=int, required=True)
+    p.add_argument("--prefix", default="bench")
+    p.add_argument("--import", dest="imports", action="append", default=[])
+    p.add_argument("--parent-pid", type=int)
+    p.add_argument("--match-timeout", type=float, default=120.0)
+    a = p.parse_args()
+    if a.parent_pid is not None:
+        _die_with_parent(a.parent_pid)
+    for module in a.imports:
+        __import__(module)
+
+    import json
+
+    import msgpack
+    import zenoh
+    t_imported = time.monotonic()
+
+    config = zenoh.Config()
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("mode", '"client"')
+    config.insert_json5("connect/endpoints", json.dumps([a.connect]))
+    delay = 0.05
+    while True:     # the router is up before we start, but retry like a robot would
+        try:
+            session = zenoh.open(config)
+            break
+        except zenoh.ZError as exc:
+            if time.monotonic() - T_START > a.match_timeout:
+                print(f"bare_client {a.slot}: cannot open a session: {exc}", file=sys.stderr, flush=True)
+                return 4
+            time.sleep(delay)
+            delay = min(2 * delay, 1.0)
+    t_open = time.monotonic()
+
+    slot = a.slot
+    held = []
+    publisher = session.declare_publisher(f"{a.prefix}/slot/{slot}/cmd")
+    held.append(publisher)
+    matched = threading.Event()
+    held.append(publisher.declare_matching_listener(lambda st: matched.set() if st.matching else None))
+    if not publisher.matching_status.matching:
+        matched.wait(a.match_timeout)
+    pack, unpack, put = msgpack.packb, msgpack.unpackb, publisher.put
+
+    def on_scan(sample) -> None:
+        scan = unpack(sample.payload.to_bytes())
+        put(pack({"v": 1, "type": "cmd", "slot": slot, "lease": 123456789, "seq": scan["seq"],
+                  "step": [0.125, -0.25], "compute_s": 1e-5}))
+
+    held.append(session.declare_subscriber(f"{a.prefix}/slot/{slot}/scan", on_scan))
+    t_ready = time.monotonic()
+    put(pack({"slot": slot, "seq": -1, "t_start": T_START, "t_imported": t_imported,
+              "t_open": t_open, "t_ready": t_ready, "pid": os.getpid()}))
+    while True:
+        time.sleep(3600)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

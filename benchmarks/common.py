@@ -1,0 +1,273 @@
+"""Shared pieces of the benchmarks: timing, percentiles, tables, /proc readers, child processes.
+
+Child processes: every benchmark starts its children through ``ProcessGroup``: one process
+group of their own (a ``sleep`` holds the group open, so children that die early never leave
+later ``setpgid`` calls without a group), all killed at once with ``killpg(SIGKILL)`` on the
+way out, on error, on Ctrl-C and on SIGTERM (``exit_on_sigterm``). Children are started with
+fork+exec (``subprocess.Popen``), so no Zenoh session is ever copied into a child.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTHON = sys.executable
+_CLK_TCK = os.sysconf("SC_CLK_TCK")
+_PAGE = os.sysconf("SC_PAGE_SIZE")
+
+
+# ---------------------------------------------------------------- statistics and timing
+
+def percentiles(values: Iterable[float], qs: Sequence[float] = (50, 90, 99)) -> list[float]:
+    """Percentiles (linear interpolation) of the finite values; nan for each if there are none."""
+    xs = sorted(v for v in values if v is not None and math.isfinite(v))
+    if not xs:
+        return [math.nan] * len(qs)
+    out = []
+    for q in qs:
+        pos = (len(xs) - 1) * q / 100.0
+        lo = math.floor(pos)
+        hi = min(lo + 1, len(xs) - 1)
+        out.append(xs[lo] + (xs[hi] - xs[lo]) * (pos - lo))
+    return out
+
+
+def median(values: Iterable[float]) -> float:
+    xs = [v for v in values if math.isfinite(v)]
+    return statistics.median(xs) if xs else math.nan
+
+
+def time_calls(fn: Callable[[], object], *, warmup: int = 2, min_reps: int = 5,
+               max_reps: int = 100, budget_s: float = 1.0) -> list[float]:
+    """Durations (seconds, time.perf_counter) of repeated calls of fn after `warmup` calls.
+
+    Repeats at least min_reps and at most max_reps times, and stops early once budget_s of
+    timed calls has been spent (never before min_reps)."""
+    for _ in range(warmup):
+        fn()
+    times: list[float] = []
+    spent = 0.0
+    while len(times) < max_reps and (len(times) < min_reps or spent < budget_s):
+        t = time.perf_counter()
+        fn()
+        dt = time.perf_counter() - t
+        times.append(dt)
+        spent += dt
+    return times
+
+
+# ---------------------------------------------------------------- tables
+
+Column = tuple[str, str, str]   # (row key, header, format spec such as ".2f" or "d" or "")
+
+
+def _cell(value, spec: str) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float) and math.isnan(value):
+        return "-"
+    if spec and isinstance(value, (int, float)) and not isinstance(value, bool):
+        try:
+            return format(value, spec)
+        except ValueError:
+            return str(value)
+    return str(value)
+
+
+def format_table(rows: Sequence[dict], columns: Sequence[Column], markdown: bool = False) -> str:
+    """A fixed-width text table (or a Markdown table) of the given columns of rows."""
+    head = [h for _, h, _ in columns]
+    body = [[_cell(r.get(k), spec) for k, _, spec in columns] for r in rows]
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "|".join(" ---: " for _ in head) + "|"]
+        lines += ["| " + " | ".join(cells) + " |" for cells in body]
+        return "\n".join(lines)
+    widths = [max(len(h), *(len(c[i]) for c in body)) if body else len(h) for i, h in enumerate(head)]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths)),
+             "  ".join("-" * w for w in widths)]
+    lines += ["  ".join(c.rjust(w) for c, w in zip(cells, widths)) for cells in body]
+    return "\n".join(lines)
+
+
+def print_table(title: str, rows: Sequence[dict], columns: Sequence[Column],
+                markdown: bool = False, notes: Sequence[str] = ()) -> None:
+    print(f"\n### {title}\n" if markdown else f"\n{title}")
+    print(format_table(rows, columns, markdown))
+    for note in notes:
+        print(f"\n{note}" if markdown else f"  {note}")
+    sys.stdout.flush()
+
+
+def log(message: str) -> None:
+    """Progress on stderr (tables go to stdout)."""
+    print(f"[bench {time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
+
+
+# ---------------------------------------------------------------- /proc readers
+
+def smaps_rollup(pid: int) -> dict[str, int]:
+    """/proc/PID/smaps_rollup as {field: kB}."""
+    out: dict[str, int] = {}
+    with open(f"/proc/{pid}/smaps_rollup") as f:
+        for line in f:
+            parts = line.split()
+            if len(parts) >= 3 and parts[0].endswith(":") and parts[-1] == "kB":
+                out[parts[0][:-1]] = int(parts[1])
+    return out
+
+
+def memory_mb(pid: int) -> dict[str, float]:
+    """USS (Private_Clean + Private_Dirty), PSS and RSS of a process, MB (10^6 bytes)."""
+    s = smaps_rollup(pid)
+    kb = 1024 / 1e6
+    return {"uss_mb": (s.get("Private_Clean", 0) + s.get("Private_Dirty", 0)) * kb,
+            "pss_mb": s.get("Pss", 0) * kb, "rss_mb": s.get("Rss", 0) * kb}
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (its threads included), seconds."""
+    with open(f"/proc/{pid}/stat") as f:
+        stat = f.read()
+    fields = stat[stat.rindex(")") + 2:].split()   # after "pid (comm) "
+    return (int(fields[11]) + int(fields[12])) / _CLK_TCK   # utime, stime
+
+
+def thread_count(pid: int) -> int:
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("Threads:"):
+                return int(line.split()[1])
+    return 0
+
+
+def self_cpu_seconds() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
+# ---------------------------------------------------------------- network
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def zenoh_config(mode: str, *, listen: Sequence[str] = (), connect: Sequence[str] = ()):
+    """A Zenoh config as quietswarm.zenoh_config builds it: multicast scouting off (a star)."""
+    import json
+
+    import zenoh
+    config = zenoh.Config()
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("mode", json.dumps(mode))
+    if listen:
+        config.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if connect:
+        config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    return config
+
+
+# ---------------------------------------------------------------- child processes
+
+class ProcessGroup:
+    """Children in one process group of their own, killed together (SIGKILL) on close().
+
+    Use as a context manager. stdout goes to /dev/null, stderr of every child to one log file
+    (``log_path``), so hundreds of children cannot block on a full pipe."""
+
+    def __init__(self, name: str = "bench"):
+        self.procs: list[subprocess.Popen] = []
+        self._log = tempfile.NamedTemporaryFile(prefix=f"{name}-", suffix=".log", delete=False)
+        self.log_path = Path(self._log.name)
+        # The group leader: a sleep that lives until killpg, so the group always exists.
+        self._leader = subprocess.Popen(["sleep", "infinity"], stdin=subprocess.DEVNULL,
+                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                        process_group=0)
+        self.pgid = self._leader.pid
+        self._closed = False
+
+    def spawn(self, argv: Sequence[str], env: dict[str, str] | None = None) -> subprocess.Popen:
+        if self._closed:
+            raise RuntimeError("process group already closed")
+        proc = subprocess.Popen(list(argv), cwd=ROOT, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=self._log,
+                                env={**os.environ, **(env or {})}, process_group=self.pgid)
+        self.procs.append(proc)
+        return proc
+
+    def alive(self) -> list[subprocess.Popen]:
+        return [p for p in self.procs if p.poll() is None]
+
+    def kill(self, timeout_s: float = 20.0) -> float:
+        """SIGKILL every child of the group and reap them; returns the seconds it took."""
+        t = time.monotonic()
+        try:
+            os.killpg(self.pgid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        deadline = time.monotonic() + timeout_s
+        for proc in [self._leader, *self.procs]:
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        return time.monotonic() - t
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self.kill()
+        self._closed = True
+        self._log.close()
+
+    def log_tail(self, lines: int = 20) -> str:
+        self._log.flush()
+        try:
+            text = self.log_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join(text[-lines:])
+
+    def __enter__(self) -> "ProcessGroup":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def exit_on_sigterm() -> None:
+    """Turn SIGTERM into SystemExit, so `finally` blocks (killpg of children) run."""
+    def handler(signum, _frame):
+        raise SystemExit(128 + signum)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float, poll_s: float = 0.01) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if predicate():
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(poll_s)
+
+
+def sleep_until(t_monotonic: float) -> None:
+    """Sleep until an absolute time.monotonic() deadline (no-op if it has passed)."""
+    while True:
+        left = t_monotonic - time.monotonic()
+        if left <= 0:
+            return
+        time.sleep(left)

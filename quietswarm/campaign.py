@@ -1,0 +1,143 @@
+"""`swarm faults`: many short seeded runs with random mixes of faults, judged by the checker.
+
+Run i uses seed S + i: the same seed draws the same fault mix and, through the world's seeded
+dice, the same per-message faults, so a failing run is replayed by the command it prints. Each
+run is a real `swarm run` (world + robot processes over Zenoh), and its record is read back and
+checked by `quietswarm.invariants`, the same checker the tests and `swarm check` use.
+"""
+
+from __future__ import annotations
+
+import random
+import shlex
+import subprocess
+import sys
+import tempfile
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from quietswarm.invariants import check_record
+from quietswarm.record import RecordError, read_record
+from quietswarm.scenario import load_scenario
+
+INVARIANTS = ("connectivity", "links", "step_bound", "overlap", "wall", "contiguity")
+
+
+def random_fault_flags(seed: int, n_robots: int, steps: int, dt_s: float) -> list[str]:
+    """A random mix of faults for one run, as `swarm run` flags (seeded, so replayable)."""
+    rng = random.Random(seed)
+    flags: list[str] = []
+    pick = lambda: rng.random() < 0.5
+    if pick():
+        flags += ["--drop-scan", f"{rng.uniform(0, 0.3):.3f}"]
+    if pick():
+        flags += ["--drop-command", f"{rng.uniform(0, 0.3):.3f}"]
+    for name in ("--delay-scan", "--delay-command"):
+        if pick():   # up to two periods: past one period a command is stale
+            flags += [name, f"{rng.uniform(0.05, 0.5):.3f}:0:{rng.uniform(0.2, 2.0) * dt_s:.4f}"]
+    if pick():
+        flags += ["--duplicate", f"{rng.uniform(0, 0.2):.3f}"]
+    if pick():
+        flags += ["--reorder", f"{rng.uniform(0, 0.1):.3f}"]
+    if pick():
+        flags += ["--late", f"{rng.randint(1, max(1, n_robots // 3))}@{rng.randint(3, steps // 2)}"]
+    if pick():
+        crash_step = rng.randint(3, steps - 5)
+        flags += ["--crash", f"{rng.randrange(n_robots)}@{crash_step}"]
+        if pick():
+            flags += ["--restart", str(rng.randint(crash_step + 1, steps - 2))]
+    if pick():
+        start = rng.randint(3, steps - 5)
+        flags += ["--pause", f"{rng.randrange(n_robots)}@{start}-{min(steps - 1, start + rng.randint(2, 20))}"]
+    if rng.random() < 0.1:
+        flags += ["--kill-world", str(rng.randint(5, steps - 3))]
+    return flags
+
+
+@dataclass
+class RunResult:
+    seed: int
+    flags: list[str]
+    exit_code: int
+    steps: int = 0
+    faults: Counter = field(default_factory=Counter)
+    stale: int = 0
+    violations: Counter = field(default_factory=Counter)
+    problem: str = ""          # why the run could not be judged, if so
+
+    @property
+    def failed(self) -> bool:
+        return bool(self.violations) or bool(self.problem)
+
+
+def run_one(scenario: Path, seed: int, steps: int, dt_s: float, record: Path,
+            timeout_s: float) -> RunResult:
+    n = load_scenario(scenario).robots.count
+    flags = random_fault_flags(seed, n, steps, dt_s)
+    cmd = [sys.executable, "-m", "quietswarm.cli", "run", str(scenario), "--seed", str(seed),
+           "--steps", str(steps), "--dt", str(dt_s), "--record", str(record), "--quiet", *flags]
+    try:
+        done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              stdin=subprocess.DEVNULL, timeout=timeout_s)
+        code, err = done.returncode, done.stderr.decode("utf-8", "replace")
+    except subprocess.TimeoutExpired:
+        return RunResult(seed, flags, -1, problem=f"timed out after {timeout_s:g} s")
+    result = RunResult(seed, flags, code)
+    killed = "--kill-world" in flags
+    try:
+        rec = read_record(record)
+    except RecordError as exc:
+        result.problem = f"unreadable record: {exc}"
+        return result
+    result.steps = len(rec.steps) - 1
+    result.faults = Counter(e["kind"] for e in rec.events.get("fault", []))
+    result.stale = (rec.summary or {}).get("commands_stale", 0)
+    report = check_record(rec, require_all_joined=False)
+    result.violations = Counter({k: v for k, v in report.counts.items() if k in INVARIANTS})
+    if killed:
+        kill_step = int(flags[flags.index("--kill-world") + 1])
+        if rec.summary is not None or result.steps != min(kill_step, steps):
+            result.problem = f"killed world: record ends at step {result.steps}, expected {kill_step} and no summary"
+    elif code != 0 or rec.summary is None:
+        result.problem = f"exit status {code}: {err.strip().splitlines()[-1] if err.strip() else ''}"
+    return result
+
+
+def replay_command(scenario: Path, r: RunResult, steps: int, dt_s: float) -> str:
+    return shlex.join(["swarm", "run", str(scenario), "--seed", str(r.seed), "--steps", str(steps),
+                       "--dt", str(dt_s), *r.flags])
+
+
+def run_campaign(scenario: Path, runs: int, seed: int, steps: int, dt_s: float,
+                 out_dir: Path | None = None, timeout_s: float = 120.0, echo=print) -> list[RunResult]:
+    results: list[RunResult] = []
+    with tempfile.TemporaryDirectory(prefix="swarm-faults-") as tmp:
+        folder = Path(out_dir or tmp)
+        folder.mkdir(parents=True, exist_ok=True)
+        for i in range(runs):
+            r = run_one(scenario, seed + i, steps, dt_s, folder / f"run-{seed + i}.qsrec", timeout_s)
+            results.append(r)
+            status = "FAIL" if r.failed else "ok"
+            echo(f"run {i + 1:4d}/{runs}  seed {r.seed:6d}  steps {r.steps:4d}  faults {sum(r.faults.values()):5d}  "
+                 f"stale {r.stale:4d}  violations {sum(r.violations.values()):3d}  {status}")
+            if r.failed:
+                echo(f"    {r.problem or dict(r.violations)}\n    replay: {replay_command(scenario, r, steps, dt_s)}")
+    return results
+
+
+def format_table(results: list[RunResult]) -> str:
+    faults, violations = Counter(), Counter()
+    for r in results:
+        faults.update(r.faults)
+        violations.update(r.violations)
+    failed = [r for r in results if r.failed]
+    lines = [f"{len(results)} runs, {sum(r.steps for r in results)} steps, "
+             f"{sum(r.stale for r in results)} commands refused as stale, {len(failed)} failed runs",
+             "", "| fault | injected |", "| --- | ---: |"]
+    lines += [f"| {k} | {v} |" for k, v in sorted(faults.items())]
+    lines += ["", "| invariant | violations |", "| --- | ---: |"]
+    lines += [f"| {k} | {violations.get(k, 0)} |" for k in INVARIANTS]
+    if failed:
+        lines += ["", "failing seeds: " + ", ".join(str(r.seed) for r in failed)]
+    return "\n".join(lines)

@@ -1,0 +1,331 @@
+"""The world's small parts without Zenoh: the slot table, the command inbox, the period clock
+(on a fake clock: no real sleeps except in the few threading tests, which wait on deadlines)."""
+
+from __future__ import annotations
+
+import io
+import math
+import random
+import threading
+import time
+
+import msgpack
+import pytest
+
+from quietswarm.drops import DropCounter
+from quietswarm.wire import Command, encode_command
+from world_server.clock import PeriodClock
+from world_server.inbox import CommandInbox
+from world_server.slots import SlotTable
+
+# ---------------------------------------------------------------- SlotTable
+
+
+def test_lowest_free_slot_first():
+    table = SlotTable(3)
+    got = [table.assign(f"z{i}", 100 + i, "h") for i in range(3)]
+    assert [slot for slot, _, _ in got] == [0, 1, 2]
+    assert all(is_new for _, _, is_new in got)
+    assert table.held() == [0, 1, 2]
+    assert table.tenants()[1].zid == "z1" and table.tenants()[1].pid == 101
+
+
+def test_rejoin_is_idempotent():
+    table = SlotTable(2)
+    slot, tenant, is_new = table.assign("z0", 100, "h")
+    again = table.assign("z0", 100, "h")
+    assert again == (slot, tenant, False)
+    assert table.lease_of(slot) == tenant.lease
+    assert table.held() == [0]
+
+
+def test_full_table_returns_none():
+    table = SlotTable(2)
+    table.assign("a", 1, "h")
+    table.assign("b", 2, "h")
+    assert table.assign("c", 3, "h") is None
+    assert table.assign("a", 1, "h")[0] == 0           # a holder may still re-join
+
+
+def test_release_frees_the_slot_and_the_next_tenant_gets_a_new_lease():
+    table = SlotTable(3)
+    for i in range(3):
+        table.assign(f"z{i}", i, "h")
+    old = table.lease_of(1)
+    slot, tenant = table.release("z1")
+    assert slot == 1 and tenant.zid == "z1" and tenant.lease == old
+    assert table.lease_of(1) is None and table.held() == [0, 2]
+    assert table.release("z1") is None                  # released once only
+    new_slot, new_tenant, is_new = table.assign("z9", 9, "h")
+    assert (new_slot, is_new) == (1, True)
+    assert new_tenant.lease != old
+    assert table.lease_of(1) == new_tenant.lease
+
+
+def test_lease_of_unknown_slots():
+    table = SlotTable(2)
+    assert table.lease_of(0) is None
+    assert table.lease_of(-1) is None and table.lease_of(2) is None
+    assert table.release("nobody") is None
+
+
+def test_concurrent_joins_get_distinct_slots():
+    table = SlotTable(20)
+    results, barrier = [], threading.Barrier(50)
+
+    def join(i):
+        barrier.wait()
+        results.append(table.assign(f"z{i}", i, "h"))
+
+    threads = [threading.Thread(target=join, args=(i,)) for i in range(50)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    granted = [r for r in results if r is not None]
+    assert len(results) == 50 and len(granted) == 20
+    assert sorted(slot for slot, _, _ in granted) == list(range(20))
+
+
+def test_wait_full_returns_when_the_last_slot_is_taken():
+    table = SlotTable(2)
+    table.assign("a", 1, "h")
+    timer = threading.Timer(0.05, table.assign, args=("b", 2, "h"))
+    timer.start()
+    t0 = time.monotonic()
+    assert table.wait_full(5.0) is True
+    assert time.monotonic() - t0 < 4.0
+    timer.join()
+
+
+def test_wait_full_times_out():
+    table = SlotTable(2)
+    table.assign("a", 1, "h")
+    t0 = time.monotonic()
+    assert table.wait_full(0.1) is False
+    assert 0.09 <= time.monotonic() - t0 < 2.0
+
+
+# ---------------------------------------------------------------- CommandInbox
+
+
+@pytest.fixture
+def parts():
+    table = SlotTable(3)
+    for i in range(3):
+        table.assign(f"z{i}", 100 + i, "h")
+    drops = DropCounter("test", stream=io.StringIO())
+    return table, drops, CommandInbox(2, table.lease_of, drops)
+
+
+def cmd(table: SlotTable, slot: int, seq: int, step=(0.5, -0.5), lease: int | None = None) -> bytes:
+    lease = table.lease_of(slot) if lease is None else lease
+    return encode_command(Command(slot=slot, lease=lease, seq=seq, step=step))
+
+
+def test_fresh_command_is_taken(parts):
+    table, drops, inbox = parts
+    inbox.offer(0, cmd(table, 0, 0))
+    taken = inbox.close_period(next_seq=1)
+    assert list(taken) == [0]
+    command, arrival = taken[0]
+    assert command.step == (0.5, -0.5) and command.seq == 0
+    assert arrival <= time.monotonic()
+    assert inbox.close_period(next_seq=2) == {}        # taken once
+    assert drops.counts() == {} and inbox.stale == 0
+
+
+def test_command_for_an_older_scan_is_stale(parts):
+    table, drops, inbox = parts
+    inbox.close_period(next_seq=1)
+    inbox.offer(0, cmd(table, 0, 0))
+    assert inbox.stale == 1
+    assert inbox.close_period(next_seq=2) == {}
+    assert drops.counts() == {}
+
+
+def test_command_answering_the_scan_that_just_closed_is_stale(parts):
+    table, _, inbox = parts
+    inbox.offer(1, cmd(table, 1, 0))
+    assert list(inbox.close_period(next_seq=1)) == [1]
+    inbox.offer(2, cmd(table, 2, 0))                    # arrived a moment too late
+    assert inbox.stale == 1 and inbox.close_period(next_seq=2) == {}
+
+
+def test_future_seq_is_dropped(parts):
+    table, drops, inbox = parts
+    inbox.offer(0, cmd(table, 0, 5))
+    assert drops["future_seq"] == 1
+    assert inbox.close_period(next_seq=1) == {}
+
+
+def test_wrong_slot_on_key(parts):
+    table, drops, inbox = parts
+    inbox.offer(1, cmd(table, 0, 0))                    # slot 0's command on slot 1's key
+    inbox.offer(None, cmd(table, 0, 0))                 # not a command key at all
+    assert drops["wrong_slot"] == 2
+    assert inbox.close_period(next_seq=1) == {}
+
+
+def test_wrong_lease(parts):
+    table, drops, inbox = parts
+    inbox.offer(0, cmd(table, 0, 0, lease=table.lease_of(0) ^ 1))
+    inbox.offer(1, cmd(table, 1, 0, lease=table.lease_of(2)))   # another tenant's lease
+    assert drops["wrong_lease"] == 2
+    assert inbox.close_period(next_seq=1) == {}
+
+
+def test_old_tenant_cannot_steer_the_new_one(parts):
+    table, drops, inbox = parts
+    old = cmd(table, 1, 0)
+    table.release("z1")
+    inbox.offer(1, old)                                  # vacant slot
+    table.assign("z7", 7, "h")
+    inbox.offer(1, old)                                  # new tenant, new lease
+    assert drops["wrong_lease"] == 2
+    inbox.offer(1, cmd(table, 1, 0, step=(0.0, 1.0)))
+    assert inbox.close_period(next_seq=1)[1][0].step == (0.0, 1.0)
+
+
+def test_duplicate_is_counted_and_the_first_kept(parts):
+    table, _, inbox = parts
+    inbox.offer(0, cmd(table, 0, 0, step=(1.0, 0.0)))
+    inbox.offer(0, cmd(table, 0, 0, step=(0.0, 1.0)))
+    assert inbox.duplicates == 1
+    assert inbox.close_period(next_seq=1)[0][0].step == (1.0, 0.0)
+
+
+@pytest.mark.parametrize("payload,kind", [
+    (b"\xc1garbage", "undecodable"),
+    (msgpack.packb([1, 2]), "undecodable"),
+    (msgpack.packb({"v": 9, "type": "cmd"}), "version"),
+    (msgpack.packb({"v": 1, "type": "scan"}), "type"),
+    (msgpack.packb({"v": 1, "type": "cmd", "slot": 0}), "field"),
+    (encode_command(Command(0, 1, 0, (1.0, 2.0, 3.0))), "field"),          # 3-D step, 2-D world
+    (encode_command(Command(0, 1, 0, (math.nan, 0.0))), "non_finite"),
+])
+def test_garbage_is_counted_by_kind(parts, payload, kind):
+    _, drops, inbox = parts
+    inbox.offer(0, payload)
+    inbox.offer(0, payload)
+    assert drops.counts() == {kind: 2}
+    assert inbox.close_period(next_seq=1) == {}
+
+
+def test_drops_are_logged_once_per_interval():
+    stream = io.StringIO()
+    drops = DropCounter("w", interval_s=60.0, stream=stream)
+    for _ in range(100):
+        drops.drop("undecodable", "x")
+    assert drops["undecodable"] == 100
+    assert stream.getvalue().count("\n") == 1
+
+
+def test_wait_for_returns_when_every_slot_answered(parts):
+    table, _, inbox = parts
+
+    def answer():
+        for s in range(3):
+            time.sleep(0.02)
+            inbox.offer(s, cmd(table, s, 0))
+
+    thread = threading.Thread(target=answer)
+    t0 = time.monotonic()
+    thread.start()
+    assert inbox.wait_for(table.held, timeout_s=5.0) is True
+    assert time.monotonic() - t0 < 4.0
+    thread.join()
+    assert sorted(inbox.close_period(next_seq=1)) == [0, 1, 2]
+
+
+def test_wait_for_times_out_when_one_is_missing(parts):
+    table, _, inbox = parts
+    inbox.offer(0, cmd(table, 0, 0))
+    inbox.offer(1, cmd(table, 1, 0))
+    t0 = time.monotonic()
+    assert inbox.wait_for(table.held, timeout_s=0.15) is False
+    assert 0.14 <= time.monotonic() - t0 < 2.0
+
+
+def test_wait_for_notices_a_slot_that_vacates(parts):
+    table, _, inbox = parts
+    inbox.offer(0, cmd(table, 0, 0))
+    inbox.offer(1, cmd(table, 1, 0))
+    timer = threading.Timer(0.05, table.release, args=("z2",))
+    timer.start()
+    t0 = time.monotonic()
+    assert inbox.wait_for(table.held, timeout_s=5.0) is True
+    assert time.monotonic() - t0 < 4.0
+    timer.join()
+
+
+# ---------------------------------------------------------------- PeriodClock on a fake clock
+
+
+class FakeTime:
+    def __init__(self, t: float = 12_345.678):
+        self.t = t
+        self.sleeps: list[float] = []
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep(self, s: float) -> None:
+        assert s > 0
+        self.sleeps.append(s)
+        self.t += s
+
+
+def test_no_drift_over_1000_ticks():
+    fake, rng = FakeTime(), random.Random(7)
+    clock = PeriodClock(0.1, fake.now, fake.sleep)
+    t0 = clock.t0
+    for k in range(1, 1001):
+        fake.t += rng.uniform(0.0, 0.09)                # the period's work, always in time
+        assert clock.wait_for_tick(k) == 0.0
+        assert fake.t >= t0 + k * 0.1 - 1e-12
+        assert abs(fake.t - (t0 + k * 0.1)) < 1e-9, f"drifted at tick {k}"
+    assert clock.overruns == 0
+    assert clock.elapsed() == pytest.approx(100.0, abs=1e-9)
+
+
+def test_overruns_are_counted_and_deadlines_stay():
+    fake = FakeTime(0.0)
+    clock = PeriodClock(0.1, fake.now, fake.sleep)
+    for k in range(1, 5):
+        clock.wait_for_tick(k)
+    assert fake.t == pytest.approx(0.4)
+    fake.t += 0.25                                      # period 5's work takes 2.5 periods
+    fake.sleeps.clear()
+    assert clock.wait_for_tick(5) == pytest.approx(0.15)
+    assert clock.wait_for_tick(6) == pytest.approx(0.05)
+    assert fake.sleeps == [] and clock.overruns == 2     # no sleep while late
+    assert clock.deadline(7) == pytest.approx(0.7)      # the schedule did not slip
+    assert clock.wait_for_tick(7) == 0.0
+    assert fake.t == pytest.approx(0.7)
+    for k in range(8, 20):
+        clock.wait_for_tick(k)
+        assert fake.t == pytest.approx(k * 0.1)
+    assert clock.overruns == 2
+
+
+def test_exactly_on_the_deadline_is_not_an_overrun():
+    fake = FakeTime(0.0)
+    clock = PeriodClock(0.5, fake.now, fake.sleep)
+    fake.t = 0.5
+    assert clock.wait_for_tick(1) == 0.0
+    assert clock.overruns == 0 and fake.sleeps == []
+
+
+def test_clock_refuses_a_bad_period():
+    for dt in (0.0, -1.0):
+        with pytest.raises(ValueError):
+            PeriodClock(dt)
+
+
+@pytest.mark.xfail(reason="BUG: PeriodClock checks only `dt_s <= 0`, so a NaN or infinite period "
+                          "is accepted (NaN deadlines then reach time.sleep)", strict=True)
+@pytest.mark.parametrize("dt", [math.nan, math.inf])
+def test_clock_refuses_a_non_finite_period(dt):
+    with pytest.raises(ValueError):
+        PeriodClock(dt)
