@@ -38,6 +38,7 @@ def main() -> int:
     p.add_argument("--import", dest="imports", action="append", default=[])
     p.add_argument("--parent-pid", type=int)
     p.add_argument("--match-timeout", type=float, default=120.0)
+    p.add_argument("--express", action="store_true", help="express publisher (no batching)")
     a = p.parse_args()
     if a.parent_pid is not None:
         _die_with_parent(a.parent_pid)
@@ -69,7 +70,8 @@ def main() -> int:
 
     slot = a.slot
     held = []
-    publisher = session.declare_publisher(f"{a.prefix}/slot/{slot}/cmd")
+    publisher = session.declare_publisher(f"{a.prefix}/slot/{slot}/cmd",
+                                          **({"express": True} if a.express else {}))
     held.append(publisher)
     matched = threading.Event()
     held.append(publisher.declare_matching_listener(lambda st: matched.set() if st.matching else None))

@@ -136,7 +136,25 @@ def memory_mb(pid: int) -> dict[str, float]:
 
 
 def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process so far (its threads included), seconds."""
+    """CPU time of a process so far, all its threads, seconds (nanosecond resolution).
+
+    Sums the run time in /proc/PID/task/*/schedstat (the clock-tick counters of /proc/PID/stat
+    are too coarse to sum over hundreds of processes); falls back to /proc/PID/stat. Threads
+    that have already exited are not counted (Zenoh's threads live as long as the session)."""
+    total, found = 0, False
+    try:
+        tasks = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        tasks = []
+    for tid in tasks:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/schedstat") as f:
+                total += int(f.read().split()[0])
+                found = True
+        except (OSError, ValueError, IndexError):
+            pass
+    if found:
+        return total / 1e9
     with open(f"/proc/{pid}/stat") as f:
         stat = f.read()
     fields = stat[stat.rindex(")") + 2:].split()   # after "pid (comm) "
@@ -152,8 +170,8 @@ def thread_count(pid: int) -> int:
 
 
 def self_cpu_seconds() -> float:
-    t = os.times()
-    return t.user + t.system
+    """CPU time of this process so far, all threads (Zenoh's included), seconds."""
+    return time.process_time()
 
 
 # ---------------------------------------------------------------- network
@@ -187,7 +205,8 @@ class ProcessGroup:
     Use as a context manager. stdout goes to /dev/null, stderr of every child to one log file
     (``log_path``), so hundreds of children cannot block on a full pipe."""
 
-    def __init__(self, name: str = "bench"):
+    def __init__(self, name: str = "bench", keep_log: bool = False):
+        self.keep_log = keep_log     # else the children's stderr log is deleted on close()
         self.procs: list[subprocess.Popen] = []
         self._log = tempfile.NamedTemporaryFile(prefix=f"{name}-", suffix=".log", delete=False)
         self.log_path = Path(self._log.name)
@@ -231,6 +250,11 @@ class ProcessGroup:
         self.kill()
         self._closed = True
         self._log.close()
+        if not self.keep_log:
+            try:
+                self.log_path.unlink()
+            except OSError:
+                pass
 
     def log_tail(self, lines: int = 20) -> str:
         self._log.flush()

@@ -18,6 +18,9 @@ never shift the world's sensing noise stream.
 Columns (per seed):
   reached    leader_reached_step (first step the leader is within tolerance of its last
              waypoint), '-' if never
+  done       first step after which the leader's own brain considers its path complete (its
+             noisy fix within tolerance of the last waypoint); it then stays put
+  end_err    true distance from the leader to its last waypoint at the end of the run
   margin     1 - reached / steps: the fraction of the run left after the leader arrived
   links_min  fewest mutual links over the run (Fig. 4; >= n - 1 is needed to be connected)
   conn       connected at every step (quietswarm.graph.is_connected)
@@ -115,6 +118,8 @@ class RunStats:
     seed: int
     steps: int
     reached: int | None
+    done: int | None            # first step after which the leader's own brain called its path complete
+    end_err: float              # true distance leader -> last waypoint at the end of the run
     links: np.ndarray
     connected: bool
     first_disconnected: int | None
@@ -147,7 +152,9 @@ def run(scenario: Scenario, drop: float = 0.0, drop_mode: str = "command",
     connected, first_bad = is_connected(n, obs.pairs), None
     if not connected:
         first_bad = 0
-    reached = None
+    reached = done = None
+    goal = np.array(scenario.leader_path.waypoints[-1], dtype=float)
+    n_wp = len(scenario.leader_path.waypoints)
     held = np.zeros(n, dtype=int)
     stuck_max = 0
     stuck = set()
@@ -175,6 +182,8 @@ def run(scenario: Scenario, drop: float = 0.0, drop_mode: str = "command",
             connected, first_bad = False, k
         if reached is None and core.leader_at_end():
             reached = k
+        if done is None and brains[leader].waypoint == n_wp:
+            done = k
         # walls holding robots
         want = np.linalg.norm(np.minimum(np.linalg.norm(moves, axis=1), core.max_step)[:, None], axis=1)
         got = np.linalg.norm(result.applied_steps, axis=1)
@@ -185,14 +194,15 @@ def run(scenario: Scenario, drop: float = 0.0, drop_mode: str = "command",
         if len(walls):
             wall_min = min(wall_min, float(np.min(wall_clearance(core.positions, walls)) - d_half))
         disk_hits += int(result.blocked_by_disk.sum())
-        if reached is None:
+        if reached is None and done is None:
             if np.linalg.norm(result.applied_steps[leader]) < 0.5 * step_length:
                 lead_stall += 1
                 cur_run += 1
                 lead_run = max(lead_run, cur_run)
             else:
                 cur_run = 0
-    return RunStats(scenario.run.seed, steps, reached, np.array(links), connected, first_bad,
+    end_err = float(np.linalg.norm(core.positions[leader] - goal))
+    return RunStats(scenario.run.seed, steps, reached, done, end_err, np.array(links), connected, first_bad,
                     sorted(stuck), stuck_max, wall_min, disk_hits, lead_stall, lead_run, dropped,
                     np.array(history))
 
@@ -269,6 +279,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--drop", type=float, default=0.0,
                    help="probability that a robot's command misses a period (robot stays still)")
     p.add_argument("--drop-mode", choices=("command", "scan"), default="command")
+    p.add_argument("--min-margin", type=float, default=0.2,
+                   help="fraction of the steps that must be left when the leader arrives")
     p.add_argument("--plot", type=Path, help="directory for one trajectory PNG per seed")
     p.add_argument("--self-check", action="store_true",
                    help="also run quietswarm.simulate for each seed and assert identical positions")
@@ -281,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# {args.scenario}: {n} robots, {steps} steps (dt_s {base.run.dt_s}: "
           f"{steps * base.run.dt_s:.0f} s real time), drop {args.drop} ({args.drop_mode})")
     has_v = len(line_groups(base)) == 2
-    head = (f"{'seed':>4} {'reached':>7} {'margin':>6} {'links_min':>9} {'conn':>5} {'stuck':>5} "
+    head = (f"{'seed':>4} {'reached':>7} {'done':>5} {'end_err':>7} {'margin':>6} {'links_min':>9} {'conn':>5} {'stuck':>5} "
             f"{'stuck_max':>9} {'wall_min':>8} {'disk_hits':>9} {'lead_stall':>10} {'lead_run':>8}")
     if has_v:
         head += f" {'v_angle':>7} {'vertex_ok':>9} {'arm_resid':>9}"
@@ -298,25 +310,37 @@ def main(argv: list[str] | None = None) -> int:
             assert np.array_equal(ref.positions, stats.positions), f"seed {seed}: loop differs from simulate()"
             assert ref.leader_reached_step == stats.reached
         margin = (1 - stats.reached / steps) if stats.reached else float("nan")
-        row = (f"{seed:>4} {stats.reached if stats.reached else '-':>7} {margin:>6.0%} "
+        row = (f"{seed:>4} {stats.reached if stats.reached else '-':>7} "
+               f"{stats.done if stats.done else '-':>5} {stats.end_err:>7.2f} {margin:>6.0%} "
                f"{int(stats.links.min()):>9} {'yes' if stats.connected else 'NO':>5} "
                f"{len(stats.stuck_robots):>5} {stats.stuck_max:>9} {stats.wall_min:>8.2f} "
                f"{stats.disk_hits:>9} {stats.lead_stall:>10} {stats.lead_run:>8}")
-        ok = (stats.reached is not None and stats.connected and stats.links.min() >= n - 1)
+        reasons = []
+        if stats.reached is None:
+            if stats.done is not None:
+                reasons.append(f"leader stopped on its fix {stats.end_err:.2f} from the goal "
+                               f"(> tolerance {scenario.leader_path.tolerance})")
+            else:
+                reasons.append("leader never arrived")
+        elif margin < args.min_margin:
+            reasons.append(f"margin {margin:.0%} < {args.min_margin:.0%}")
+        if not stats.connected:
+            reasons.append(f"disconnected at step {stats.first_disconnected}")
+        if stats.links.min() < n - 1:
+            reasons.append(f"links below {n - 1}")
+        ok = not reasons
         if has_v:
             vm = v_measures(scenario, stats)
             angles.append(vm["v_angle"])
             row += f" {vm['v_angle']:>7.1f} {'yes' if vm['vertex_ok'] else 'NO':>9} {vm['arm_resid']:>9.2f}"
         if not ok:
             fails += 1
-            row += "   <-- FAIL"
-            if not stats.connected:
-                row += f" (disconnected at step {stats.first_disconnected})"
+            row += "   <-- FAIL: " + "; ".join(reasons)
         print(row, flush=True)
         if args.plot:
             args.plot.mkdir(parents=True, exist_ok=True)
             plot(scenario, stats, args.plot / f"{scenario.name}_seed{seed}.png")
-    summary = f"# {len(seeds) - fails}/{len(seeds)} seeds ok (leader reached, connected, links >= {n - 1})"
+    summary = f"# {len(seeds) - fails}/{len(seeds)} seeds ok (leader reached with margin >= {args.min_margin:.0%}, connected, links >= {n - 1})"
     if angles:
         a = np.array(angles)
         summary += f"; V angle mean {a.mean():.1f}, min {a.min():.1f}, max {a.max():.1f}"

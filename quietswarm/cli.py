@@ -27,6 +27,12 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
                         "time: fast, deterministic runs")
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix of this run")
     p.add_argument("--quiet", "-q", action="store_true", help="no live progress line")
+    t = p.add_argument_group("timing studies (override the scenario's [timing] table)")
+    t.add_argument("--free-running", action="store_true",
+                   help="robots act on their own clocks; the world applies commands on arrival")
+    t.add_argument("--drift", type=float, metavar="F", help="robot periods spread by +-F * dt")
+    t.add_argument("--phase", type=float, metavar="F", help="robot phase offsets in [0, F * dt)")
+    t.add_argument("--jitter", type=float, metavar="F", help="each robot tick off by up to +-F * dt")
     add_fault_args(p)
 
 
@@ -77,9 +83,19 @@ def cmd_faults(args) -> int:
     return 1 if any(r.failed for r in results) else 0
 
 
+def _timing_overrides(args) -> dict:
+    out = {"mode": "free_running"} if args.free_running else {}
+    out.update({k: getattr(args, k) for k in ("drift", "phase", "jitter") if getattr(args, k) is not None})
+    return out
+
+
 def _load(args) -> "Scenario":
-    return load_scenario(args.scenario, dt_s=args.dt, steps=args.steps, seed=args.seed,
-                         robots=args.robots, faults=fault_overrides(args))
+    scenario = load_scenario(args.scenario, dt_s=args.dt, steps=args.steps, seed=args.seed,
+                             robots=args.robots, faults=fault_overrides(args),
+                             timing=_timing_overrides(args))
+    if args.lockstep and scenario.timing.free_running:
+        raise ScenarioError("--lockstep: a free-running run has no common clock to step in lock with")
+    return scenario
 
 
 def cmd_world(args, spawn_robots: bool) -> int:

@@ -15,9 +15,11 @@ onto this layout.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 DEFAULT_PREFIX = "quietswarm"
+_SLOT_DIGITS = re.compile(r"0|[1-9][0-9]{0,8}")
 
 
 @dataclass(frozen=True)
@@ -72,6 +74,8 @@ class Keys:
         head = self.prefix.split("/")
         if len(parts) != len(head) + 3 or parts[:len(head)] != head:
             return None
-        if parts[-3] != "slot" or parts[-1] != "cmd" or not parts[-2].isdigit():
+        digits = parts[-2]
+        # ASCII digits, no leading zero: exactly one key per slot (an ACL on the key must hold)
+        if parts[-3] != "slot" or parts[-1] != "cmd" or not _SLOT_DIGITS.fullmatch(digits):
             return None
-        return int(parts[-2])
+        return int(digits)

@@ -14,9 +14,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from quietswarm.faults import NO_FAULTS, FaultSpec, parse_faults
 from quietswarm.wire import RobotParams
-from quietswarm.specs import (CostSpec, LeaderPathSpec, SpecError, SwitchPlanSpec, Vector,
+from quietswarm.specs import (CostSpec, FreeClockSpec, LeaderPathSpec, SpecError, SwitchPlanSpec, Vector,
                               check_keys, number, vector)
 
 OCCLUSION_RULES = ("cone", "line_of_sight")
@@ -34,6 +36,21 @@ class RunSpec:
     seed: int = 0
     join_timeout_s: float = 60.0        # how long the world waits for every robot to join
     lockstep_timeout_s: float = 5.0     # lockstep: how long it waits for one period's answers
+
+
+@dataclass(frozen=True)
+class TimingSpec:
+    """How robots keep time. "world_clock" (the default, the paper's synchrony): the world is the
+    clock and refuses stale answers. "free_running": each robot acts on its own clock and the
+    world applies each command when it arrives; the spreads are fractions of dt_s."""
+    mode: str = "world_clock"
+    drift: float = 0.0      # robot period = dt * (1 + u), u uniform in [-drift, drift]
+    phase: float = 1.0      # robot phase offset uniform in [0, phase * dt)
+    jitter: float = 0.0     # each robot tick off by up to +-jitter * dt
+
+    @property
+    def free_running(self) -> bool:
+        return self.mode == "free_running"
 
 
 @dataclass(frozen=True)
@@ -89,6 +106,7 @@ class Scenario:
     costs: dict[str, CostSpec]
     groups: tuple[GroupSpec, ...]
     faults: FaultSpec = NO_FAULTS
+    timing: TimingSpec = TimingSpec()
 
     def group_of(self, slot: int) -> GroupSpec:
         return next(g for g in self.groups if slot in g.slots)
@@ -100,11 +118,22 @@ class Scenario:
         """What the world tells the robot process that takes `slot` on joining."""
         return RobotParams(dim=self.dim, dt_s=self.run.dt_s, dm=self.sensing.dm, gamma=self.gamma,
                            costs=dict(self.costs), plan=self.group_of(slot).plan,
-                           leader_path=self.leader_path if slot == self.robots.leader else None)
+                           leader_path=self.leader_path if slot == self.robots.leader else None,
+                           free_clock=self.free_clock(slot))
+
+    def free_clock(self, slot: int) -> FreeClockSpec | None:
+        """The slot's own clock in a free-running run, drawn from the seed (stream 4, per slot)."""
+        t = self.timing
+        if not t.free_running:
+            return None
+        u = np.random.default_rng([self.run.seed, 4, slot]).uniform(size=2)
+        dt = self.run.dt_s
+        return FreeClockSpec(period_s=dt * (1 + t.drift * (2 * u[0] - 1)), phase_s=t.phase * dt * u[1],
+                             jitter_s=t.jitter * dt, seed=int(self.run.seed) * 100_003 + slot)
 
 
 TOP_KEYS = {"name", "description", "run", "sensing", "world", "robots", "leader",
-            "steering", "costs", "groups", "faults"}
+            "steering", "costs", "groups", "faults", "timing"}
 
 
 def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
@@ -114,6 +143,8 @@ def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such scenario file") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read this scenario file ({type(exc).__name__})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
     try:
@@ -124,17 +155,24 @@ def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
 
 def parse_scenario(raw: dict, default_name: str = "scenario", dt_s: float | None = None,
                    steps: int | None = None, seed: int | None = None,
-                   robots: int | None = None, faults: dict | None = None) -> Scenario:
-    """`faults` (in the TOML table's form) overrides keys of the file's [faults] table."""
+                   robots: int | None = None, faults: dict | None = None,
+                   timing: dict | None = None) -> Scenario:
+    """`faults` and `timing` (in their TOML tables' form) override keys of the file's tables."""
     check_keys(raw, "scenario", {"robots", "leader", "costs", "groups"}, TOP_KEYS - {"robots"})
     run = _run(raw.get("run", {}))
     run = dataclasses.replace(run, **{k: v for k, v in
                                       (("dt_s", dt_s), ("steps", steps), ("seed", seed)) if v is not None})
-    if run.dt_s <= 0 or run.steps < 0:
-        raise SpecError("run: --dt must be > 0 and --steps >= 0")
+    if not (math.isfinite(run.dt_s) and 0 < run.dt_s <= 3600):
+        raise SpecError(f"run.dt_s (--dt): must be a finite period in (0, 3600] s, got {run.dt_s!r}")
+    for key in ("steps", "seed"):
+        value = getattr(run, key)
+        if type(value) is not int or value < 0:
+            raise SpecError(f"run.{key} (--{key}): must be a non-negative integer, got {value!r}")
     sensing = _sensing(raw.get("sensing", {}))
     world = check_keys(raw.get("world", {}), "world", set(), {"dim", "walls"})
-    dim = int(number(world, "dim", "world", 2, 3)) if "dim" in world else 2
+    dim = world.get("dim", 2)
+    if type(dim) is not int or dim not in (2, 3):
+        raise SpecError(f"world.dim: must be 2 or 3, got {dim!r}")
     walls = _walls(world.get("walls", []), dim)
     robots_spec = _robots(raw["robots"], dim, robots)
     leader_path = LeaderPathSpec.from_dict(raw["leader"], "leader")
@@ -144,18 +182,20 @@ def parse_scenario(raw: dict, default_name: str = "scenario", dt_s: float | None
     gamma = number(steering, "gamma", "steering", 0.0, lo_open=True)
     costs = _costs(raw["costs"], dim)
     groups = _groups(raw["groups"], robots_spec.count, costs)
+    _check_trigger_dims(groups, dim)
     table = raw.get("faults", {})
     if faults:
         if not isinstance(table, dict):
             raise SpecError("faults: must be a table")
         table = {**table, **faults}
     fault_spec = parse_faults(table, robots_spec.count)
+    timing_spec = _timing({**raw.get("timing", {}), **(timing or {})})
     name = raw.get("name", default_name)
     description = raw.get("description", "")
     if not isinstance(name, str) or not isinstance(description, str):
         raise SpecError("name/description: must be strings")
     return Scenario(name, description, run, sensing, dim, walls, robots_spec, leader_path,
-                    gamma, costs, groups, fault_spec)
+                    gamma, costs, groups, fault_spec, timing_spec)
 
 
 def _run(table: Any) -> RunSpec:
@@ -172,6 +212,16 @@ def _run(table: Any) -> RunSpec:
         if "join_timeout_s" in table else d.join_timeout_s,
         lockstep_timeout_s=number(table, "lockstep_timeout_s", "run", 0.0, lo_open=True)
         if "lockstep_timeout_s" in table else d.lockstep_timeout_s)
+
+
+def _timing(table: Any) -> TimingSpec:
+    check_keys(table, "timing", set(), {"mode", "drift", "phase", "jitter"})
+    d = TimingSpec()
+    mode = table.get("mode", d.mode)
+    if mode not in ("world_clock", "free_running"):
+        raise SpecError(f"timing.mode: must be world_clock or free_running, got {mode!r}")
+    return TimingSpec(mode, *(number(table, k, "timing", 0.0, 10.0) if k in table else getattr(d, k)
+                              for k in ("drift", "phase", "jitter")))
 
 
 def _sensing(table: Any) -> SensingSpec:
@@ -283,6 +333,16 @@ def _groups(raw: Any, count: int, costs: dict[str, CostSpec]) -> tuple[GroupSpec
     return tuple(groups)
 
 
+def _check_trigger_dims(groups: tuple[GroupSpec, ...], dim: int) -> None:
+    for g, group in enumerate(groups):
+        for i, (trigger, _) in enumerate(group.plan.switches):
+            for name in ("point", "normal", "center"):
+                value = getattr(trigger, name)
+                if value and len(value) != dim:
+                    raise SpecError(f"groups[{g}].switches[{i}].at.{name}: has {len(value)} "
+                                    f"coordinates, the world has {dim}")
+
+
 def _slots(value: Any, where: str, count: int, n_groups: int) -> tuple[int, ...]:
     if value == "all":
         if n_groups != 1:
@@ -290,8 +350,10 @@ def _slots(value: Any, where: str, count: int, n_groups: int) -> tuple[int, ...]
         return tuple(range(count))
     if isinstance(value, dict):     # {from = a, to = b}: a half-open range, scales with --robots
         check_keys(value, where, set(), {"from", "to", "fraction_from", "fraction_to"})
-        lo = value.get("from", math.floor(value.get("fraction_from", 0.0) * count))
-        hi = value.get("to", math.floor(value.get("fraction_to", 1.0) * count))
+        frac = lambda key, default: (math.floor(number(value, key, where, 0.0, 1.0) * count)
+                                     if key in value else default)
+        lo = value.get("from", frac("fraction_from", 0))
+        hi = value.get("to", frac("fraction_to", count))
         if type(lo) is not int or type(hi) is not int or not 0 <= lo <= hi <= count:
             raise SpecError(f"{where}: range must satisfy 0 <= from <= to <= {count}")
         return tuple(range(lo, hi))

@@ -72,7 +72,7 @@ def _kind(table: Any, path: str, kinds: dict[str, set[str]]) -> str:
     if not isinstance(table, dict):
         raise SpecError(f"{path}: must be a table, got {type(table).__name__}")
     kind = table.get("kind")
-    if kind not in kinds:
+    if not isinstance(kind, str) or kind not in kinds:
         raise SpecError(f"{path}.kind: must be one of {', '.join(sorted(kinds))}, got {kind!r}")
     check_keys(table, path, {"kind"} | kinds[kind])
     return kind
@@ -178,3 +178,28 @@ class LeaderPathSpec:
     def to_dict(self) -> dict[str, Any]:
         return {"waypoints": [list(p) for p in self.waypoints],
                 "step_length": self.step_length, "tolerance": self.tolerance}
+
+
+@dataclass(frozen=True)
+class FreeClockSpec:
+    """A free-running robot's own clock (timing studies): it acts every `period_s` on the
+    latest scan it holds, starting `phase_s` after its first scan, each tick off by up to
+    +-`jitter_s`, drawn from its own `seed` (given by the world: robots draw nothing unseeded)."""
+    period_s: float
+    phase_s: float
+    jitter_s: float
+    seed: int
+
+    @staticmethod
+    def from_dict(table: Any, path: str) -> "FreeClockSpec":
+        check_keys(table, path, {"period_s", "phase_s", "jitter_s", "seed"})
+        seed = table["seed"]
+        if type(seed) is not int or seed < 0:
+            raise SpecError(f"{path}.seed: must be a non-negative integer")
+        return FreeClockSpec(number(table, "period_s", path, 0.0, lo_open=True),
+                             number(table, "phase_s", path, 0.0), number(table, "jitter_s", path, 0.0),
+                             seed)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"period_s": self.period_s, "phase_s": self.phase_s, "jitter_s": self.jitter_s,
+                "seed": self.seed}

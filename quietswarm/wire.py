@@ -18,7 +18,7 @@ from typing import Any
 
 import msgpack
 
-from quietswarm.specs import CostSpec, LeaderPathSpec, SwitchPlanSpec, SpecError
+from quietswarm.specs import CostSpec, FreeClockSpec, LeaderPathSpec, SwitchPlanSpec, SpecError
 
 WIRE_VERSION = 1
 
@@ -60,6 +60,7 @@ class RobotParams:
     costs: dict[str, CostSpec]     # named costs this robot may switch between
     plan: SwitchPlanSpec           # its group's pre-loaded switch locations
     leader_path: LeaderPathSpec | None   # set for the (hidden) leader only
+    free_clock: FreeClockSpec | None = None   # set in free-running runs: the robot's own clock
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,7 @@ def encode_welcome(m: Welcome) -> bytes:
         "costs": {name: spec.to_dict() for name, spec in p.costs.items()},
         "plan": p.plan.to_dict(),
         "leader_path": None if p.leader_path is None else p.leader_path.to_dict(),
+        "free_clock": None if p.free_clock is None else p.free_clock.to_dict(),
     }
     return _pack("welcome", {"slot": m.slot, "lease": m.lease, "params": params})
 
@@ -153,7 +155,7 @@ def _unpack(payload: bytes, type_: str, fields: set[str]) -> dict[str, Any]:
         raise WireError("undecodable", f"not a msgpack message ({type(exc).__name__})") from None
     if not isinstance(obj, dict):
         raise WireError("undecodable", f"expected a map, got {type(obj).__name__}")
-    if obj.get("v") != WIRE_VERSION:
+    if type(obj.get("v")) is not int or obj["v"] != WIRE_VERSION:
         raise WireError("version", f"wire version {obj.get('v')!r}, this build speaks {WIRE_VERSION}")
     if obj.get("type") != type_:
         raise WireError("type", f"expected a {type_!r} message, got {obj.get('type')!r}")
@@ -217,7 +219,7 @@ def decode_reply(payload: bytes) -> Welcome | Refusal:
     raw = obj["params"]
     if not isinstance(raw, dict):
         raise WireError("field", "'params' must be a map")
-    expected = {"dim", "dt_s", "dm", "gamma", "costs", "plan", "leader_path"}
+    expected = {"dim", "dt_s", "dm", "gamma", "costs", "plan", "leader_path", "free_clock"}
     if set(raw) != expected:
         raise WireError("field", f"params: missing {sorted(expected - set(raw))}, "
                                  f"unexpected {sorted(set(raw) - expected)}")
@@ -228,11 +230,12 @@ def decode_reply(payload: bytes) -> Welcome | Refusal:
                  for name, spec in raw["costs"].items()}
         plan = SwitchPlanSpec.from_dict(raw["plan"], "plan")
         path = None if raw["leader_path"] is None else LeaderPathSpec.from_dict(raw["leader_path"], "leader_path")
+        clock = None if raw["free_clock"] is None else FreeClockSpec.from_dict(raw["free_clock"], "free_clock")
     except SpecError as exc:
         raise WireError("field", str(exc)) from None
     params = RobotParams(dim=_int(raw, "dim", 1, MAX_DIM), dt_s=_float(raw, "dt_s"),
                          dm=_float(raw, "dm"), gamma=_float(raw, "gamma"),
-                         costs=costs, plan=plan, leader_path=path)
+                         costs=costs, plan=plan, leader_path=path, free_clock=clock)
     unknown = {plan.initial, *(name for _, name in plan.switches)} - set(costs)
     if unknown:
         raise WireError("field", f"plan names costs {sorted(unknown)} that are not in params.costs")

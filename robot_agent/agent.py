@@ -18,37 +18,12 @@ from dataclasses import dataclass
 
 from quietswarm.drops import DropCounter
 from quietswarm.keys import Keys
-from quietswarm.wire import (Command, JoinRequest, Refusal, Welcome, WireError, decode_reply,
-                             decode_scan, encode_command, encode_join_request)
+from quietswarm.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
 from quietswarm.zenoh_config import ZenohArgs, open_session
+from robot_agent.answer import LatestScan, Responder, answer_each_scan, answer_on_own_clock
 from robot_agent.brain import Brain
 
 EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD = 0, 3, 4
-
-
-class LatestScan:
-    """The newest scan payload only: an older one could only produce a command the world refuses."""
-
-    def __init__(self):
-        self._payload: bytes | None = None
-        self._ready = threading.Event()
-        self._lock = threading.Lock()
-        self.overwritten = 0
-
-    def put(self, payload: bytes) -> None:
-        with self._lock:
-            if self._payload is not None:
-                self.overwritten += 1
-            self._payload = payload
-            self._ready.set()
-
-    def take(self, timeout_s: float) -> bytes | None:
-        if not self._ready.wait(timeout_s):
-            return None
-        with self._lock:
-            payload, self._payload = self._payload, None
-            self._ready.clear()
-            return payload
 
 
 @dataclass(frozen=True)
@@ -164,8 +139,12 @@ def run_robot(options: RobotOptions) -> int:
         latest = LatestScan()
         held.append(session.declare_subscriber(keys.scan(slot),
                                                lambda s: latest.put(s.payload.to_bytes())))
-        drops = DropCounter(prefix[0])
-        answer_scans(brain, latest, publisher, slot, lease, welcome.params.dim, stop, drops)
+        responder = Responder(brain, publisher, slot, lease, welcome.params.dim, DropCounter(prefix[0]))
+        clock = welcome.params.free_clock
+        if clock is None:
+            answer_each_scan(responder, latest, stop)
+        else:
+            answer_on_own_clock(responder, latest, stop, clock)
         log("the run is over")
         return EXIT_OK
     except KeyboardInterrupt:
@@ -174,28 +153,3 @@ def run_robot(options: RobotOptions) -> int:
     finally:
         held.clear()
         session.close()
-
-
-def answer_scans(brain: Brain, latest: LatestScan, publisher, slot: int, lease: int, dim: int,
-                 stop: threading.Event, drops: DropCounter) -> None:
-    last_seq = -1
-    while not stop.is_set():
-        payload = latest.take(timeout_s=0.2)
-        if payload is None:
-            continue
-        started = time.perf_counter()
-        try:
-            scan = decode_scan(payload, dim)
-        except WireError as exc:
-            drops.drop(exc.kind, str(exc))
-            continue
-        if scan.slot != slot:
-            drops.drop("wrong_slot", f"scan for slot {scan.slot} on my key")
-            continue
-        if scan.seq <= last_seq:
-            drops.drop("old_scan", f"scan {scan.seq} after scan {last_seq}")
-            continue
-        last_seq = scan.seq
-        step = brain.decide(scan)
-        compute_s = time.perf_counter() - started
-        publisher.put(encode_command(Command(slot, lease, scan.seq, step, compute_s)))

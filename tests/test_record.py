@@ -88,10 +88,6 @@ def test_cut_at_every_offset_inside_the_last_entry_keeps_the_earlier_ones(tmp_pa
         assert r.header == HEADER
 
 
-@pytest.mark.xfail(reason="BUG: read_record sets truncated from unpacker.tell(), but msgpack's "
-                          "Unpacker advances tell() over a partly parsed entry, so a cut after a "
-                          "whole inner element (e.g. after a key or a number) reads back as "
-                          "not truncated", strict=True)
 def test_cut_at_every_offset_inside_the_last_entry_says_truncated(tmp_path):
     data = write(tmp_path / "full.qsrec", [HEADER, step(0), step(1), step(2)]).read_bytes()
     start = len(data) - len(msgpack.packb(step(2), use_bin_type=True))
@@ -102,6 +98,14 @@ def test_cut_at_every_offset_inside_the_last_entry_says_truncated(tmp_path):
         if not read_record(cut_path).truncated:
             wrong.append(cut - start)
     assert not wrong, f"cuts at these bytes into the last entry read back as whole: {wrong}"
+
+
+def test_corrupt_tail_reads_up_to_it_and_says_truncated(tmp_path):
+    data = write(tmp_path / "full.qsrec", [HEADER, step(0), step(1)]).read_bytes()
+    path = tmp_path / "bad.qsrec"
+    path.write_bytes(data + b"\xc1\x00garbage")        # 0xc1 is never valid msgpack
+    r = read_record(path)
+    assert [s["step"] for s in r.steps] == [0, 1] and r.truncated
 
 
 def test_cut_between_entries_is_not_truncated(tmp_path):

@@ -220,29 +220,20 @@ def test_bad_dt_override_stops_the_cli(tmp_path):
     assert "--dt" in line
 
 
-@pytest.mark.xfail(reason="BUG: --seed -1 passes load_scenario and fails later in numpy; the one "
-                          "line says 'expected non-negative integer' and names no key", strict=True)
 def test_negative_seed_override_names_the_seed(tmp_path):
     line = swarm_fails(tmp_path, write(tmp_path, BASE), "--seed", "-1")
     assert "seed" in line
 
 
-@pytest.mark.xfail(reason="BUG: a directory as scenario path raises IsADirectoryError (an OSError, "
-                          "not caught by the CLI): traceback and exit status 1", strict=True)
 def test_directory_as_scenario_stops_the_cli(tmp_path):
     swarm_fails(tmp_path, tmp_path)
 
 
-@pytest.mark.xfail(reason="BUG: specs._kind does `kind not in kinds` with an unhashable TOML "
-                          "value: TypeError, traceback, exit status 1", strict=True)
 def test_unhashable_cost_kind_stops_the_cli(tmp_path):
     line = swarm_fails(tmp_path, write(tmp_path, edit('kind = "spacing"', "kind = []")))
     assert "costs.amorphous.kind" in line
 
 
-@pytest.mark.xfail(reason="BUG: scenario._slots multiplies fraction_from/fraction_to by the count "
-                          "unchecked: a string gives TypeError, inf OverflowError (tracebacks, "
-                          "exit 1), nan a ValueError line that names no key", strict=True)
 @pytest.mark.parametrize("value", ['"half"', "inf", "nan"])
 def test_bad_slot_fraction_stops_the_cli(tmp_path, value):
     line = swarm_fails(tmp_path, write(tmp_path, edit('slots = "all"', f"slots = {{ fraction_from = {value} }}")))
@@ -251,25 +242,17 @@ def test_bad_slot_fraction_stops_the_cli(tmp_path, value):
 
 # ---------------------------------------------------------------- mistakes the loader lets through
 
-@pytest.mark.xfail(reason="BUG: world.dim goes through number() then int(): dim = 2.5 loads as a "
-                          "2-D world instead of being refused", strict=True)
 def test_fractional_dim_is_refused(tmp_path):
     with pytest.raises(ScenarioError, match="world.dim"):
         load_scenario(write(tmp_path, edit("[robots]", "[world]\ndim = 2.5\n\n[robots]")))
 
 
-@pytest.mark.xfail(reason="BUG: the dt override is only checked with `dt_s <= 0`, so --dt nan and "
-                          "--dt inf load (a NaN period reaches PeriodClock and time.sleep)",
-                   strict=True)
 @pytest.mark.parametrize("dt", [math.nan, math.inf])
 def test_non_finite_dt_override_is_refused(tmp_path, dt):
     with pytest.raises(ScenarioError, match="dt"):
         load_scenario(write(tmp_path, BASE), dt_s=dt)
 
 
-@pytest.mark.xfail(reason="BUG: trigger points/normals/centres are not checked against world.dim "
-                          "(nor point against normal): a 3-D trigger in a 2-D world loads, and the "
-                          "robot process fails on it at run time", strict=True)
 @pytest.mark.parametrize("trigger", [
     '{ kind = "halfplane", point = [20.0, 0.0, 0.0], normal = [1.0, 0.0, 0.0] }',
     '{ kind = "halfplane", point = [20.0, 0.0], normal = [1.0, 0.0, 0.0] }',

@@ -202,8 +202,6 @@ def test_missing_version():
     expect("version", decode_stop, pack({"type": "stop", "reason": "x"}))
 
 
-@pytest.mark.xfail(reason="BUG: _unpack compares the version with !=, so True and 1.0 pass as "
-                          "wire version 1 (a bool where an int is expected)", strict=True)
 @pytest.mark.parametrize("version", [True, 1.0])
 def test_version_must_be_the_integer_one(version):
     expect("version", decode_stop, pack({"v": version, "type": "stop", "reason": "x"}))
@@ -295,7 +293,7 @@ def test_wrong_dimension():
 def _welcome_body(**params_changes):
     params = {"dim": 2, "dt_s": 0.1, "dm": 29.1, "gamma": 0.25,
               "costs": {"a": {"kind": "spacing", "d0": 8.0}},
-              "plan": {"initial": "a", "switches": []}, "leader_path": None}
+              "plan": {"initial": "a", "switches": []}, "leader_path": None, "free_clock": None}
     params.update(params_changes)
     return msg("welcome", slot=0, lease=9, params=params)
 
@@ -315,9 +313,6 @@ def test_welcome_checks_its_params():
     expect("field", decode_reply, pack(body))
 
 
-@pytest.mark.xfail(reason="BUG: specs._kind tests `kind not in kinds` on an unhashable value, so "
-                          "a welcome whose cost or trigger kind is a list/map raises TypeError, "
-                          "not WireError", strict=True)
 @pytest.mark.parametrize("params", [
     {"costs": {"a": {"kind": []}}},
     {"plan": {"initial": "a", "switches": [{"at": {"kind": {}}, "cost": "a"}]}},
@@ -430,10 +425,6 @@ def test_slot_of_cmd_parses_only_command_keys(prefix):
         assert k.slot_of_cmd(key) is None, key
 
 
-@pytest.mark.xfail(reason="BUG: slot_of_cmd accepts any str.isdigit() text: '03' and the "
-                          "Arabic-Indic digit U+0663 parse as slot 3 (a second key per slot, "
-                          "past a per-key ACL), and U+00B2 makes int() raise ValueError",
-                   strict=True)
 @pytest.mark.parametrize("digits", ["03", "\u0663", "\u00b2"])
 def test_slot_of_cmd_accepts_only_the_canonical_key(digits):
     assert Keys().slot_of_cmd(f"quietswarm/slot/{digits}/cmd") is None

@@ -323,8 +323,6 @@ def test_clock_refuses_a_bad_period():
             PeriodClock(dt)
 
 
-@pytest.mark.xfail(reason="BUG: PeriodClock checks only `dt_s <= 0`, so a NaN or infinite period "
-                          "is accepted (NaN deadlines then reach time.sleep)", strict=True)
 @pytest.mark.parametrize("dt", [math.nan, math.inf])
 def test_clock_refuses_a_non_finite_period(dt):
     with pytest.raises(ValueError):

@@ -7,6 +7,7 @@ where they were (no slipping of the whole schedule, no hidden catch-up).
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable
 
@@ -14,7 +15,7 @@ from typing import Callable
 class PeriodClock:
     def __init__(self, dt_s: float, now: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep):
-        if dt_s <= 0:
+        if not math.isfinite(dt_s) or dt_s <= 0:
             raise ValueError(f"dt_s must be > 0, got {dt_s}")
         self.dt_s = dt_s
         self._now = now

@@ -27,5 +27,7 @@ def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int,
         "leader_path": [list(p) for p in scenario.leader_path.waypoints],
         "leader_tolerance": scenario.leader_path.tolerance,
         "initial_positions": positions.tolist(),
+        "timing": {"mode": scenario.timing.mode, "drift": scenario.timing.drift,
+                   "phase": scenario.timing.phase, "jitter": scenario.timing.jitter},
         "world_pid": world_pid, "started_at": time.time(),
     }

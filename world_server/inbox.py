@@ -16,8 +16,11 @@ from quietswarm.wire import Command, WireError, decode_command
 
 
 class CommandInbox:
-    def __init__(self, dim: int, lease_of, drops: DropCounter, faults=None):
+    def __init__(self, dim: int, lease_of, drops: DropCounter, faults=None, on_arrival=None):
         self.dim = dim
+        # Free-running runs: every command is handed to on_arrival(cmd, arrival) at once, however
+        # old its scan (breaking synchrony on purpose); nothing is kept for the tick.
+        self.on_arrival = on_arrival
         self._lease_of = lease_of          # slot -> current lease or None (SlotTable.lease_of)
         self.drops = drops
         self.faults = faults               # NetworkFaults or None
@@ -57,6 +60,14 @@ class CommandInbox:
                 self._cond.notify_all()
 
     def _accept(self, cmd: Command, arrival: float) -> None:
+        if self.on_arrival is not None:
+            with self._cond:
+                future = cmd.seq > self._open_seq
+            if future:
+                self.drops.drop("future_seq", f"slot {cmd.slot}: seq {cmd.seq} while scan {self._open_seq} is open")
+            else:
+                self.on_arrival(cmd, arrival)
+            return
         with self._cond:
             if cmd.seq < self._open_seq:
                 self.stale += 1
@@ -89,6 +100,10 @@ class CommandInbox:
             self._excused = set()
             self._open_seq = next_seq
             return taken
+
+    @property
+    def open_seq(self) -> int:
+        return self._open_seq
 
     def wake(self) -> None:
         with self._cond:

@@ -78,7 +78,8 @@ def _close_pairs(x: np.ndarray, radius: float):
     order = np.argsort(x[:, axis], kind="stable")
     xs = x[order]  # (n, dim), sorted along the widest axis
     key = xs[:, axis]
-    w = int((np.searchsorted(key, key + radius * (1 + 1e-9), side="right") - np.arange(n)).max()) - 1
+    slack = (radius + np.abs(key)) * 1e-12  # rounding of key + radius must not cut a pair
+    w = int((np.searchsorted(key, key + radius + slack, side="right") - np.arange(n)).max()) - 1
     if w <= 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
     d2 = np.zeros((n, w))
@@ -274,7 +275,7 @@ def _perturb(rel: np.ndarray, model: SensorModel, rng: np.random.Generator) -> n
         if bad.any():
             axis = np.eye(dim)[np.argmin(np.abs(u[bad]), axis=1)]
             perp[bad] = axis - np.einsum("ed,ed->e", axis, u[bad])[:, None] * u[bad]
-            norm[bad] = np.sqrt(np.einsum("ed,ed->e", perp[bad], perp[bad]))
+            norm[bad] = np.linalg.norm(perp[bad], axis=1)
         u = np.cos(phi)[:, None] * u + (np.sin(phi) / norm)[:, None] * perp
     # A range can't be negative; clipping at 0 keeps |error| <= bound since dist >= 0.
     rng_err = rng.uniform(-model.range_error, model.range_error, e)

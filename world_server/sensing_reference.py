@@ -45,7 +45,7 @@ def _angle(a: list[float], b: list[float]) -> float:
 
 def _half_width(d: float, r: float) -> float:
     """Half-width of the occlusion cone of a disk of radius r whose centre is d away."""
-    if d <= r:  # overlapping disks (i inside or touching k's disk): clip at 90 degrees
+    if d <= r:  # overlapping robots, i's centre inside k's disk: clip at 90 degrees
         return math.pi / 2
     return math.asin(r / d)
 

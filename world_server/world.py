@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import queue
 import signal
+import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -75,7 +76,13 @@ class WorldServer:
         self.slots = self.membership.slots
         self.netfaults = (NetworkFaults(self.faults, scenario.run.seed, scenario.run.dt_s,
                                         self.events.put) if self.faults.any_network else None)
-        self.inbox = CommandInbox(scenario.dim, self.slots.lease_of, self.drops, self.netfaults)
+        self.free_running = scenario.timing.free_running
+        self._motion_lock = threading.Lock()    # free running: commands move bodies on arrival
+        self._moves = np.zeros(self.n, dtype=int)           # free running: moves since last step
+        self._arrival_latency = np.full(self.n, np.nan)     # free running: last command's latency
+        self._scan_times: dict[int, float] = {}             # seq -> monotonic publication time
+        self.inbox = CommandInbox(scenario.dim, self.slots.lease_of, self.drops, self.netfaults,
+                                  on_arrival=self._apply_on_arrival if self.free_running else None)
         self.counts: Counter[str] = Counter()       # applied, missing, vacant, fault kinds
         self.links_seen: list[int] = []
         self.leader_reached_step: int | None = None
@@ -90,8 +97,9 @@ class WorldServer:
     # ------------------------------------------------------------ wiring
     def open(self) -> None:
         self.record = RecordWriter(self.options.record_path)
-        header = record_header(self.scenario, self.core.positions, os.getpid(),
-                               "lockstep" if self.options.lockstep else "realtime")
+        mode = ("free_running" if self.free_running else
+                "lockstep" if self.options.lockstep else "realtime")
+        header = record_header(self.scenario, self.core.positions, os.getpid(), mode)
         self.record.write({**header, "faults": self.faults.to_dict()})
         self.session = open_session(self.options.zenoh)
         s, k, m = self.session, self.keys, self.membership
@@ -152,7 +160,41 @@ class WorldServer:
             reason = "interrupted"
         return self.finish(reason)
 
+    def _apply_on_arrival(self, cmd, arrival: float) -> None:
+        """Free running: move this one body now, on whatever scan its command was based on."""
+        steps = np.zeros_like(self.core.positions)
+        steps[cmd.slot] = cmd.step
+        with self._motion_lock:
+            if cmd.slot not in self.slots.held():
+                return
+            self.core.move(steps)
+            self._moves[cmd.slot] += 1
+            published = self._scan_times.get(cmd.seq)
+            self._arrival_latency[cmd.slot] = np.nan if published is None else arrival - published
+            self.counts["applied"] += 1
+            self.counts[f"age:{self.inbox.open_seq - cmd.seq}"] += 1
+
+    def _tick_free(self, k: int, timing: dict) -> Observation:
+        """Free running: a period only snapshots what arrivals have done since the last one."""
+        t0 = time.perf_counter()
+        self.inbox.close_period(next_seq=k)
+        with self._motion_lock:
+            moves, self._moves = self._moves, np.zeros(self.n, dtype=int)
+            latency, self._arrival_latency = self._arrival_latency, np.full(self.n, np.nan)
+            t1 = time.perf_counter()
+            obs = self.core.observe()
+        t2 = time.perf_counter()
+        held = self.slots.held()
+        self.counts["missing"] += int(np.sum(moves[held] == 0))
+        self.counts["vacant"] += self.n - len(held)
+        timing.update(apply_s=t1 - t0, move_s=0.0, sense_s=t2 - t1, latency_s=latency,
+                      compute_s=np.full(self.n, np.nan))
+        self._record_step(k, moves > 0, obs, timing, moves=moves)
+        return obs
+
     def _tick(self, k: int, timing: dict) -> Observation:
+        if self.free_running:
+            return self._tick_free(k, timing)
         t0 = time.perf_counter()
         answers = self.inbox.close_period(next_seq=k)
         steps = np.zeros_like(self.core.positions)  # (n, dim): no command, no motion
@@ -182,6 +224,8 @@ class WorldServer:
     def _publish(self, seq: int, obs: Observation) -> None:
         t = self.now()
         started = time.perf_counter()
+        self._scan_times[seq] = time.monotonic()
+        self._scan_times.pop(seq - 1000, None)     # free running: ages beyond 1000 periods are moot
         for slot in self.slots.held():
             scan = Scan(slot=slot, seq=seq, t_s=t, points=tuple(map(tuple, obs.scans[slot].tolist())),
                         fix=tuple(obs.fixes[slot].tolist()))
@@ -193,16 +237,20 @@ class WorldServer:
                 self.inbox.excuse(slot, seq)
         self._publish_s = time.perf_counter() - started
 
-    def _record_step(self, k: int, applied: np.ndarray, obs: Observation, timing: dict) -> None:
+    def _record_step(self, k: int, applied: np.ndarray, obs: Observation, timing: dict,
+                     moves: np.ndarray | None = None) -> None:
         started = time.perf_counter()
         self._drain_events()
         self.links_seen.append(len(obs.pairs))
         if self.leader_reached_step is None and self.core.leader_at_end():
             self.leader_reached_step = k
         self.last_step = k
-        self.record.write({"type": "step", "step": k, "t": self.now(),
-                           "positions": self.core.positions.tolist(), "applied": applied.tolist(),
-                           "links": obs.pairs.tolist()})
+        entry = {"type": "step", "step": k, "t": self.now(),
+                 "positions": self.core.positions.tolist(), "applied": applied.tolist(),
+                 "links": obs.pairs.tolist()}
+        if moves is not None:
+            entry["moves"] = moves.tolist()     # free running: a body may move 0, 1, 2... times
+        self.record.write(entry)
         if timing:
             self.record.write(_timing_entry(k, timing, getattr(self, "_publish_s", 0.0),
                                             time.perf_counter() - started))
@@ -237,6 +285,7 @@ class WorldServer:
                 "links_max": max(self.links_seen, default=None),
                 "leader_reached_end_step": self.leader_reached_step,
                 "faults_injected": {k[6:]: v for k, v in sorted(c.items()) if k.startswith("fault:")},
+                "command_age_periods": {int(k[4:]): v for k, v in sorted(c.items()) if k.startswith("age:")},
                 "dropped": self.drops.counts(), "duration_s": self.now()}
 
     def finish(self, reason: str) -> dict:

@@ -1,0 +1,398 @@
+"""The bare Zenoh floor: one router, N client processes, N private messages per period.
+
+    python -m benchmarks.bare_floor                          # N = 50 100 200 300, 100 and 20 ms
+    python -m benchmarks.bare_floor --sizes 100 --periods-ms 100 --count 50
+    python -m benchmarks.bare_floor --spawn-rate 50          # stagger start-up: 50 clients / s
+
+What the real system does minus all its work: this process opens a Zenoh session in router mode
+on tcp loopback and, every period, publishes to each client k a private scan-sized message on
+``bench/slot/{k}/scan`` (msgpack, --points 2-D points, the wire's scan fields), on absolute
+deadlines ``t0 + s * period`` (time.monotonic; the schedule never slips). N client processes
+(``python -m benchmarks.bare_client``, fork+exec, one Zenoh client session each, all in one
+process group killed at the end) decode it and answer at once on ``bench/slot/{k}/cmd`` with a
+command-sized message echoing the sequence number. The router's subscriber stamps each answer
+(time.monotonic in its callback, i.e. when the world's code would see it).
+
+Join (per N, clients spawned as fast as possible unless --spawn-rate):
+  spawn        seconds to start all N processes (Popen loop)
+  join all     spawn of the first to the last client joined; a client has joined when the
+               router's scan publisher for its slot matches (Zenoh matching status, via a
+               matching listener) and its hello has reached the router's command subscriber
+  p50/p90      per-client join time, from its own spawn
+  py / imp / open / decl   medians of the client's phases (its own monotonic stamps):
+               interpreter start (spawn to main module), imports (zenoh, msgpack), zenoh.open,
+               declare + wait for its command publisher to match + subscribe
+  idle cpu     CPU of all N idle clients (% of one core; the machine has os.cpu_count() cores)
+  uss          median private memory (USS) of one client after the runs, MB
+  gone         seconds from killpg(SIGKILL) of the clients until every router publisher
+               has lost its match
+
+Per period (after --warmup periods that are not counted, --count counted periods):
+  in-period    share of answers that reached the router before the next period's publication
+  missing      answers that never arrived (waited max(1 s, 3 periods) after the last period)
+  lat p50..max latency from the publication (put) of a client's scan to its answer's arrival
+  all-in p50/max   per period, from the start of the publication to the last answer
+  pub ms       median time to publish all N messages (encode + put)
+  overruns     periods whose publication ended after the next deadline; `late max` is the
+               worst start of a publication after its deadline
+  router/clients cpu   CPU during the periods, % of one core
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import threading
+import time
+
+from benchmarks.common import (PYTHON, ProcessGroup, cpu_seconds, exit_on_sigterm, free_tcp_port, log,
+                               median, memory_mb, percentiles, print_table, self_cpu_seconds,
+                               sleep_until, zenoh_config)
+
+SIZES = (50, 100, 200, 300)
+PERIODS_MS = (100.0, 20.0)
+PREFIX = "bench"
+NAN = math.nan
+
+
+class Router:
+    """The router session of this process, its command subscriber, and the answer book-keeping."""
+
+    def __init__(self, port: int, express: bool = False):
+        import msgpack
+        import zenoh
+        self.zenoh = zenoh
+        self.endpoint = f"tcp/127.0.0.1:{port}"
+        self.express = express
+        self._unpack = msgpack.unpackb
+        self.session = zenoh.open(zenoh_config("router", listen=[self.endpoint]))
+        self._lock = threading.Lock()
+        self.hello: dict[int, tuple[float, dict]] = {}
+        self.arrivals: list[list[float]] | None = None   # [seq - base][slot] -> arrival time
+        self.base = 0
+        self.duplicates = 0
+        self.stray = 0
+        self._held = [self.session.declare_subscriber(f"{PREFIX}/slot/*/cmd", self._on_cmd)]
+
+    def _on_cmd(self, sample) -> None:
+        t = time.monotonic()
+        try:
+            msg = self._unpack(sample.payload.to_bytes())
+            seq, slot = msg["seq"], msg["slot"]
+        except Exception:
+            self.stray += 1
+            return
+        if seq < 0:
+            with self._lock:
+                self.hello.setdefault(slot, (t, msg))
+            return
+        book = self.arrivals
+        i = seq - self.base
+        if book is None or not 0 <= i < len(book) or not 0 <= slot < len(book[i]):
+            self.stray += 1
+            return
+        row = book[i]
+        if row[slot] == row[slot]:      # not nan: already there
+            self.duplicates += 1
+        else:
+            row[slot] = t
+
+    def close(self) -> None:
+        self._held.clear()
+        # session.close() can block on a router with many dead links: do it on a daemon thread.
+        t = threading.Thread(target=self.session.close, daemon=True)
+        t.start()
+        t.join(timeout=5.0)
+
+
+class Fleet:
+    """N publishers (one per slot) with matching listeners, and the N client processes."""
+
+    def __init__(self, router: Router, n: int, group: ProcessGroup, express: bool):
+        self.router, self.n, self.group = router, n, group
+        s = router.session
+        kw = {"express": True} if express else {}
+        self.pubs = [s.declare_publisher(f"{PREFIX}/slot/{k}/scan", **kw) for k in range(n)]
+        self.matched_at = [NAN] * n
+        self.listeners = [pub.declare_matching_listener(self._listener(k)) for k, pub in enumerate(self.pubs)]
+        self.procs = []
+        self.spawned_at = [NAN] * n
+
+    def _listener(self, k: int):
+        def on_status(status) -> None:
+            if status.matching and self.matched_at[k] != self.matched_at[k]:
+                self.matched_at[k] = time.monotonic()
+        return on_status
+
+    def spawn(self, rate: float, express: bool, nice: int = 0,
+              env: dict[str, str] | None = None) -> tuple[float, float]:
+        argv = (["nice", "-n", str(nice)] if nice else []) + [PYTHON, "-m", "benchmarks.bare_client", "--connect", self.router.endpoint,
+                "--prefix", PREFIX, "--parent-pid", str(os.getpid())]
+        if express:
+            argv.append("--express")
+        t0 = time.monotonic()
+        for k in range(self.n):
+            if rate > 0:
+                sleep_until(t0 + k / rate)
+            self.spawned_at[k] = time.monotonic()
+            self.procs.append(self.group.spawn([*argv, "--slot", str(k)], env=env))
+        return t0, time.monotonic() - t0
+
+    def joined_at(self, k: int) -> float:
+        hello = self.router.hello.get(k)
+        m = self.matched_at[k]
+        if hello is None or m != m:
+            return NAN
+        return max(m, hello[0])
+
+    def wait_joined(self, timeout_s: float) -> int:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            done = sum(1 for k in range(self.n) if self.joined_at(k) == self.joined_at(k))
+            if done == self.n:
+                return done
+            dead = [p for p in self.procs if p.poll() is not None]
+            if dead:
+                raise RuntimeError(f"{len(dead)} clients exited early (rc {dead[0].returncode}); "
+                                   f"log {self.group.log_path}:\n{self.group.log_tail()}")
+            time.sleep(0.05)
+        return sum(1 for k in range(self.n) if self.joined_at(k) == self.joined_at(k))
+
+    def clients_cpu(self) -> float:
+        total = 0.0
+        for p in self.procs:
+            try:
+                total += cpu_seconds(p.pid)
+            except OSError:
+                pass
+        return total
+
+    def teardown(self, timeout_s: float = 30.0) -> float:
+        t = time.monotonic()
+        self.group.kill()
+        self.procs = []
+        deadline = time.monotonic() + timeout_s
+        while any(p.matching_status.matching for p in self.pubs) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        gone = time.monotonic() - t
+        self.listeners.clear()
+        for pub in self.pubs:
+            try:
+                pub.undeclare()
+            except Exception:
+                pass
+        self.pubs = []
+        return gone
+
+
+def _payloads(n: int, points: int, seed: int = 1):
+    """Per slot, fixed scan points (lists of floats) so each period only re-encodes."""
+    import random
+    rnd = random.Random(seed)
+    pts = [[[rnd.uniform(-30, 30), rnd.uniform(-30, 30)] for _ in range(points)] for _ in range(n)]
+    fixes = [[rnd.uniform(0, 100), rnd.uniform(0, 100)] for _ in range(n)]
+    return pts, fixes
+
+
+def run_periods(router: Router, fleet: Fleet, period_s: float, count: int, warmup: int,
+                points: int, seq_base: int) -> dict:
+    import msgpack
+    pack = msgpack.packb
+    n, pubs = fleet.n, fleet.pubs
+    total = warmup + count
+    pts, fixes = _payloads(n, points)
+    router.duplicates = 0
+    router.base = seq_base
+    router.arrivals = [[NAN] * n for _ in range(total)]
+    puts = [[NAN] * n for _ in range(total)]
+    pub_start = [NAN] * total
+    pub_end = [NAN] * total
+    cpu_r0, cpu_c0 = self_cpu_seconds(), fleet.clients_cpu()
+    t0 = time.monotonic() + 0.05
+    t_wall0 = t0
+    for s in range(total):
+        deadline = t0 + s * period_s
+        sleep_until(deadline)
+        row = puts[s]
+        seq = seq_base + s
+        pub_start[s] = time.monotonic()
+        t_s = pub_start[s] - t0
+        for k in range(n):
+            payload = pack({"v": 1, "type": "scan", "slot": k, "seq": seq, "t_s": t_s,
+                            "points": pts[k], "fix": fixes[k]})
+            row[k] = time.monotonic()
+            pubs[k].put(payload)
+        pub_end[s] = time.monotonic()
+    t_end = time.monotonic()
+    cpu_r1, cpu_c1 = self_cpu_seconds(), fleet.clients_cpu()
+    grace = max(1.0, 3 * period_s)
+    time.sleep(grace)
+    book, router.arrivals = router.arrivals, None
+    duration = t_end - t_wall0
+
+    lat, all_in, within, missing = [], [], 0, 0
+    for s in range(warmup, total):
+        next_pub = pub_start[s + 1] if s + 1 < total else max(t0 + (s + 1) * period_s, pub_end[s])
+        last = -math.inf
+        for k in range(n):
+            a = book[s][k]
+            if a != a:
+                missing += 1
+                last = math.inf
+                continue
+            lat.append((a - puts[s][k]) * 1e3)
+            if a < next_pub:
+                within += 1
+            last = max(last, a)
+        all_in.append((last - pub_start[s]) * 1e3)
+    counted = slice(warmup, total)
+    overruns = sum(1 for s in range(warmup, total) if pub_end[s] > t0 + (s + 1) * period_s)
+    late = [(pub_start[s] - (t0 + s * period_s)) * 1e3 for s in range(warmup, total)]
+    p50, p90, p99, pmax = percentiles(lat, (50, 90, 99, 100))
+    a50, amax = percentiles(all_in, (50, 100))
+    expected = n * count
+    return {
+        "n": n, "period_ms": period_s * 1e3, "periods": count, "answers": expected - missing,
+        "in_period": within / expected, "missing": missing, "duplicates": router.duplicates,
+        "lat_p50_ms": p50, "lat_p90_ms": p90, "lat_p99_ms": p99, "lat_max_ms": pmax,
+        "all_in_p50_ms": a50, "all_in_max_ms": amax,
+        "pub_ms": median([(e - b) * 1e3 for b, e in zip(pub_start[counted], pub_end[counted])]),
+        "pub_max_ms": max((e - b) * 1e3 for b, e in zip(pub_start[counted], pub_end[counted])),
+        "overruns": overruns, "late_max_ms": max(late), "late_p50_ms": percentiles(late, (50,))[0],
+        "late_p99_ms": percentiles(late, (99,))[0],
+        "router_cpu_pct": 100 * (cpu_r1 - cpu_r0) / duration,
+        "clients_cpu_pct": 100 * (cpu_c1 - cpu_c0) / duration,
+        "payload_bytes": len(pack({"v": 1, "type": "scan", "slot": n - 1, "seq": seq_base, "t_s": 0.1,
+                                   "points": pts[-1], "fix": fixes[-1]})),
+    }
+
+
+def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 100, warmup: int = 5,
+                 points: int = 10, spawn_rate: float = 0.0, join_timeout_s: float = 180.0,
+                 express: bool = False, seq_base: int = 0, client_nice: int = 0,
+                 client_env: dict[str, str] | None = None) -> tuple[dict, list[dict]]:
+    """Spawn N clients, measure the join, run each period, tear down. Returns (join, per period)."""
+    with ProcessGroup(f"bare-floor-{n}") as group:
+        fleet = Fleet(router, n, group, express)
+        try:
+            router.hello.clear()
+            t0, spawn_s = fleet.spawn(spawn_rate, express, client_nice, client_env)
+            joined = fleet.wait_joined(join_timeout_s)
+            at = [fleet.joined_at(k) for k in range(n)]
+            ok = [k for k in range(n) if at[k] == at[k]]
+            join = {"n": n, "joined": joined, "spawn_s": spawn_s,
+                    "join_all_s": (max(at[k] for k in ok) - t0) if ok else NAN,
+                    "spawn_rate": spawn_rate or None, "client_nice": client_nice}
+            per = [at[k] - fleet.spawned_at[k] for k in ok]
+            join["join_p50_s"], join["join_p90_s"] = percentiles(per, (50, 90))
+            phases = {"py_s": ("t_start", None), "imp_s": ("t_imported", "t_start"),
+                      "open_s": ("t_open", "t_imported"), "decl_s": ("t_ready", "t_open")}
+            for col, (end, start) in phases.items():
+                vals = []
+                for k in ok:
+                    msg = router.hello[k][1]
+                    begin = fleet.spawned_at[k] if start is None else msg[start]
+                    vals.append(msg[end] - begin)
+                join[col] = median(vals)
+            log(f"bare floor N = {n}: {joined}/{n} joined in {join['join_all_s']:.2f} s")
+            if joined < n:
+                log(f"only {joined}/{n} clients joined within {join_timeout_s} s; measuring those")
+            c0, t = fleet.clients_cpu(), time.monotonic()
+            time.sleep(1.0)
+            join["idle_cpu_pct"] = 100 * (fleet.clients_cpu() - c0) / (time.monotonic() - t)
+            results = []
+            for i, period_ms in enumerate(periods_ms):
+                r = run_periods(router, fleet, period_ms / 1e3, count, warmup, points,
+                                seq_base + i * (count + warmup + 10))
+                r["joined"] = joined
+                log(f"  period {period_ms:g} ms: in-period {100 * r['in_period']:.1f} %, "
+                    f"p99 {r['lat_p99_ms']:.2f} ms, overruns {r['overruns']}")
+                results.append(r)
+            uss = []
+            for p in fleet.procs:
+                try:
+                    uss.append(memory_mb(p.pid)["uss_mb"])
+                except OSError:
+                    pass
+            join["uss_mb"] = median(uss)
+        finally:
+            join_gone = fleet.teardown()
+    join["gone_s"] = join_gone
+    return join, results
+
+
+def rows(sizes=SIZES, periods_ms=PERIODS_MS, *, count: int = 100, warmup: int = 5, points: int = 10,
+         spawn_rate: float = 0.0, join_timeout_s: float = 180.0, express: bool = False,
+         client_nice: int = 0, client_env: dict[str, str] | None = None) -> list[dict]:
+    """One dict per (N, period): the per-period measures, with the N's join measures merged in
+    (join columns prefixed ``join_`` where they would clash)."""
+    router = Router(free_tcp_port(), express)
+    out = []
+    try:
+        for i, n in enumerate(sizes):
+            join, per = measure_size(router, n, periods_ms=periods_ms, count=count, warmup=warmup,
+                                     points=points, spawn_rate=spawn_rate,
+                                     join_timeout_s=join_timeout_s, express=express,
+                                     seq_base=i * 100_000, client_nice=client_nice,
+                                     client_env=client_env)
+            for r in per:
+                out.append({**{k: v for k, v in join.items() if k not in r}, **r})
+            if not per:
+                out.append(join)
+    finally:
+        router.close()
+    return out
+
+
+JOIN_COLUMNS = [("n", "N", "d"), ("joined", "joined", "d"), ("spawn_s", "spawn s", ".2f"),
+                ("join_all_s", "join all s", ".2f"), ("join_p50_s", "p50 s", ".2f"),
+                ("join_p90_s", "p90 s", ".2f"), ("py_s", "py s", ".3f"), ("imp_s", "imp s", ".3f"),
+                ("open_s", "open s", ".3f"), ("decl_s", "decl s", ".3f"),
+                ("idle_cpu_pct", "idle cpu %", ".1f"), ("uss_mb", "uss MB", ".1f"),
+                ("gone_s", "gone s", ".2f")]
+PERIOD_COLUMNS = [("n", "N", "d"), ("period_ms", "period ms", ".0f"), ("in_period", "in-period", ".2%"),
+                  ("missing", "missing", "d"), ("lat_p50_ms", "lat p50", ".2f"),
+                  ("lat_p90_ms", "p90", ".2f"), ("lat_p99_ms", "p99", ".2f"), ("lat_max_ms", "max", ".2f"),
+                  ("all_in_p50_ms", "all-in p50", ".2f"), ("all_in_max_ms", "all-in max", ".2f"),
+                  ("pub_ms", "pub ms", ".2f"), ("overruns", "overruns", "d"),
+                  ("late_max_ms", "late max", ".2f"), ("router_cpu_pct", "router cpu %", ".0f"),
+                  ("clients_cpu_pct", "clients cpu %", ".0f")]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.bare_floor", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="client counts N")
+    p.add_argument("--periods-ms", type=float, nargs="+", default=list(PERIODS_MS))
+    p.add_argument("--count", type=int, default=100, help="counted periods per configuration")
+    p.add_argument("--warmup", type=int, default=5, help="periods run first and not counted")
+    p.add_argument("--points", type=int, default=10, help="2-D points per scan message")
+    p.add_argument("--spawn-rate", type=float, default=0.0,
+                   help="clients started per second (0: as fast as Popen goes)")
+    p.add_argument("--join-timeout", type=float, default=180.0)
+    p.add_argument("--express", action="store_true", help="express publishers (no batching)")
+    p.add_argument("--client-nice", type=int, default=0,
+                   help="start the clients with this niceness (the router keeps 0)")
+    p.add_argument("--client-env", action="append", default=[], metavar="NAME=VALUE",
+                   help="environment of the clients, e.g. ZENOH_RUNTIME=... (repeatable)")
+    p.add_argument("--markdown", action="store_true")
+    a = p.parse_args(argv)
+    exit_on_sigterm()
+    env = dict(item.split("=", 1) for item in a.client_env)
+    result = rows(a.sizes, a.periods_ms, count=a.count, warmup=a.warmup, points=a.points,
+                  spawn_rate=a.spawn_rate, join_timeout_s=a.join_timeout, express=a.express,
+                  client_nice=a.client_nice, client_env=env or None)
+    joins = [r for i, r in enumerate(result) if i == 0 or r["n"] != result[i - 1]["n"]]
+    cores = os.cpu_count()
+    print_table(f"Bare floor: join of N client processes ({cores} cores)", joins, JOIN_COLUMNS, a.markdown)
+    payload = result[0].get("payload_bytes") if result else None
+    print_table(f"Bare floor: one private message per client per period ({payload} B scans, "
+                f"{a.count} periods after {a.warmup} warm-up)", result, PERIOD_COLUMNS, a.markdown,
+                notes=["latencies in ms; cpu in % of one core."])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

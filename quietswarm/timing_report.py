@@ -1,0 +1,452 @@
+"""`swarm timing RECORD`: where a period's time goes, read from a record's ``timing`` entries.
+
+The world writes one ``timing`` entry after every step k >= 1 (docs/record-format.md). From
+them this module gives:
+
+* ``timing_stats(record)`` -- the numbers, as a plain dict (seconds; for benchmarks and docs):
+  percentiles of each world-tick phase (apply, move, sense, publish, record), of the world's busy
+  time per period (their sum), of the wait, of how late each deadline was met, of the
+  scan-to-command latency (all slots pooled) and of the robots' own compute time; and counts:
+  periods, overruns, deadline misses, the share of commands applied in their own period and the
+  busy share of the period.
+* ``format_timing(stats)`` -- that as a table in milliseconds.
+* ``plot_timing(record, ...)`` -- ``<stem>-timing-hist.png`` (distributions, Δt marked) and
+  ``<stem>-timing-series.png`` (the same over the steps of the run).
+
+Definitions:
+
+* A **deadline miss** is a slot-period, for a slot held by a process, whose command did not
+  arrive within its own period: no command was applied in it (the body stood still; the step
+  entry's ``applied`` is false), or it was applied but took Δt or longer from the scan's
+  publication to its arrival at the world. A slot is held from its ``join`` until its ``leave``
+  (by their ``t`` against the step's ``t``); a record with neither holds every slot throughout.
+* An **overrun** is a period whose deadline had passed before the world was ready
+  (``late_s > 0``, real time only; a lockstep run has none).
+* The **applied share** is applied / (applied + missing): from the summary's
+  ``commands_applied`` and ``commands_missing`` when the record has a summary, otherwise counted
+  from the step entries the same way.
+* The **busy share** is the world's busy time in a period over Δt.
+
+Percentiles are numpy's default (linear interpolation between order statistics). Reads only
+the record. Figures use matplotlib's object API on the Agg canvas, imported lazily, like
+``quietswarm.plots``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from quietswarm.record import Record, RecordError, read_record
+
+EXIT_NO_TIMING = 2
+PERCENTILES = (50, 90, 99)
+STAT_KEYS = ("p50", "p90", "p99", "max", "mean")
+PHASES = ("apply", "move", "sense", "publish", "record")
+PHASE_COLOURS = {"apply": "#1f77b4", "move": "#ff7f0e", "sense": "#2ca02c",
+                 "publish": "#9467bd", "record": "#8c564b"}
+LATENCY_COLOUR = "#1f4e9c"
+COMPUTE_COLOUR = "#2ca02c"
+BUSY_COLOUR = "#555555"
+LATE_COLOUR = "#d62728"
+MISS_COLOUR = "#ff7f0e"
+DT_COLOUR = "black"
+DPI = 150
+
+# The table's rows: stats["distributions"] key -> label.
+ROWS = (("apply", "world: apply commands"),
+        ("move", "world: move"),
+        ("sense", "world: sense"),
+        ("publish", "world: publish scans"),
+        ("record", "world: write record"),
+        ("busy", "world: busy (sum of above)"),
+        ("wait", "world: wait (idle)"),
+        ("late", "late at deadline"),
+        ("latency", "scan -> command latency"),
+        ("compute", "robot compute"))
+
+
+class NoTimingError(ValueError):
+    """The record holds no ``timing`` entry (written by an older world, or cut before step 1)."""
+
+
+def _distribution(values) -> dict:
+    """n, p50, p90, p99, max, mean of the finite values (seconds); None for each when empty."""
+    a = np.asarray(values, dtype=float).ravel()
+    a = a[np.isfinite(a)]
+    if not len(a):
+        return {"n": 0, **{k: None for k in STAT_KEYS}}
+    p = np.percentile(a, PERCENTILES)
+    return {"n": int(len(a)), "p50": float(p[0]), "p90": float(p[1]), "p99": float(p[2]),
+            "max": float(a.max()), "mean": float(a.mean())}
+
+
+def _per_slot(values, n: int) -> np.ndarray:
+    """A per-slot list with None where there is nothing, as n floats with NaN for None."""
+    out = np.full(n, np.nan)
+    for i, v in enumerate(list(values or [])[:n]):
+        if v is not None:
+            out[i] = float(v)
+    return out
+
+
+def _held(record: Record, step_t: np.ndarray) -> np.ndarray:
+    """(T, n) bool: whether each slot had a process when each timed step was recorded."""
+    n = record.n_robots
+    events = [(float(e["t"]), int(e["slot"]), True) for e in record.joins
+              if e.get("t") is not None and e.get("slot") is not None]
+    events += [(float(e["t"]), int(e["slot"]), False) for e in record.events.get("leave", [])
+               if e.get("t") is not None and e.get("slot") is not None]
+    if not events:
+        return np.ones((len(step_t), n), dtype=bool)
+    events.sort(key=lambda e: e[0])
+    held = np.zeros((len(step_t), n), dtype=bool)
+    state = np.zeros(n, dtype=bool)
+    order = np.argsort(step_t, kind="stable")
+    j = 0
+    for row in order:
+        while j < len(events) and not events[j][0] > step_t[row]:
+            _, slot, joined = events[j]
+            if 0 <= slot < n:
+                state[slot] = joined
+            j += 1
+        held[row] = state
+    return held
+
+
+def timing_series(record: Record) -> dict:
+    """Per timed step (one row per ``timing`` entry, in step order), seconds:
+    ``step`` (T,), each phase, ``busy``, ``wait``, ``late`` (T,), ``latency`` and ``compute``
+    (T, n, NaN where no command), ``applied`` and ``held`` (T, n bool), ``miss`` (T, n bool)."""
+    timing = sorted(record.events.get("timing", []), key=lambda e: int(e["step"]))
+    if not timing:
+        raise NoTimingError("the record has no timing entries (written by a world that did not "
+                            "time its periods, or cut short before step 1)")
+    n = record.n_robots
+    dt = float(record.header["dt"])
+    steps_by_number = {int(s["step"]): s for s in record.steps}
+    number = np.array([int(e["step"]) for e in timing], dtype=int)
+    phase = {p: np.array([float(e.get(f"{p}_s") or 0.0) for e in timing]) for p in PHASES}
+    latency = np.array([_per_slot(e.get("latency_s"), n) for e in timing]).reshape(-1, n)
+    compute = np.array([_per_slot(e.get("compute_s"), n) for e in timing]).reshape(-1, n)
+    applied = np.zeros((len(timing), n), dtype=bool)
+    step_t = np.full(len(timing), np.inf)
+    for row, k in enumerate(number):
+        step = steps_by_number.get(int(k))
+        if step is not None:
+            flags = list(step.get("applied") or [])[:n]
+            applied[row, :len(flags)] = np.array(flags, dtype=bool)
+            step_t[row] = float(step.get("t", np.inf))
+        else:                       # a timing entry without its step: trust the latencies
+            applied[row] = np.isfinite(latency[row])
+    held = _held(record, step_t) | applied          # a slot that answered was held
+    late_command = applied & (latency >= dt)        # NaN >= dt is False
+    miss = held & (~applied | late_command)
+    return {"step": number, **phase, "busy": sum(phase[p] for p in PHASES),
+            "wait": np.array([float(e.get("wait_s") or 0.0) for e in timing]),
+            "late": np.array([float(e.get("late_s") or 0.0) for e in timing]),
+            "latency": latency, "compute": compute, "applied": applied, "held": held,
+            "late_command": late_command, "miss": miss}
+
+
+def timing_stats(record: Record) -> dict:
+    """The numbers of `swarm timing` (times in seconds, shares in 0..1); see the module doc.
+
+    Raises NoTimingError if the record has no timing entries."""
+    s = timing_series(record)
+    h = record.header
+    dt = float(h["dt"])
+    dists = {key: _distribution(s[key]) for key in (*PHASES, "busy", "wait", "late",
+                                                    "latency", "compute")}
+    timed_held = s["held"]
+    no_command = int((timed_held & ~s["applied"]).sum())
+    late_commands = int((timed_held & s["late_command"]).sum())
+    summary = record.summary or {}
+    if "commands_applied" in summary and "commands_missing" in summary:
+        applied, missing, source = (int(summary["commands_applied"]),
+                                    int(summary["commands_missing"]), "summary")
+    else:
+        steps = [st for st in record.steps if int(st["step"]) >= 1]
+        applied = missing = 0
+        if steps:
+            flags = np.array([list(st.get("applied") or [False] * record.n_robots)
+                              for st in steps], dtype=bool).reshape(len(steps), -1)
+            t = np.array([float(st.get("t", np.inf)) for st in steps])
+            held = _held(record, t) | flags
+            applied, missing = int(flags.sum()), int((held & ~flags).sum())
+        source = "steps"
+    total = applied + missing
+    busy_share = s["busy"] / dt
+    return {"mode": h.get("mode"), "dt_s": dt, "n_robots": record.n_robots,
+            "truncated": bool(record.truncated),
+            "periods": int(len(s["step"])),
+            "first_step": int(s["step"][0]), "last_step": int(s["step"][-1]),
+            "distributions": dists,
+            "overruns": int((s["late"] > 0).sum()),
+            "overruns_summary": (int(summary["overruns"]) if "overruns" in summary else None),
+            "slot_periods": int(timed_held.sum()),
+            "deadline_misses": no_command + late_commands,
+            "misses_no_command": no_command,
+            "misses_late": late_commands,
+            "commands_applied": applied, "commands_missing": missing,
+            "commands_stale": (int(summary["commands_stale"]) if "commands_stale" in summary
+                               else None),
+            "applied_share": applied / total if total else None,
+            "applied_share_source": source,
+            "busy_share": {"mean": float(busy_share.mean()),
+                           "p99": float(np.percentile(busy_share, 99)),
+                           "max": float(busy_share.max())}}
+
+
+def _ms(value: float | None) -> str:
+    if value is None or not math.isfinite(value):
+        return "-"
+    ms = value * 1e3
+    return f"{ms:.3f}" if abs(ms) < 10 else f"{ms:.2f}" if abs(ms) < 100 else f"{ms:.1f}"
+
+
+def _pct(part: float | None) -> str:
+    return "-" if part is None else f"{100 * part:.2f} %"
+
+
+def format_timing(stats: dict) -> str:
+    """A fixed-width table of ``timing_stats``: milliseconds, then the counts."""
+    dt = stats["dt_s"]
+    head = (f"{stats['periods']} periods (steps {stats['first_step']}..{stats['last_step']}), "
+            f"{stats['n_robots']} robots, {stats['mode'] or 'unknown'} mode, dt = {_ms(dt)} ms"
+            + (" (record cut short)" if stats.get("truncated") else ""))
+    label_w = max(len(label) for _, label in ROWS) + 2
+    cols = ("n",) + STAT_KEYS
+    lines = [head, "", f"{'(ms)':<{label_w}}" + "".join(f"{c:>10}" for c in cols)]
+    for key, label in ROWS:
+        d = stats["distributions"][key]
+        lines.append(f"{label:<{label_w}}{d['n']:>10}" + "".join(f"{_ms(d[k]):>10}"
+                                                               for k in STAT_KEYS))
+    held = stats["slot_periods"]
+    misses = stats["deadline_misses"]
+    overruns = stats["overruns"]
+    summary_overruns = stats.get("overruns_summary")
+    busy = stats["busy_share"]
+    applied_share = stats["applied_share"]
+    lines += ["",
+              f"overruns (late > 0):           {overruns} of {stats['periods']} periods"
+              + (f"  (summary: {summary_overruns})" if summary_overruns not in (None, overruns)
+                 else ""),
+              f"deadline misses:               {misses} of {held} slot-periods"
+              f" ({_pct(misses / held if held else None)}): {stats['misses_no_command']} with no "
+              f"command applied, {stats['misses_late']} applied with latency >= dt",
+              f"applied in their own period:   {_pct(applied_share)}  ({stats['commands_applied']}"
+              f" applied, {stats['commands_missing']} missing"
+              + (f", {stats['commands_stale']} refused as stale"
+                 if stats.get("commands_stale") is not None else "")
+              + f"; from the {stats['applied_share_source']})",
+              f"busy share of the period:      mean {_pct(busy['mean'])}, p99 {_pct(busy['p99'])},"
+              f" max {_pct(busy['max'])}"]
+    return "\n".join(lines)
+
+
+# ---- figures --------------------------------------------------------------------------------
+
+def _hist_panel(ax, values_s: np.ndarray, dt: float, colour: str, title: str) -> None:
+    """A histogram of times on a log axis (so sub-millisecond and Δt-sized times both show),
+    Δt as a vertical line, p50 and p99 as dotted ones."""
+    v = np.asarray(values_s, dtype=float).ravel()
+    v = v[np.isfinite(v)] * 1e3
+    dt_ms = dt * 1e3
+    ax.set_title(title, fontsize=9, loc="left")
+    ax.set_xscale("log")
+    ax.tick_params(labelsize=7.5)
+    ax.grid(True, which="major", lw=0.3, color="0.85")
+    ax.set_xlabel("ms (log scale)", fontsize=8)
+    ax.set_ylabel("count", fontsize=8)
+    positive = v[v > 0]
+    if len(positive):
+        lo = max(positive.min() * 0.8, 1e-4)
+        hi = max(positive.max(), dt_ms) * 1.3
+        bins = np.logspace(np.log10(lo), np.log10(hi), 60)
+        ax.hist(positive, bins=bins, color=colour, alpha=0.85, zorder=2)
+        for q, ls, c in ((50, ":", MISS_COLOUR), (99, "--", LATE_COLOUR)):
+            x = float(np.percentile(v, q))
+            if x > 0:
+                ax.axvline(x, color=c, lw=1.1, ls=ls, zorder=3,
+                           label=f"p{q} = {x:.3g} ms")
+        ax.set_xlim(lo, hi)
+    else:
+        ax.text(0.5, 0.5, "no samples", transform=ax.transAxes, ha="center", va="center",
+                fontsize=9, color="0.4")
+        ax.set_xlim(dt_ms / 100, dt_ms * 2)
+    ax.axvline(dt_ms, color=DT_COLOUR, lw=1.3, zorder=4, label=f"dt = {dt_ms:.3g} ms")
+    ax.legend(fontsize=7, loc="upper left", framealpha=0.9)
+
+
+def plot_timing_hist(record: Record, out: Path, series: dict | None = None) -> Path:
+    from matplotlib.figure import Figure
+
+    s = series if series is not None else timing_series(record)
+    dt = float(record.header["dt"])
+    fig = Figure(figsize=(6.5, 7.2), dpi=DPI, layout="constrained")
+    axes = fig.subplots(3, 1)
+    n_lat = int(np.isfinite(s["latency"]).sum())
+    n_cmp = int(np.isfinite(s["compute"]).sum())
+    _hist_panel(axes[0], s["latency"], dt, LATENCY_COLOUR,
+                f"scan -> command latency, all slots pooled ({n_lat} commands)")
+    _hist_panel(axes[1], s["compute"], dt, COMPUTE_COLOUR,
+                f"robot compute time, scan arrival -> publish ({n_cmp} commands)")
+    _hist_panel(axes[2], s["busy"], dt, BUSY_COLOUR,
+                f"world busy time per period: apply + move + sense + publish + record "
+                f"({len(s['busy'])} periods)")
+    fig.suptitle(f"{record.header.get('mode', '')} run, {record.n_robots} robots: "
+                 "timing distributions", fontsize=10)
+    fig.savefig(out)
+    return out
+
+
+MAX_POINTS = 250        # longer runs are drawn in bins of several steps
+
+
+def _bins(count: int) -> tuple[int, np.ndarray]:
+    """(w, bin index of each row): w consecutive steps per bin, at most MAX_POINTS bins."""
+    w = max(1, -(-count // MAX_POINTS))
+    return w, np.arange(count) // w
+
+
+def _binned(values: np.ndarray, index: np.ndarray, how) -> np.ndarray:
+    """``how`` of the finite values of each bin (rows of ``values`` pooled); NaN where none."""
+    out = np.full(int(index[-1]) + 1 if len(index) else 0, np.nan)
+    for b in range(len(out)):
+        v = np.asarray(values[index == b], dtype=float).ravel()
+        v = v[np.isfinite(v)]
+        if len(v):
+            out[b] = how(v)
+    return out
+
+
+def plot_timing_series(record: Record, out: Path, series: dict | None = None) -> Path:
+    from matplotlib.figure import Figure
+    from matplotlib.transforms import blended_transform_factory
+
+    s = series if series is not None else timing_series(record)
+    dt_ms = float(record.header["dt"]) * 1e3
+    w, index = _bins(len(s["step"]))
+    x = _binned(s["step"], index, np.mean)
+    per = "per step" if w == 1 else f"per bin of {w} steps"
+    mean, peak = (lambda v: float(v.mean())), (lambda v: float(v.max()))
+    fig = Figure(figsize=(7.5, 7.8), dpi=DPI, layout="constrained")
+    ax_busy, ax_lat, ax_late = fig.subplots(3, 1, sharex=True)
+    line = dict(lw=0.8, drawstyle="steps-mid")
+
+    # world busy time by phase, lines on a log axis (sub-ms phases next to the dt line)
+    busy_max = _binned(s["busy"] * 1e3, index, peak)
+    ax_busy.plot(x, busy_max, color="0.6", label="busy, max" if w > 1 else "_", lw=0.6,
+                 drawstyle="steps-mid", zorder=1)
+    ax_busy.plot(x, _binned(s["busy"] * 1e3, index, mean), color="black",
+                 label="busy = sum" + (", mean" if w > 1 else ""), zorder=3, **line)
+    for p in PHASES:
+        ax_busy.plot(x, _binned(s[p] * 1e3, index, mean), color=PHASE_COLOURS[p], label=p,
+                     zorder=2, **line)
+    ax_busy.axhline(dt_ms, color=DT_COLOUR, lw=1.1, ls="--", label=f"dt = {dt_ms:.3g} ms",
+                    zorder=4)
+    ax_busy.set_yscale("log")
+    ax_busy.set_ylabel("world time (ms, log scale)", fontsize=8)
+    ax_busy.set_title(f"world busy time by phase ({'mean ' if w > 1 else ''}{per})", fontsize=9,
+                      loc="left")
+
+    # scan -> command latency over the slots (pooled within a bin)
+    p50 = _binned(s["latency"] * 1e3, index, lambda v: float(np.percentile(v, 50)))
+    p99 = _binned(s["latency"] * 1e3, index, lambda v: float(np.percentile(v, 99)))
+    pmax = _binned(s["latency"] * 1e3, index, peak)
+    ax_lat.plot(x, pmax, color="0.6", label="max", lw=0.6, drawstyle="steps-mid", zorder=1)
+    ax_lat.plot(x, p99, color=LATE_COLOUR, label="p99", zorder=2, **line)
+    ax_lat.plot(x, p50, color=LATENCY_COLOUR, label="p50", zorder=3, **line)
+    ax_lat.axhline(dt_ms, color=DT_COLOUR, lw=1.1, ls="--", label=f"dt = {dt_ms:.3g} ms",
+                   zorder=4)
+    misses = s["miss"].sum(axis=1)
+    miss_steps = s["step"][misses > 0]
+    if len(miss_steps):
+        ax_lat.plot(miss_steps, np.full(len(miss_steps), 0.025), ls="none", marker="|",
+                    markersize=8, markeredgewidth=0.8, color=MISS_COLOUR,
+                    transform=blended_transform_factory(ax_lat.transData, ax_lat.transAxes),
+                    label=f"deadline miss ({int(misses.sum())} in {len(miss_steps)} steps)",
+                    zorder=5)
+    ax_lat.set_yscale("log")
+    ax_lat.set_ylabel("latency (ms, log scale)", fontsize=8)
+    ax_lat.set_title(f"scan -> command latency over the slots, {per}", fontsize=9, loc="left")
+
+    # how late each deadline was met (real time) / how long the world waited (lockstep)
+    late_ms = _binned(s["late"] * 1e3, index, peak)
+    overruns = int((s["late"] > 0).sum())
+    if record.header.get("mode") == "lockstep":
+        ax_late.plot(x, _binned(s["wait"] * 1e3, index, peak), color=BUSY_COLOUR,
+                     label="wait for the answers" + (", max" if w > 1 else ""), **line)
+        ax_late.set_ylabel("wait (ms)", fontsize=8)
+        ax_late.set_title("lockstep: no deadlines, no overruns; the world's wait for the answers"
+                          + ("" if w == 1 else f" (max {per})"), fontsize=9, loc="left")
+    else:
+        ax_late.plot(x, late_ms, color=LATE_COLOUR,
+                     label=f"late{', max' if w > 1 else ''} ({overruns} overrun{'' if overruns == 1 else 's'})", **line)
+        ax_late.set_ylabel("late at deadline (ms)", fontsize=8)
+        ax_late.set_title("how late the world was at each period's deadline"
+                          + ("" if w == 1 else f" (max {per})"), fontsize=9, loc="left")
+    ax_late.set_ylim(bottom=0, top=max(float(ax_late.get_ylim()[1]), 1.0))
+    ax_late.set_xlabel("step", fontsize=8)
+    for ax in (ax_busy, ax_lat, ax_late):
+        ax.tick_params(labelsize=7.5)
+        ax.grid(True, lw=0.3, color="0.85")
+        ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    ax_late.set_xlim(s["step"][0] - 0.5, s["step"][-1] + 0.5)
+    fig.suptitle(f"{record.header.get('mode', '')} run, {record.n_robots} robots: timing over "
+                 "the run", fontsize=10)
+    fig.savefig(out)
+    return out
+
+
+def plot_timing(record: Record, record_path: str | Path, out_dir: str | Path | None = None,
+                series: dict | None = None) -> list[Path]:
+    """Write ``<stem>-timing-hist.png`` and ``<stem>-timing-series.png`` (into ``out_dir``, by
+    default the record's folder) and return their paths."""
+    record_path = Path(record_path)
+    out = Path(out_dir) if out_dir is not None else record_path.parent
+    out.mkdir(parents=True, exist_ok=True)
+    s = series if series is not None else timing_series(record)
+    stem = record_path.stem
+    return [plot_timing_hist(record, out / f"{stem}-timing-hist.png", s),
+            plot_timing_series(record, out / f"{stem}-timing-series.png", s)]
+
+
+def timing_report(record_path: str | Path, out_dir: str | Path | None = None,
+                  figures: bool = True) -> tuple[dict, list[Path]]:
+    """Read a record; return its ``timing_stats`` and the figures written (if ``figures``)."""
+    record = read_record(record_path)
+    stats = timing_stats(record)
+    paths = plot_timing(record, record_path, out_dir) if figures else []
+    return stats, paths
+
+
+def add_timing_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("timing", help="where a period's time goes: world phases, latency, "
+                                             "robot compute, deadline misses (table and PNG files)")
+    p.add_argument("record", type=Path)
+    p.add_argument("--out", type=Path, metavar="DIR", help="where to write (default: the record's folder)")
+    p.add_argument("--no-figures", dest="figures", action="store_false",
+                   help="print the table only")
+    return p
+
+
+def cmd_timing(args) -> int:
+    try:
+        stats, paths = timing_report(args.record, args.out, getattr(args, "figures", True))
+    except NoTimingError as exc:
+        print(f"swarm timing: {args.record}: {exc}", file=sys.stderr)
+        return EXIT_NO_TIMING
+    except RecordError as exc:          # its message names the file already
+        print(f"swarm timing: {exc}", file=sys.stderr)
+        return EXIT_NO_TIMING
+    print(format_timing(stats))
+    for path in paths:
+        print(path)
+    return 0

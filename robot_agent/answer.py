@@ -1,0 +1,113 @@
+"""How a robot answers its scans: on the world's clock (one command per scan, the default) or on
+its own clock (free-running timing studies: it acts every period on the newest scan it holds).
+
+Either way a command carries the sequence number of the scan it was computed from, so the world
+can tell how old the information behind every step was.
+"""
+
+from __future__ import annotations
+
+import random
+import threading
+import time
+
+from quietswarm.drops import DropCounter
+from quietswarm.specs import FreeClockSpec
+from quietswarm.wire import Command, Scan, WireError, decode_scan, encode_command
+from robot_agent.brain import Brain
+
+
+class LatestScan:
+    """The newest scan payload only: an older one could only produce a command the world refuses."""
+
+    def __init__(self):
+        self._payload: bytes | None = None
+        self._arrived = 0.0
+        self._ready = threading.Event()
+        self._lock = threading.Lock()
+        self.overwritten = 0
+
+    def put(self, payload: bytes) -> None:
+        with self._lock:
+            if self._payload is not None:
+                self.overwritten += 1
+            self._payload = payload
+            self._arrived = time.perf_counter()
+            self._ready.set()
+
+    def take(self, timeout_s: float) -> tuple[bytes, float] | None:
+        """(payload, arrival perf_counter) of the newest scan not yet taken, or None."""
+        if timeout_s > 0 and not self._ready.wait(timeout_s):
+            return None
+        with self._lock:
+            if self._payload is None:
+                return None
+            payload, self._payload = self._payload, None
+            self._ready.clear()
+            return payload, self._arrived
+
+
+class Responder:
+    def __init__(self, brain: Brain, publisher, slot: int, lease: int, dim: int, drops: DropCounter):
+        self.brain, self.publisher = brain, publisher
+        self.slot, self.lease, self.dim = slot, lease, dim
+        self.drops = drops
+        self.last_seq = -1
+
+    def check(self, payload: bytes) -> Scan | None:
+        """The scan, if it is well formed, ours, and newer than the last one acted on."""
+        try:
+            scan = decode_scan(payload, self.dim)
+        except WireError as exc:
+            self.drops.drop(exc.kind, str(exc))
+            return None
+        if scan.slot != self.slot:
+            self.drops.drop("wrong_slot", f"scan for slot {scan.slot} on my key")
+            return None
+        if scan.seq <= self.last_seq:
+            self.drops.drop("old_scan", f"scan {scan.seq} after scan {self.last_seq}")
+            return None
+        return scan
+
+    def answer(self, scan: Scan, since: float) -> None:
+        """Decide and publish; `since` (perf_counter) starts the reported compute time."""
+        self.last_seq = scan.seq
+        step = self.brain.decide(scan)
+        compute_s = time.perf_counter() - since
+        self.publisher.put(encode_command(Command(self.slot, self.lease, scan.seq, step, compute_s)))
+
+
+def answer_each_scan(responder: Responder, latest: LatestScan, stop: threading.Event) -> None:
+    """World clock: one command per scan, as soon as it arrives."""
+    while not stop.is_set():
+        taken = latest.take(timeout_s=0.2)
+        if taken is None:
+            continue
+        scan = responder.check(taken[0])
+        if scan is not None:
+            responder.answer(scan, taken[1])
+
+
+def answer_on_own_clock(responder: Responder, latest: LatestScan, stop: threading.Event,
+                        clock: FreeClockSpec) -> None:
+    """Free running: act every `period_s` (from the first scan, plus the phase, plus jitter) on
+    the newest scan held; a tick with nothing newer than the last one acted on does nothing."""
+    rng = random.Random(clock.seed)
+    held: tuple[Scan, float] | None = None
+    while held is None and not stop.is_set():
+        taken = latest.take(timeout_s=0.2)
+        if taken is not None and (scan := responder.check(taken[0])) is not None:
+            held = (scan, taken[1])
+    t0 = time.monotonic() + clock.phase_s
+    k = 0
+    while not stop.is_set():
+        due = t0 + k * clock.period_s + rng.uniform(-clock.jitter_s, clock.jitter_s)
+        k += 1
+        wait = due - time.monotonic()
+        if wait > 0 and stop.wait(wait):
+            return
+        taken = latest.take(timeout_s=0)
+        if taken is not None and (scan := responder.check(taken[0])) is not None:
+            held = (scan, taken[1])
+        if held is not None and held[0].seq > responder.last_seq:
+            responder.answer(held[0], time.perf_counter())

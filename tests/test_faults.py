@@ -1,0 +1,145 @@
+"""Faults: seeded decisions, the world surviving garbage, a killed world's record, a campaign."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import msgpack
+import pytest
+
+from quietswarm.faults import FaultDice, FaultSpec, Delay, parse_faults
+from quietswarm.invariants import check_record, format_report
+from quietswarm.keys import Keys
+from quietswarm.record import read_record
+from quietswarm.specs import SpecError
+from quietswarm.zenoh_config import ZenohArgs, open_session
+from tests.conftest import ROOT, pid_alive, run_swarm, wait_until
+from world_server.netfaults import NetworkFaults
+
+OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
+
+
+def test_fault_dice_is_seeded_and_order_free():
+    a, b, c = FaultDice(7), FaultDice(7), FaultDice(8)
+    draws = [(ch, s, q) for ch in ("scan", "command") for s in range(5) for q in range(50)]
+    forward = [a.uniform(*d) for d in draws]
+    backward = [b.uniform(*d) for d in reversed(draws)][::-1]
+    assert forward == backward
+    assert forward != [c.uniform(*d) for d in draws]
+    assert all(0.0 <= u < 1.0 for u in forward)
+
+
+def test_fault_rates_follow_their_probabilities():
+    events = []
+    spec = FaultSpec(drop_scan=0.2, delay_command=Delay(0.5, 0.01, 0.02), duplicate=0.1)
+    faults = NetworkFaults(spec, seed=3, dt_s=0.05, report=events.append)
+    try:
+        fates = [faults.fate("scan", s, q) for s in range(10) for q in range(400)]
+        dropped = sum(1 for f in fates if not f) / len(fates)
+        assert 0.17 < dropped < 0.23
+        doubled = sum(1 for f in fates if len(f) == 2) / len(fates)
+        assert 0.07 < doubled < 0.11      # 0.1 of the 0.8 not dropped
+        delays = [faults.fate("command", s, q) for s in range(10) for q in range(400)]
+        delayed = [f[0] for f in delays if f and f[0] > 0]
+        assert 0.45 < len(delayed) / len(delays) < 0.55
+        assert all(0.01 <= d <= 0.02 + 0.05 * 1.5 for d in delayed)
+        assert len(events) == faults.injected["drop_scan"] + sum(
+            v for k, v in faults.injected.items() if k != "drop_scan")
+    finally:
+        faults.close()
+
+
+@pytest.mark.parametrize("table, message", [
+    ({"drop_scan": 1.5}, "faults.drop_scan"),
+    ({"crash": [{"step": 3, "slot": 99}]}, "faults.crash[0].slot"),
+    ({"pause": [{"step": 5, "slot": 1, "resume_step": 2}]}, "faults.pause[0].resume_step"),
+    ({"late": [{"step": 5, "count": 6}]}, "faults.late"),
+    ({"delay_scan": {"max_s": 0.1, "min_s": 0.2}}, "faults.delay_scan"),
+    ({"dropscan": 0.1}, "faults.dropscan: unknown key"),
+])
+def test_bad_fault_tables_name_the_key(table, message):
+    with pytest.raises(SpecError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        parse_faults(table, n_robots=6)
+
+
+def test_bad_fault_flag_is_one_line_and_status_2(tmp_path):
+    done = run_swarm(["run", OPEN_FIELD, "--pause", "2@50", "--record", str(tmp_path / "x.qsrec")])
+    assert done.returncode == 2
+    assert done.stderr.strip().count("\n") == 0 and "--pause" in done.stderr
+    assert not (tmp_path / "x.qsrec").exists()
+
+
+def test_garbage_on_command_keys_is_counted_and_the_run_goes_on(tmp_path, procs):
+    from quietswarm.launch import free_tcp_port
+    port = free_tcp_port()
+    path = tmp_path / "garbage.qsrec"
+    run = procs.start(["run", OPEN_FIELD, "--listen", f"tcp/127.0.0.1:{port}", "--steps", "100000",
+                       "--dt", "0.05", "--record", str(path), "--prefix", "garbage"])
+    wait_until(lambda: path.exists() and len(read_record(path).steps) > 5, 60, "the run to start")
+    keys = Keys("garbage")
+    session = open_session(ZenohArgs("client", (f"tcp/127.0.0.1:{port}",)))
+    try:
+        pack = lambda obj: msgpack.packb(obj, use_bin_type=True)
+        good = {"v": 1, "type": "cmd", "slot": 0, "lease": 1, "seq": 1, "step": [0.1, 0.0], "compute_s": 0.0}
+        garbage = [
+            b"\xc1\xc1not msgpack", pack([1, 2, 3]), pack({**good, "v": 99}), pack({**good, "type": "scan"}),
+            pack({k: v for k, v in good.items() if k != "step"}), pack({**good, "extra": 1}),
+            pack({**good, "step": "fast"}), pack({**good, "step": [float("nan"), 0.0]}),
+            pack({**good, "step": [float("inf"), 0.0]}), pack({**good, "step": list(range(20000))}),
+            b"\x00" * (2 << 20), pack({**good, "slot": 1}),          # slot 1 on slot 0's key
+            pack(good),                                             # a forged lease
+            pack({**good, "seq": 10**9}),
+        ]
+        for _ in range(3):
+            for payload in garbage:
+                session.put(keys.cmd(0), payload)
+        session.put("garbage/slot/notanumber/cmd", b"junk")
+        time.sleep(1.0)
+    finally:
+        session.close()
+    steps_before = len(read_record(path).steps)
+    wait_until(lambda: len(read_record(path).steps) > steps_before + 10, 30, "the run to go on")
+    os.kill(run.pid, signal.SIGINT)
+    run.wait(timeout=30)
+    record = read_record(path)
+    dropped = record.summary["dropped"]
+    for kind in ("undecodable", "version", "type", "field", "non_finite", "too_large",
+                 "wrong_slot", "wrong_lease"):
+        assert dropped.get(kind, 0) >= 1, (kind, dropped)
+    report = check_record(record)
+    assert report.ok, format_report(report)
+
+
+def test_a_killed_world_leaves_a_record_that_reads_to_its_last_step(tmp_path):
+    path = tmp_path / "killed.qsrec"
+    done = run_swarm(["run", OPEN_FIELD, "--dt", "0.03", "--steps", "80", "--kill-world", "25",
+                      "--record", str(path)])
+    assert done.returncode == -signal.SIGKILL
+    record = read_record(path)
+    assert record.summary is None
+    assert [s["step"] for s in record.steps] == list(range(26))
+    assert check_record(record).ok
+    pids = [j["pid"] for j in record.joins]
+    wait_until(lambda: not any(pid_alive(p) for p in pids), 20, "robots of the killed world to exit")
+
+
+def test_sigterm_during_a_faulty_run_leaves_no_orphans(tmp_path, procs):
+    path = tmp_path / "term.qsrec"
+    run = procs.start(["run", OPEN_FIELD, "--steps", "100000", "--dt", "0.03", "--record", str(path),
+                       "--pause", "1@10-100000", "--drop-scan", "0.2"])
+    wait_until(lambda: path.exists() and len(read_record(path).steps) > 20, 60, "steps")
+    pids = [j["pid"] for j in read_record(path).joins]
+    os.kill(run.pid, signal.SIGTERM)
+    run.wait(timeout=40)
+    assert read_record(path).summary["reason"] == "interrupted"
+    wait_until(lambda: not any(pid_alive(p) for p in pids), 20, "robot processes to exit")
+
+
+def test_a_small_campaign_finds_no_violation():
+    done = run_swarm(["faults", OPEN_FIELD, "--runs", "5", "--seed", "500", "--steps", "50"],
+                     timeout=400)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
+    assert "0 failed runs" in done.stdout
+    assert "| connectivity | 0 |" in done.stdout
