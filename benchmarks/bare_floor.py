@@ -60,12 +60,13 @@ NAN = math.nan
 class Router:
     """The router session of this process, its command subscriber, and the answer book-keeping."""
 
-    def __init__(self, port: int, express: bool = False):
+    def __init__(self, port: int, express: bool = False, handler: str = "callback"):
         import msgpack
         import zenoh
         self.zenoh = zenoh
         self.endpoint = f"tcp/127.0.0.1:{port}"
         self.express = express
+        self.handler = handler
         self._unpack = msgpack.unpackb
         self.session = zenoh.open(zenoh_config("router", listen=[self.endpoint]))
         self._lock = threading.Lock()
@@ -74,10 +75,36 @@ class Router:
         self.base = 0
         self.duplicates = 0
         self.stray = 0
-        self._held = [self.session.declare_subscriber(f"{PREFIX}/slot/*/cmd", self._on_cmd)]
+        key = f"{PREFIX}/slot/*/cmd"
+        if handler == "callback":
+            self._fifo = None
+            self._held = [self.session.declare_subscriber(key, self._on_cmd)]
+        else:
+            # Answers queue in Zenoh (no Python, no GIL, on arrival); poll() drains them. Their
+            # arrival time is the router's own reception timestamp (HLC, wall clock), mapped
+            # onto time.monotonic() with the offset between the two clocks.
+            self._fifo = self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(1 << 16))
+            self._held = [self._fifo]
+            self._wall_minus_mono = time.time() - time.monotonic()
 
-    def _on_cmd(self, sample) -> None:
-        t = time.monotonic()
+    def poll(self) -> int:
+        """Drain queued answers (fifo handler); returns how many. No-op for the callback one."""
+        if self._fifo is None:
+            return 0
+        count = 0
+        recv, offset = self._fifo.try_recv, self._wall_minus_mono
+        while True:
+            sample = recv()
+            if sample is None:
+                return count
+            ts = sample.timestamp
+            t = ts.get_time().timestamp() - offset if ts is not None else time.monotonic()
+            self._on_cmd(sample, t)
+            count += 1
+
+    def _on_cmd(self, sample, t: float | None = None) -> None:
+        if t is None:
+            t = time.monotonic()
         try:
             msg = self._unpack(sample.payload.to_bytes())
             seq, slot = msg["seq"], msg["slot"]
@@ -150,6 +177,7 @@ class Fleet:
     def wait_joined(self, timeout_s: float) -> int:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
+            self.router.poll()
             done = sum(1 for k in range(self.n) if self.joined_at(k) == self.joined_at(k))
             if done == self.n:
                 return done
@@ -158,6 +186,7 @@ class Fleet:
                 raise RuntimeError(f"{len(dead)} clients exited early (rc {dead[0].returncode}); "
                                    f"log {self.group.log_path}:\n{self.group.log_tail()}")
             time.sleep(0.05)
+            self.router.poll()
         return sum(1 for k in range(self.n) if self.joined_at(k) == self.joined_at(k))
 
     def clients_cpu(self) -> float:
@@ -209,6 +238,15 @@ def run_periods(router: Router, fleet: Fleet, period_s: float, count: int, warmu
     puts = [[NAN] * n for _ in range(total)]
     pub_start = [NAN] * total
     pub_end = [NAN] * total
+    drain_ms = []
+    poll = router.poll
+    stat = open("/proc/thread-self/schedstat", "rb", buffering=0)   # this (main) thread only
+    run_ns, wait_ns = [0] * total, [0] * total
+
+    def sched() -> tuple[int, int]:
+        stat.seek(0)
+        f = stat.read().split()
+        return int(f[0]), int(f[1])
     cpu_r0, cpu_c0 = self_cpu_seconds(), fleet.clients_cpu()
     t0 = time.monotonic() + 0.05
     t_wall0 = t0
@@ -217,6 +255,7 @@ def run_periods(router: Router, fleet: Fleet, period_s: float, count: int, warmu
         sleep_until(deadline)
         row = puts[s]
         seq = seq_base + s
+        r0, w0 = sched()
         pub_start[s] = time.monotonic()
         t_s = pub_start[s] - t0
         for k in range(n):
@@ -225,10 +264,17 @@ def run_periods(router: Router, fleet: Fleet, period_s: float, count: int, warmu
             row[k] = time.monotonic()
             pubs[k].put(payload)
         pub_end[s] = time.monotonic()
+        r1, w1 = sched()
+        run_ns[s], wait_ns[s] = r1 - r0, w1 - w0
+        if router.handler != "callback":
+            poll()     # the world's pattern: take the commands on the loop's own thread
+            drain_ms.append((time.monotonic() - pub_end[s]) * 1e3)
     t_end = time.monotonic()
+    stat.close()
     cpu_r1, cpu_c1 = self_cpu_seconds(), fleet.clients_cpu()
     grace = max(1.0, 3 * period_s)
     time.sleep(grace)
+    poll()
     book, router.arrivals = router.arrivals, None
     duration = t_end - t_wall0
 
@@ -260,7 +306,9 @@ def run_periods(router: Router, fleet: Fleet, period_s: float, count: int, warmu
         "all_in_p50_ms": a50, "all_in_max_ms": amax,
         "pub_ms": median([(e - b) * 1e3 for b, e in zip(pub_start[counted], pub_end[counted])]),
         "pub_max_ms": max((e - b) * 1e3 for b, e in zip(pub_start[counted], pub_end[counted])),
-        "overruns": overruns, "late_max_ms": max(late), "late_p50_ms": percentiles(late, (50,))[0],
+        "pub_run_ms": median([run_ns[s] / 1e6 for s in range(warmup, total)]),
+        "pub_wait_ms": median([wait_ns[s] / 1e6 for s in range(warmup, total)]),
+        "overruns": overruns, "drain_ms": median(drain_ms) if drain_ms else NAN, "handler": router.handler, "late_max_ms": max(late), "late_p50_ms": percentiles(late, (50,))[0],
         "late_p99_ms": percentiles(late, (99,))[0],
         "router_cpu_pct": 100 * (cpu_r1 - cpu_r0) / duration,
         "clients_cpu_pct": 100 * (cpu_c1 - cpu_c0) / duration,
@@ -325,10 +373,11 @@ def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 
 
 def rows(sizes=SIZES, periods_ms=PERIODS_MS, *, count: int = 100, warmup: int = 5, points: int = 10,
          spawn_rate: float = 0.0, join_timeout_s: float = 180.0, express: bool = False,
-         client_nice: int = 0, client_env: dict[str, str] | None = None) -> list[dict]:
+         client_nice: int = 0, client_env: dict[str, str] | None = None,
+         handler: str = "callback") -> list[dict]:
     """One dict per (N, period): the per-period measures, with the N's join measures merged in
     (join columns prefixed ``join_`` where they would clash)."""
-    router = Router(free_tcp_port(), express)
+    router = Router(free_tcp_port(), express, handler)
     out = []
     try:
         for i, n in enumerate(sizes):
@@ -356,7 +405,8 @@ PERIOD_COLUMNS = [("n", "N", "d"), ("period_ms", "period ms", ".0f"), ("in_perio
                   ("missing", "missing", "d"), ("lat_p50_ms", "lat p50", ".2f"),
                   ("lat_p90_ms", "p90", ".2f"), ("lat_p99_ms", "p99", ".2f"), ("lat_max_ms", "max", ".2f"),
                   ("all_in_p50_ms", "all-in p50", ".2f"), ("all_in_max_ms", "all-in max", ".2f"),
-                  ("pub_ms", "pub ms", ".2f"), ("overruns", "overruns", "d"),
+                  ("pub_ms", "pub ms", ".2f"), ("pub_run_ms", "on cpu", ".2f"),
+                  ("pub_wait_ms", "runnable", ".2f"), ("overruns", "overruns", "d"),
                   ("late_max_ms", "late max", ".2f"), ("router_cpu_pct", "router cpu %", ".0f"),
                   ("clients_cpu_pct", "clients cpu %", ".0f")]
 
@@ -377,13 +427,20 @@ def main(argv=None) -> int:
                    help="start the clients with this niceness (the router keeps 0)")
     p.add_argument("--client-env", action="append", default=[], metavar="NAME=VALUE",
                    help="environment of the clients, e.g. ZENOH_RUNTIME=... (repeatable)")
+    p.add_argument("--router-handler", choices=("callback", "fifo"), default="callback",
+                   help="router's command subscriber: a Python callback per answer (as the world "
+                        "server does) or a Zenoh FIFO drained after each publication")
+    p.add_argument("--switch-interval", type=float,
+                   help="sys.setswitchinterval of this (router) process, seconds (default 0.005)")
     p.add_argument("--markdown", action="store_true")
     a = p.parse_args(argv)
     exit_on_sigterm()
+    if a.switch_interval:
+        sys.setswitchinterval(a.switch_interval)
     env = dict(item.split("=", 1) for item in a.client_env)
     result = rows(a.sizes, a.periods_ms, count=a.count, warmup=a.warmup, points=a.points,
                   spawn_rate=a.spawn_rate, join_timeout_s=a.join_timeout, express=a.express,
-                  client_nice=a.client_nice, client_env=env or None)
+                  client_nice=a.client_nice, client_env=env or None, handler=a.router_handler)
     joins = [r for i, r in enumerate(result) if i == 0 or r["n"] != result[i - 1]["n"]]
     cores = os.cpu_count()
     print_table(f"Bare floor: join of N client processes ({cores} cores)", joins, JOIN_COLUMNS, a.markdown)

@@ -9,6 +9,7 @@ from pathlib import Path
 from quietswarm.keys import DEFAULT_PREFIX, Keys
 from quietswarm.scenario import ScenarioError, load_scenario
 from quietswarm.fault_flags import add_fault_args, fault_overrides
+from robot_agent.main import add_robot_args, run_from_args
 from quietswarm.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
 
 EXIT_USAGE = 2
@@ -49,18 +50,16 @@ def build_parser() -> argparse.ArgumentParser:
     add_zenoh_args(world, default_mode="router")
 
     robot = sub.add_parser("robot", help="one robot process (start one per robot)")
-    add_zenoh_args(robot, default_mode="client")
-    robot.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix of the run to join")
-    robot.add_argument("--join-timeout", type=float, default=60.0,
-                       help="give up if no world answers within this many seconds")
-    robot.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
+    add_robot_args(robot)
 
     check = sub.add_parser("check", help="check a record against the swarm's invariants")
     check.add_argument("record", type=Path)
     check.add_argument("--require-leader-end", action="store_true",
                        help="also fail if the leader never reached its last waypoint")
     from quietswarm.plots import add_plot_parser
+    from quietswarm.timing_report import add_timing_parser
     add_plot_parser(sub)
+    add_timing_parser(sub)
 
     faults = sub.add_parser("faults", help="a campaign of short seeded runs with random faults")
     faults.add_argument("scenario", type=Path)
@@ -110,14 +109,6 @@ def cmd_world(args, spawn_robots: bool) -> int:
     return run_world(scenario, options, fleet_size=scenario.robots.count if spawn_robots else 0)
 
 
-def cmd_robot(args) -> int:
-    from robot_agent.agent import RobotOptions, run_robot
-    zargs = zenoh_args_from(args)
-    if not zargs.connect and not zargs.listen:
-        zargs = ZenohArgs(zargs.mode, (f"tcp/127.0.0.1:{DEFAULT_PORT}",), (), zargs.config_file)
-    return run_robot(RobotOptions(zargs, Keys(args.prefix), args.join_timeout, args.parent_pid))
-
-
 def cmd_check(args) -> int:
     from quietswarm.invariants import check_record, format_report
     from quietswarm.record import read_record
@@ -134,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "world":
             return cmd_world(args, spawn_robots=False)
         if args.command == "robot":
-            return cmd_robot(args)
+            return run_from_args(args)
         if args.command == "check":
             return cmd_check(args)
         if args.command == "faults":
@@ -142,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "plot":
             from quietswarm.plots import cmd_plot
             return cmd_plot(args)
+        if args.command == "timing":
+            from quietswarm.timing_report import cmd_timing
+            return cmd_timing(args)
     except (ScenarioError, ValueError, ConnectionError) as exc:
         print(f"swarm {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE

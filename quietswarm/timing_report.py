@@ -252,6 +252,25 @@ def format_timing(stats: dict) -> str:
 
 # ---- figures --------------------------------------------------------------------------------
 
+def _plain_log_labels(axis) -> None:
+    """Tick labels on a log axis as plain numbers (0.1, 1, 10), small like the rest; the minor
+    ticks at 2 and 5 (and 3 within one decade) labelled too when the axis spans two decades or
+    less."""
+    from matplotlib.ticker import FuncFormatter
+
+    def minor(v: float, _pos) -> str:
+        lo, hi = sorted(axis.get_view_interval())
+        if not (v > 0 and lo > 0) or math.log10(hi / lo) > 2:
+            return ""
+        mantissa = round(v / 10 ** math.floor(math.log10(v) + 1e-9))
+        keep = (2, 3, 5) if math.log10(hi / lo) <= 1 else (2, 5)
+        return f"{v:g}" if mantissa in keep else ""
+
+    axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+    axis.set_minor_formatter(FuncFormatter(minor))
+    axis.set_tick_params(which="both", labelsize=7)
+
+
 def _hist_panel(ax, values_s: np.ndarray, dt: float, colour: str, title: str) -> None:
     """A histogram of times on a log axis (so sub-millisecond and Δt-sized times both show),
     Δt as a vertical line, p50 and p99 as dotted ones."""
@@ -281,7 +300,8 @@ def _hist_panel(ax, values_s: np.ndarray, dt: float, colour: str, title: str) ->
                 fontsize=9, color="0.4")
         ax.set_xlim(dt_ms / 100, dt_ms * 2)
     ax.axvline(dt_ms, color=DT_COLOUR, lw=1.3, zorder=4, label=f"dt = {dt_ms:.3g} ms")
-    ax.legend(fontsize=7, loc="upper left", framealpha=0.9)
+    _plain_log_labels(ax.xaxis)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
 
 
 def plot_timing_hist(record: Record, out: Path, series: dict | None = None) -> Path:
@@ -289,7 +309,7 @@ def plot_timing_hist(record: Record, out: Path, series: dict | None = None) -> P
 
     s = series if series is not None else timing_series(record)
     dt = float(record.header["dt"])
-    fig = Figure(figsize=(6.5, 7.2), dpi=DPI, layout="constrained")
+    fig = Figure(figsize=(7.5, 7.2), dpi=DPI, layout="constrained")
     axes = fig.subplots(3, 1)
     n_lat = int(np.isfinite(s["latency"]).sum())
     n_cmp = int(np.isfinite(s["compute"]).sum())
@@ -352,6 +372,7 @@ def plot_timing_series(record: Record, out: Path, series: dict | None = None) ->
     ax_busy.axhline(dt_ms, color=DT_COLOUR, lw=1.1, ls="--", label=f"dt = {dt_ms:.3g} ms",
                     zorder=4)
     ax_busy.set_yscale("log")
+    _plain_log_labels(ax_busy.yaxis)
     ax_busy.set_ylabel("world time (ms, log scale)", fontsize=8)
     ax_busy.set_title(f"world busy time by phase ({'mean ' if w > 1 else ''}{per})", fontsize=9,
                       loc="left")
@@ -374,6 +395,7 @@ def plot_timing_series(record: Record, out: Path, series: dict | None = None) ->
                     label=f"deadline miss ({int(misses.sum())} in {len(miss_steps)} steps)",
                     zorder=5)
     ax_lat.set_yscale("log")
+    _plain_log_labels(ax_lat.yaxis)
     ax_lat.set_ylabel("latency (ms, log scale)", fontsize=8)
     ax_lat.set_title(f"scan -> command latency over the slots, {per}", fontsize=9, loc="left")
 
@@ -395,7 +417,7 @@ def plot_timing_series(record: Record, out: Path, series: dict | None = None) ->
     ax_late.set_ylim(bottom=0, top=max(float(ax_late.get_ylim()[1]), 1.0))
     ax_late.set_xlabel("step", fontsize=8)
     for ax in (ax_busy, ax_lat, ax_late):
-        ax.tick_params(labelsize=7.5)
+        ax.tick_params(which="both", labelsize=7)
         ax.grid(True, lw=0.3, color="0.85")
         ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     ax_late.set_xlim(s["step"][0] - 0.5, s["step"][-1] + 0.5)

@@ -1,8 +1,12 @@
-"""`python -m robot_agent ...` is `swarm robot ...`: one robot process."""
+"""`python -m robot_agent ...` is `swarm robot ...`: one robot process.
+
+It does not go through the `swarm` CLI: a robot process imports only the wire contract, Zenoh
+and its steering (no numpy, no scenario loader), so hundreds of them fit on one machine.
+"""
 
 import sys
 
-from quietswarm.cli import main
+from robot_agent.main import main
 
 if __name__ == "__main__":
-    sys.exit(main(["robot", *sys.argv[1:]]))
+    sys.exit(main(sys.argv[1:]))
