@@ -156,7 +156,7 @@ class Fleet:
     def spawn(self, rate: float, express: bool, nice: int = 0,
               env: dict[str, str] | None = None) -> tuple[float, float]:
         argv = (["nice", "-n", str(nice)] if nice else []) + [PYTHON, "-m", "benchmarks.bare_client", "--connect", self.router.endpoint,
-                "--prefix", PREFIX, "--parent-pid", str(os.getpid())]
+                "--prefix", PREFIX, "--parent-pid", str(self.group.parent_pid)]
         if express:
             argv.append("--express")
         t0 = time.monotonic()
@@ -320,9 +320,10 @@ def run_periods(router: Router, fleet: Fleet, period_s: float, count: int, warmu
 def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 100, warmup: int = 5,
                  points: int = 10, spawn_rate: float = 0.0, join_timeout_s: float = 180.0,
                  express: bool = False, seq_base: int = 0, client_nice: int = 0,
-                 client_env: dict[str, str] | None = None) -> tuple[dict, list[dict]]:
+                 client_env: dict[str, str] | None = None,
+                 fleet_session: bool = False) -> tuple[dict, list[dict]]:
     """Spawn N clients, measure the join, run each period, tear down. Returns (join, per period)."""
-    with ProcessGroup(f"bare-floor-{n}") as group:
+    with ProcessGroup(f"bare-floor-{n}", new_session=fleet_session) as group:
         fleet = Fleet(router, n, group, express)
         try:
             router.hello.clear()
@@ -332,7 +333,8 @@ def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 
             ok = [k for k in range(n) if at[k] == at[k]]
             join = {"n": n, "joined": joined, "spawn_s": spawn_s,
                     "join_all_s": (max(at[k] for k in ok) - t0) if ok else NAN,
-                    "spawn_rate": spawn_rate or None, "client_nice": client_nice}
+                    "spawn_rate": spawn_rate or None, "client_nice": client_nice,
+                    "fleet_session": fleet_session}
             per = [at[k] - fleet.spawned_at[k] for k in ok]
             join["join_p50_s"], join["join_p90_s"] = percentiles(per, (50, 90))
             phases = {"py_s": ("t_start", None), "imp_s": ("t_imported", "t_start"),
@@ -374,7 +376,7 @@ def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 
 def rows(sizes=SIZES, periods_ms=PERIODS_MS, *, count: int = 100, warmup: int = 5, points: int = 10,
          spawn_rate: float = 0.0, join_timeout_s: float = 180.0, express: bool = False,
          client_nice: int = 0, client_env: dict[str, str] | None = None,
-         handler: str = "callback") -> list[dict]:
+         handler: str = "callback", fleet_session: bool = False) -> list[dict]:
     """One dict per (N, period): the per-period measures, with the N's join measures merged in
     (join columns prefixed ``join_`` where they would clash)."""
     router = Router(free_tcp_port(), express, handler)
@@ -385,7 +387,7 @@ def rows(sizes=SIZES, periods_ms=PERIODS_MS, *, count: int = 100, warmup: int = 
                                      points=points, spawn_rate=spawn_rate,
                                      join_timeout_s=join_timeout_s, express=express,
                                      seq_base=i * 100_000, client_nice=client_nice,
-                                     client_env=client_env)
+                                     client_env=client_env, fleet_session=fleet_session)
             for r in per:
                 out.append({**{k: v for k, v in join.items() if k not in r}, **r})
             if not per:
@@ -430,6 +432,9 @@ def main(argv=None) -> int:
     p.add_argument("--router-handler", choices=("callback", "fifo"), default="callback",
                    help="router's command subscriber: a Python callback per answer (as the world "
                         "server does) or a Zenoh FIFO drained after each publication")
+    p.add_argument("--fleet-session", action="store_true",
+                   help="start the clients in one session of their own (benchmarks.spawner): one "
+                        "scheduler autogroup for the whole fleet, another for this router")
     p.add_argument("--switch-interval", type=float,
                    help="sys.setswitchinterval of this (router) process, seconds (default 0.005)")
     p.add_argument("--markdown", action="store_true")
@@ -440,7 +445,8 @@ def main(argv=None) -> int:
     env = dict(item.split("=", 1) for item in a.client_env)
     result = rows(a.sizes, a.periods_ms, count=a.count, warmup=a.warmup, points=a.points,
                   spawn_rate=a.spawn_rate, join_timeout_s=a.join_timeout, express=a.express,
-                  client_nice=a.client_nice, client_env=env or None, handler=a.router_handler)
+                  client_nice=a.client_nice, client_env=env or None, handler=a.router_handler,
+                  fleet_session=a.fleet_session)
     joins = [r for i, r in enumerate(result) if i == 0 or r["n"] != result[i - 1]["n"]]
     cores = os.cpu_count()
     print_table(f"Bare floor: join of N client processes ({cores} cores)", joins, JOIN_COLUMNS, a.markdown)

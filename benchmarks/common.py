@@ -199,34 +199,91 @@ def zenoh_config(mode: str, *, listen: Sequence[str] = (), connect: Sequence[str
 
 # ---------------------------------------------------------------- child processes
 
+class _Grandchild:
+    """A child of the spawner (benchmarks.spawner): pid, poll() and wait() by /proc."""
+
+    def __init__(self, pid: int):
+        self.pid = pid
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            try:
+                with open(f"/proc/{self.pid}/stat") as f:
+                    state = f.read().rsplit(")", 1)[1].split()[0]
+            except OSError:
+                state = "X"
+            if state in ("Z", "X"):
+                self.returncode = -1    # the spawner reaps it; its status is not ours to read
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        if not wait_until(lambda: self.poll() is not None, 1e9 if timeout is None else timeout):
+            raise subprocess.TimeoutExpired(f"pid {self.pid}", timeout)
+        return self.returncode
+
+
 class ProcessGroup:
     """Children in one process group of their own, killed together (SIGKILL) on close().
 
     Use as a context manager. stdout goes to /dev/null, stderr of every child to one log file
-    (``log_path``), so hundreds of children cannot block on a full pipe."""
+    (``log_path``), so hundreds of children cannot block on a full pipe.
 
-    def __init__(self, name: str = "bench", keep_log: bool = False):
+    new_session=True starts the children through ``benchmarks.spawner``, in a session of their
+    own: with Linux's scheduler autogroups, all of them together then get the CPU share of one
+    session, like this process, instead of one share per thread."""
+
+    def __init__(self, name: str = "bench", keep_log: bool = False, new_session: bool = False):
+        import json
+        self._json = json
         self.keep_log = keep_log     # else the children's stderr log is deleted on close()
-        self.procs: list[subprocess.Popen] = []
+        self.new_session = new_session
+        self.procs: list = []
         self._log = tempfile.NamedTemporaryFile(prefix=f"{name}-", suffix=".log", delete=False)
         self.log_path = Path(self._log.name)
-        # The group leader: a sleep that lives until killpg, so the group always exists.
-        self._leader = subprocess.Popen(["sleep", "infinity"], stdin=subprocess.DEVNULL,
-                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                        process_group=0)
-        self.pgid = self._leader.pid
         self._closed = False
+        self._spawner = None
+        if new_session:
+            self._spawner = subprocess.Popen([PYTHON, "-m", "benchmarks.spawner", str(os.getpid())],
+                                             cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                             stderr=self._log, start_new_session=True, text=True)
+            self._leader = self._spawner
+            line = self._spawner.stdout.readline()
+            if not line:
+                raise RuntimeError(f"benchmarks.spawner did not start; log {self.log_path}")
+            self.pgid = json.loads(line)["pgid"]
+        else:
+            # The group leader: a sleep that lives until killpg, so the group always exists.
+            self._leader = subprocess.Popen(["sleep", "infinity"], stdin=subprocess.DEVNULL,
+                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                            process_group=0)
+            self.pgid = self._leader.pid
 
-    def spawn(self, argv: Sequence[str], env: dict[str, str] | None = None) -> subprocess.Popen:
+    def spawn(self, argv: Sequence[str], env: dict[str, str] | None = None):
         if self._closed:
             raise RuntimeError("process group already closed")
-        proc = subprocess.Popen(list(argv), cwd=ROOT, stdin=subprocess.DEVNULL,
-                                stdout=subprocess.DEVNULL, stderr=self._log,
-                                env={**os.environ, **(env or {})}, process_group=self.pgid)
+        full_env = {**os.environ, **(env or {})}
+        if self._spawner is not None:
+            sp = self._spawner
+            sp.stdin.write(self._json.dumps({"argv": list(argv), "env": full_env, "cwd": str(ROOT)}) + "\n")
+            sp.stdin.flush()
+            line = sp.stdout.readline()
+            if not line:
+                raise RuntimeError(f"benchmarks.spawner died; log {self.log_path}:\n{self.log_tail()}")
+            proc = _Grandchild(self._json.loads(line)["pid"])
+        else:
+            proc = subprocess.Popen(list(argv), cwd=ROOT, stdin=subprocess.DEVNULL,
+                                    stdout=subprocess.DEVNULL, stderr=self._log,
+                                    env=full_env, process_group=self.pgid)
         self.procs.append(proc)
         return proc
 
-    def alive(self) -> list[subprocess.Popen]:
+    @property
+    def parent_pid(self) -> int:
+        """The pid that is its children's parent (for their PR_SET_PDEATHSIG check)."""
+        return self._spawner.pid if self._spawner is not None else os.getpid()
+
+    def alive(self) -> list:
         return [p for p in self.procs if p.poll() is None]
 
     def kill(self, timeout_s: float = 20.0) -> float:
@@ -237,6 +294,16 @@ class ProcessGroup:
         except ProcessLookupError:
             pass
         deadline = time.monotonic() + timeout_s
+        if self._spawner is not None:
+            try:
+                self._spawner.stdin.close()     # the spawner reaps its children, then exits
+            except OSError:
+                pass
+            try:
+                self._spawner.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                self._spawner.kill()
+                self._spawner.wait()
         for proc in [self._leader, *self.procs]:
             try:
                 proc.wait(timeout=max(0.1, deadline - time.monotonic()))

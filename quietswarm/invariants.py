@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quietswarm.formation import formation_measures
 from quietswarm.graph import components
 from quietswarm.record import Record
 from world_server.motion import crosses_wall, overlapping_pairs, wall_clearance
@@ -97,6 +98,7 @@ def check_record(record: Record, require_leader_end: bool = False,
                              f"{h.get('leader_tolerance', d)} of its last waypoint {end.tolist()}; "
                              f"closest {np.linalg.norm(positions[:, leader] - end, axis=1).min():.3g}"))
     report.measures.update(
+        formation=formation_measures(record),
         links_min=min(link_counts), links_max=max(link_counts),
         max_step=float(moves.max()) if moves.size else 0.0, step_bound=dm / 2,
         min_wall_clearance=min_clearance, leader_reached_end_step=leader_end)
@@ -132,9 +134,22 @@ def format_report(report: Report) -> str:
         reached = m.get("leader_reached_end_step")
         lines.append("leader reached its last waypoint at step " + str(reached) if reached is not None
                      else "leader did not reach its last waypoint")
+        lines += format_formation(m.get("formation") or {})
     for kind, count in sorted(report.counts.items()):
         lines.append(f"{kind}: {count} violation(s)")
     for v in report.examples:
         where = f"step {v.step}" if v.step is not None else "record"
         lines.append(f"  {v.kind} at {where}: {v.message}")
     return "\n".join(lines)
+
+
+def format_formation(f: dict) -> list[str]:
+    lines = []
+    for p in f.get("line_phases", []):
+        formed = (f"formed at step {p['formed_step']} ({p['steps_to_form']} steps after the first switch)"
+                  if p["formed_step"] is not None else f"never within {f['line_tolerance']:.3g}")
+        lines.append(f"line {p['cost']}: steps {p['all_switched_step']}..{p['end_step']}, {formed}; "
+                     f"spread across min {p['spread_min']:.3g}, median {p['spread_median']:.3g}")
+    if "v_angle_deg" in f:
+        lines.append(f"V formation at the end: {f['v_angle_deg']:.1f} degrees between arms {' and '.join(f['v_arms'])}")
+    return lines

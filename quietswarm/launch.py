@@ -72,6 +72,8 @@ def format_summary(summary: dict, record_path: Path) -> str:
     dropped = summary.get("dropped") or {}
     if dropped:
         lines.append("dropped messages: " + ", ".join(f"{k} {v}" for k, v in sorted(dropped.items())))
+    from quietswarm.invariants import format_formation
+    lines += format_formation(summary.get("formation") or {})
     lines.append(f"record: {record_path}")
     return "\n".join(lines)
 

@@ -27,7 +27,8 @@ import numpy as np
 from quietswarm.drops import DropCounter
 from quietswarm.faults import NO_FAULTS, FaultSpec
 from quietswarm.keys import Keys
-from quietswarm.record import RecordWriter
+from quietswarm.formation import formation_measures
+from quietswarm.record import RecordWriter, read_record
 from quietswarm.scenario import Scenario
 from quietswarm.wire import Scan, Stop, encode_scan, encode_stop
 from quietswarm.zenoh_config import ZenohArgs, open_session
@@ -297,9 +298,16 @@ class WorldServer:
                 pass
         self._drain_events()
         summary = self._summary(reason)
+        summary["formation"] = self._formation()
         self.record.write(summary)
         self.record.close()
         return summary
+
+    def _formation(self) -> dict:
+        """Formation measures from the record so far (read back: the world keeps no history)."""
+        if not any(c.kind == "line" for c in self.scenario.costs.values()):
+            return {}
+        return formation_measures(read_record(self.options.record_path))
 
     def close(self) -> None:
         if self.netfaults is not None:
