@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow faults bench clean
+.PHONY: install run test test-slow faults bench demo-netns clean
 
 install: $(STAMP)
 
@@ -31,6 +31,10 @@ test-slow: install
 # The fault campaign: 500 short seeded runs with random mixes of faults (about half an hour).
 faults: install
 	$(BIN)/swarm faults scenarios/open_field.toml --runs 500 --seed 1000 --report docs/faults-campaign.md
+
+# World and robots in two network namespaces (root): the multi-machine path on one box.
+demo-netns: install
+	deploy/netns-demo.sh scenarios/open_field.toml 100
 
 clean:
 	rm -rf $(RUNS) .pytest_cache

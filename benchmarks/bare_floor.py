@@ -20,7 +20,7 @@ Join (per N, clients spawned as fast as possible unless --spawn-rate):
                matching listener) and its hello has reached the router's command subscriber
   p50/p90      per-client join time, from its own spawn
   py / imp / open / decl   medians of the client's phases (its own monotonic stamps):
-               interpreter start (spawn to main module), imports (zenoh, msgpack), zenoh.open,
+               interpreter start (spawn to main module), imports (zenoh, msgpack, --client-import), zenoh.open,
                declare + wait for its command publisher to match + subscribe
   idle cpu     CPU of all N idle clients (% of one core; the machine has os.cpu_count() cores)
   uss          median private memory (USS) of one client after the runs, MB
@@ -32,10 +32,24 @@ Per period (after --warmup periods that are not counted, --count counted periods
   missing      answers that never arrived (waited max(1 s, 3 periods) after the last period)
   lat p50..max latency from the publication (put) of a client's scan to its answer's arrival
   all-in p50/max   per period, from the start of the publication to the last answer
-  pub ms       median time to publish all N messages (encode + put)
-  overruns     periods whose publication ended after the next deadline; `late max` is the
-               worst start of a publication after its deadline
-  router/clients cpu   CPU during the periods, % of one core
+The router loop:
+  pub ms       median time to publish all N messages (msgpack encode + put each)
+  on cpu / runnable   of that, the main thread's time on a CPU and waiting for one
+               (/proc/thread-self/schedstat): runnable >> on cpu means CPU contention
+  overruns     periods whose publication ended after the next deadline; `late` is how long
+               after its deadline a publication started (p99, max)
+  cpu          router (this process) and clients, % of one core; client cpu/answer = the
+               clients' CPU per answer; others = the rest of the machine (/proc/stat busy minus
+               ours: other users' jobs, kernel threads, part of loopback softirq)
+
+Knobs for experiments (defaults = what quietswarm does): --client-nice, --fleet-session
+(clients in one session of their own: one scheduler autogroup), --router-handler fifo (answers
+queue inside Zenoh, drained after each publication, arrival = the router's reception
+timestamp), --express, --client-import MODULE (start-up cost of heavier imports),
+--spawn-rate R (stagger the start-up), --client-env NAME=VALUE (e.g. ZENOH_RUNTIME), --switch-interval.
+
+Timing on a shared machine is only as good as the machine is quiet: the tables note the load
+average and the `others` column shows what else ran.
 """
 
 from __future__ import annotations
@@ -47,9 +61,10 @@ import sys
 import threading
 import time
 
-from benchmarks.common import (PYTHON, ProcessGroup, cpu_seconds, exit_on_sigterm, free_tcp_port, log,
-                               median, memory_mb, percentiles, print_table, self_cpu_seconds,
-                               sleep_until, zenoh_config)
+from benchmarks.common import (PYTHON, ProcessGroup, cpu_seconds, exit_on_sigterm, free_tcp_port,
+                               load_note, log, machine_cpu_seconds, median, memory_mb, percentiles,
+                               print_table, self_cpu_seconds, sleep_until, wait_for_quiet,
+                               zenoh_config)
 
 SIZES = (50, 100, 200, 300)
 PERIODS_MS = (100.0, 20.0)
@@ -153,12 +168,15 @@ class Fleet:
                 self.matched_at[k] = time.monotonic()
         return on_status
 
-    def spawn(self, rate: float, express: bool, nice: int = 0,
-              env: dict[str, str] | None = None) -> tuple[float, float]:
-        argv = (["nice", "-n", str(nice)] if nice else []) + [PYTHON, "-m", "benchmarks.bare_client", "--connect", self.router.endpoint,
-                "--prefix", PREFIX, "--parent-pid", str(self.group.parent_pid)]
+    def spawn(self, rate: float, express: bool, nice: int = 0, env: dict[str, str] | None = None,
+              imports: tuple[str, ...] = ()) -> tuple[float, float]:
+        argv = ["nice", "-n", str(nice)] if nice else []
+        argv += [PYTHON, "-m", "benchmarks.bare_client", "--connect", self.router.endpoint,
+                 "--prefix", PREFIX, "--parent-pid", str(self.group.parent_pid)]
         if express:
             argv.append("--express")
+        for module in imports:
+            argv += ["--import", module]
         t0 = time.monotonic()
         for k in range(self.n):
             if rate > 0:
@@ -247,7 +265,7 @@ def run_periods(router: Router, fleet: Fleet, period_s: float, count: int, warmu
         stat.seek(0)
         f = stat.read().split()
         return int(f[0]), int(f[1])
-    cpu_r0, cpu_c0 = self_cpu_seconds(), fleet.clients_cpu()
+    cpu_r0, cpu_c0, cpu_m0 = self_cpu_seconds(), fleet.clients_cpu(), machine_cpu_seconds()
     t0 = time.monotonic() + 0.05
     t_wall0 = t0
     for s in range(total):
@@ -271,7 +289,7 @@ def run_periods(router: Router, fleet: Fleet, period_s: float, count: int, warmu
             drain_ms.append((time.monotonic() - pub_end[s]) * 1e3)
     t_end = time.monotonic()
     stat.close()
-    cpu_r1, cpu_c1 = self_cpu_seconds(), fleet.clients_cpu()
+    cpu_r1, cpu_c1, cpu_m1 = self_cpu_seconds(), fleet.clients_cpu(), machine_cpu_seconds()
     grace = max(1.0, 3 * period_s)
     time.sleep(grace)
     poll()
@@ -312,6 +330,9 @@ def run_periods(router: Router, fleet: Fleet, period_s: float, count: int, warmu
         "late_p99_ms": percentiles(late, (99,))[0],
         "router_cpu_pct": 100 * (cpu_r1 - cpu_r0) / duration,
         "clients_cpu_pct": 100 * (cpu_c1 - cpu_c0) / duration,
+        "cpu_per_answer_ms": 1e3 * (cpu_c1 - cpu_c0) / max(1, n * total),
+        "machine_cpu_pct": 100 * (cpu_m1 - cpu_m0) / duration,
+        "others_cpu_pct": max(0.0, 100 * ((cpu_m1 - cpu_m0) - (cpu_r1 - cpu_r0) - (cpu_c1 - cpu_c0)) / duration),
         "payload_bytes": len(pack({"v": 1, "type": "scan", "slot": n - 1, "seq": seq_base, "t_s": 0.1,
                                    "points": pts[-1], "fix": fixes[-1]})),
     }
@@ -321,20 +342,20 @@ def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 
                  points: int = 10, spawn_rate: float = 0.0, join_timeout_s: float = 180.0,
                  express: bool = False, seq_base: int = 0, client_nice: int = 0,
                  client_env: dict[str, str] | None = None,
-                 fleet_session: bool = False) -> tuple[dict, list[dict]]:
+                 fleet_session: bool = False, client_imports: tuple[str, ...] = ()) -> tuple[dict, list[dict]]:
     """Spawn N clients, measure the join, run each period, tear down. Returns (join, per period)."""
     with ProcessGroup(f"bare-floor-{n}", new_session=fleet_session) as group:
         fleet = Fleet(router, n, group, express)
         try:
             router.hello.clear()
-            t0, spawn_s = fleet.spawn(spawn_rate, express, client_nice, client_env)
+            t0, spawn_s = fleet.spawn(spawn_rate, express, client_nice, client_env, tuple(client_imports))
             joined = fleet.wait_joined(join_timeout_s)
             at = [fleet.joined_at(k) for k in range(n)]
             ok = [k for k in range(n) if at[k] == at[k]]
             join = {"n": n, "joined": joined, "spawn_s": spawn_s,
                     "join_all_s": (max(at[k] for k in ok) - t0) if ok else NAN,
                     "spawn_rate": spawn_rate or None, "client_nice": client_nice,
-                    "fleet_session": fleet_session}
+                    "fleet_session": fleet_session, "client_imports": ",".join(client_imports) or None}
             per = [at[k] - fleet.spawned_at[k] for k in ok]
             join["join_p50_s"], join["join_p90_s"] = percentiles(per, (50, 90))
             phases = {"py_s": ("t_start", None), "imp_s": ("t_imported", "t_start"),
@@ -376,7 +397,8 @@ def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 
 def rows(sizes=SIZES, periods_ms=PERIODS_MS, *, count: int = 100, warmup: int = 5, points: int = 10,
          spawn_rate: float = 0.0, join_timeout_s: float = 180.0, express: bool = False,
          client_nice: int = 0, client_env: dict[str, str] | None = None,
-         handler: str = "callback", fleet_session: bool = False) -> list[dict]:
+         handler: str = "callback", fleet_session: bool = False,
+         client_imports: tuple[str, ...] = ()) -> list[dict]:
     """One dict per (N, period): the per-period measures, with the N's join measures merged in
     (join columns prefixed ``join_`` where they would clash)."""
     router = Router(free_tcp_port(), express, handler)
@@ -387,7 +409,8 @@ def rows(sizes=SIZES, periods_ms=PERIODS_MS, *, count: int = 100, warmup: int = 
                                      points=points, spawn_rate=spawn_rate,
                                      join_timeout_s=join_timeout_s, express=express,
                                      seq_base=i * 100_000, client_nice=client_nice,
-                                     client_env=client_env, fleet_session=fleet_session)
+                                     client_env=client_env, fleet_session=fleet_session,
+                                     client_imports=client_imports)
             for r in per:
                 out.append({**{k: v for k, v in join.items() if k not in r}, **r})
             if not per:
@@ -406,11 +429,14 @@ JOIN_COLUMNS = [("n", "N", "d"), ("joined", "joined", "d"), ("spawn_s", "spawn s
 PERIOD_COLUMNS = [("n", "N", "d"), ("period_ms", "period ms", ".0f"), ("in_period", "in-period", ".2%"),
                   ("missing", "missing", "d"), ("lat_p50_ms", "lat p50", ".2f"),
                   ("lat_p90_ms", "p90", ".2f"), ("lat_p99_ms", "p99", ".2f"), ("lat_max_ms", "max", ".2f"),
-                  ("all_in_p50_ms", "all-in p50", ".2f"), ("all_in_max_ms", "all-in max", ".2f"),
-                  ("pub_ms", "pub ms", ".2f"), ("pub_run_ms", "on cpu", ".2f"),
-                  ("pub_wait_ms", "runnable", ".2f"), ("overruns", "overruns", "d"),
-                  ("late_max_ms", "late max", ".2f"), ("router_cpu_pct", "router cpu %", ".0f"),
-                  ("clients_cpu_pct", "clients cpu %", ".0f")]
+                  ("all_in_p50_ms", "all-in p50", ".2f"), ("all_in_max_ms", "all-in max", ".2f")]
+LOOP_COLUMNS = [("n", "N", "d"), ("period_ms", "period ms", ".0f"),
+                ("pub_ms", "pub ms", ".2f"), ("pub_run_ms", "on cpu", ".2f"),
+                ("pub_wait_ms", "runnable", ".2f"), ("overruns", "overruns", "d"),
+                ("late_p99_ms", "late p99", ".2f"), ("late_max_ms", "late max", ".2f"),
+                ("router_cpu_pct", "router cpu %", ".0f"), ("clients_cpu_pct", "clients cpu %", ".0f"),
+                ("cpu_per_answer_ms", "client cpu/answer ms", ".2f"),
+                ("others_cpu_pct", "others cpu %", ".0f")]
 
 
 def main(argv=None) -> int:
@@ -435,10 +461,16 @@ def main(argv=None) -> int:
     p.add_argument("--fleet-session", action="store_true",
                    help="start the clients in one session of their own (benchmarks.spawner): one "
                         "scheduler autogroup for the whole fleet, another for this router")
+    p.add_argument("--client-import", action="append", default=[], metavar="MODULE",
+                   help="clients import MODULE first (e.g. numpy, robot_agent.agent): start-up cost")
     p.add_argument("--switch-interval", type=float,
                    help="sys.setswitchinterval of this (router) process, seconds (default 0.005)")
+    p.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
+                   help="first wait up to S seconds for the machine to be idle (shared machines)")
     p.add_argument("--markdown", action="store_true")
     a = p.parse_args(argv)
+    if a.wait_quiet > 0:
+        wait_for_quiet(a.wait_quiet)
     exit_on_sigterm()
     if a.switch_interval:
         sys.setswitchinterval(a.switch_interval)
@@ -446,14 +478,23 @@ def main(argv=None) -> int:
     result = rows(a.sizes, a.periods_ms, count=a.count, warmup=a.warmup, points=a.points,
                   spawn_rate=a.spawn_rate, join_timeout_s=a.join_timeout, express=a.express,
                   client_nice=a.client_nice, client_env=env or None, handler=a.router_handler,
-                  fleet_session=a.fleet_session)
+                  fleet_session=a.fleet_session, client_imports=tuple(a.client_import))
     joins = [r for i, r in enumerate(result) if i == 0 or r["n"] != result[i - 1]["n"]]
     cores = os.cpu_count()
-    print_table(f"Bare floor: join of N client processes ({cores} cores)", joins, JOIN_COLUMNS, a.markdown)
+    setup = ", ".join(f"{k} {v}" for k, v in (("client nice", a.client_nice), ("fleet session", a.fleet_session),
+                                                 ("router handler", a.router_handler), ("express", a.express),
+                                                 ("spawn rate", a.spawn_rate or "max"),
+                                                 ("client imports", ",".join(a.client_import) or "-"))
+                      ) + f"; {load_note()}"
+    print_table(f"Bare floor: join of N client processes ({cores} cores)", joins, JOIN_COLUMNS, a.markdown,
+                notes=[setup])
     payload = result[0].get("payload_bytes") if result else None
     print_table(f"Bare floor: one private message per client per period ({payload} B scans, "
                 f"{a.count} periods after {a.warmup} warm-up)", result, PERIOD_COLUMNS, a.markdown,
-                notes=["latencies in ms; cpu in % of one core."])
+                notes=["latencies in ms, from each scan's put to its answer's arrival at the router."])
+    print_table("Bare floor: the router loop and CPU", result, LOOP_COLUMNS, a.markdown,
+                notes=["pub ms = on cpu + runnable (+ blocked): the main thread's own schedstat during "
+                       "the publication; cpu in % of one core; others = the rest of the machine."])
     return 0
 
 

@@ -1,8 +1,8 @@
 """Shared pieces of the benchmarks: timing, percentiles, tables, /proc readers, child processes.
 
 Child processes: every benchmark starts its children through ``ProcessGroup``: one process
-group of their own (a ``sleep`` holds the group open, so children that die early never leave
-later ``setpgid`` calls without a group), all killed at once with ``killpg(SIGKILL)`` on the
+group of their own (a waiting holder process leads the group, so children that die early never
+leave later ``setpgid`` calls without a group), all killed at once with ``killpg(SIGKILL)`` on the
 way out, on error, on Ctrl-C and on SIGTERM (``exit_on_sigterm``). Children are started with
 fork+exec (``subprocess.Popen``), so no Zenoh session is ever copied into a child.
 """
@@ -169,6 +169,36 @@ def thread_count(pid: int) -> int:
     return 0
 
 
+def machine_cpu_seconds() -> float:
+    """Busy CPU seconds of this machine so far, all cores (/proc/stat: user, nice, system, irq,
+    softirq; not idle, iowait, nor steal, the time a hypervisor gave to someone else)."""
+    with open("/proc/stat") as f:
+        fields = [int(x) for x in f.readline().split()[1:]]
+    busy = sum(fields[:7]) - fields[3] - fields[4]    # user nice system idle iowait irq softirq
+    return busy / _CLK_TCK
+
+
+def load_note() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.2f} (1 min), {five:.2f} (5 min) on {os.cpu_count()} cores"
+
+
+def wait_for_quiet(max_wait_s: float, busy_pct: float = 20.0, window_s: float = 1.0) -> float:
+    """Wait (at most max_wait_s) until the machine's busy CPU over window_s is below busy_pct
+    (% of one core). Returns the last busy figure measured."""
+    deadline = time.monotonic() + max_wait_s
+    said = False
+    while True:
+        b0, t0 = machine_cpu_seconds(), time.monotonic()
+        time.sleep(window_s)
+        busy = 100 * (machine_cpu_seconds() - b0) / (time.monotonic() - t0)
+        if busy < busy_pct or time.monotonic() >= deadline:
+            return busy
+        if not said:
+            log(f"machine busy {busy:.0f} % of a core: waiting up to {max_wait_s:.0f} s for quiet")
+            said = True
+
+
 def self_cpu_seconds() -> float:
     """CPU time of this process so far, all threads (Zenoh's included), seconds."""
     return time.process_time()
@@ -198,6 +228,12 @@ def zenoh_config(mode: str, *, listen: Sequence[str] = (), connect: Sequence[str
 
 
 # ---------------------------------------------------------------- child processes
+
+# A process that only waits: the leader that holds a process group open. It asks Linux to
+# SIGKILL it when its parent dies, so even a SIGKILLed benchmark leaves nothing behind.
+HOLDER = [PYTHON, "-S", "-c", "import ctypes, signal; "
+          "ctypes.CDLL('libc.so.6').prctl(1, signal.SIGKILL); signal.pause()"]
+
 
 class _Grandchild:
     """A child of the spawner (benchmarks.spawner): pid, poll() and wait() by /proc."""
@@ -253,8 +289,8 @@ class ProcessGroup:
                 raise RuntimeError(f"benchmarks.spawner did not start; log {self.log_path}")
             self.pgid = json.loads(line)["pgid"]
         else:
-            # The group leader: a sleep that lives until killpg, so the group always exists.
-            self._leader = subprocess.Popen(["sleep", "infinity"], stdin=subprocess.DEVNULL,
+            # The group leader: lives until killpg (or until we die), so the group always exists.
+            self._leader = subprocess.Popen(HOLDER, stdin=subprocess.DEVNULL,
                                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                             process_group=0)
             self.pgid = self._leader.pid

@@ -38,8 +38,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import (PYTHON, ProcessGroup, cpu_seconds, exit_on_sigterm, free_tcp_port, log, median,
-                               memory_mb, print_table, thread_count, zenoh_config)
+from benchmarks.common import (PYTHON, ProcessGroup, cpu_seconds, exit_on_sigterm, free_tcp_port,
+                               load_note, log, median, memory_mb, print_table, thread_count,
+                               zenoh_config)
 
 PREFIX = "benchmem"
 _SLEEP_AFTER_READY = "import sys, time; open(sys.argv[1], 'w').close(); time.sleep(1e6)"
@@ -182,7 +183,8 @@ def main(argv=None) -> int:
     print_table(f"Memory per process (median of {a.instances}; MB = 10^6 bytes)", result, COLUMNS,
                 a.markdown, notes=["USS = Private_Clean + Private_Dirty (smaps_rollup): the memory one "
                                    "more such process adds; x 300 = 300 robots.",
-                                   "robot processes are idle in their join loop (no world answers)."])
+                                   "robot processes are idle in their join loop (no world answers).",
+                                   f"start cpu s and ready s depend on load: {load_note()}"])
     return 0
 
 

@@ -7,7 +7,7 @@ are in a new session, so N of them together weigh as much as the benchmark's own
 router), instead of N times as much.
 
 Protocol on stdin/stdout, one JSON line each: it first prints ``{"pgid": P}`` (the process
-group of its children, held open by a ``sleep``); then for each line ``{"argv": [...], "env":
+group of its children, held open by a waiting process); then for each line ``{"argv": [...], "env":
 {...}, "cwd": "..."}`` it starts the command in that group and prints ``{"pid": N}``. On end of
 input it kills the group, reaps every child and exits. It asks Linux to SIGKILL it when its
 parent dies, and gives each child the same request about itself (children that support
@@ -27,7 +27,8 @@ def main() -> int:
     parent = int(sys.argv[1]) if len(sys.argv) > 1 else None
     if parent is not None and os.getppid() != parent:
         return 4
-    holder = subprocess.Popen(["sleep", "infinity"], stdin=subprocess.DEVNULL,
+    holder = subprocess.Popen([sys.executable, "-S", "-c", "import ctypes, signal; "
+                               "ctypes.CDLL('libc.so.6').prctl(1, signal.SIGKILL); signal.pause()"], stdin=subprocess.DEVNULL,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, process_group=0)
     pgid = holder.pid
     children = [holder]

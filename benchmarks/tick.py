@@ -37,7 +37,7 @@ import sys
 
 import numpy as np
 
-from benchmarks.common import log, median, print_table, time_calls
+from benchmarks.common import load_note, log, median, print_table, time_calls, wait_for_quiet
 
 SIZES = (10, 30, 100, 300, 1000)
 DMAX, RANGE_ERROR, ANGLE_ERROR_DEG, DIAMETER = 30.0, 0.9, 12.0, 1.5
@@ -198,15 +198,21 @@ def main(argv=None) -> int:
                    help="largest N for which the reference loop runs in full")
     p.add_argument("--loop-rows", type=int, default=50, help="viewer rows sampled above that")
     p.add_argument("--no-loop", action="store_true", help="skip the reference loop")
+    p.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
+                   help="first wait up to S seconds for the machine to be idle (shared machines)")
     p.add_argument("--markdown", action="store_true")
     a = p.parse_args(argv)
+    if a.wait_quiet > 0:
+        wait_for_quiet(a.wait_quiet)
+    before = load_note()
     result = rows(a.sizes, seed=a.seed, budget_s=a.budget, loop_full_max=a.loop_full_max,
                   loop_rows=a.loop_rows, loop=not a.no_loop)
     print_table("World tick, cone rule (median ms per call; 1 robot per 36 area units, dmax 30)",
                 result, TICK_COLUMNS, a.markdown,
                 notes=["tick = sense + move; encode (scans -> msgpack, as _publish) is extra, "
                        "not in tick.",
-                       "loop/vec compares links only (visible + mutual), the reference's work."])
+                       "loop/vec compares links only (visible + mutual), the reference's work.",
+                       f"one thread; before: {before}; after: {load_note()}"])
     print_table("Occlusion rule: sense() with cone vs line_of_sight (median ms)", result,
                 RULE_COLUMNS, a.markdown,
                 notes=["scan bytes: mean encoded scan size (wire.encode_scan) under the cone rule; "

@@ -1,0 +1,65 @@
+"""All benchmarks as one Markdown report (for ``make bench``; it writes nothing unless told).
+
+    python -m benchmarks.report                       # Markdown on stdout
+    python -m benchmarks.report --out docs/performance.md
+    python -m benchmarks.report --quick               # smaller sizes, for a smoke test
+
+Runs benchmarks.tick, benchmarks.bare_floor and benchmarks.memory in turn, each in a child
+process of its own (so one benchmark's Zenoh session and threads never share a process with
+the next one's timings), with --markdown, and joins their tables under one heading each.
+Budget on a 2-core machine: about 15 s (tick), 2 min (bare floor), 15 s (memory).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from benchmarks.common import PYTHON, ROOT, load_note
+
+SECTIONS = [
+    ("World tick", "benchmarks.tick", [], ["--sizes", "10", "100", "300"]),
+    ("Bare Zenoh floor", "benchmarks.bare_floor", [],
+     ["--sizes", "20", "50", "--count", "30"]),
+    ("Memory per process", "benchmarks.memory", [], ["--instances", "1"]),
+]
+
+
+def run_section(module: str, args: list[str], timeout_s: float = 900.0) -> str:
+    proc = subprocess.run([PYTHON, "-m", module, "--markdown", *args], cwd=ROOT, capture_output=True,
+                          text=True, timeout=timeout_s, process_group=0)
+    if proc.returncode != 0:
+        return f"```\n{module} failed (exit {proc.returncode}):\n{proc.stderr[-3000:]}\n```\n"
+    return proc.stdout
+
+
+def report(quick: bool = False) -> str:
+    parts = [f"_Measured {time.strftime('%Y-%m-%d %H:%M')} with `python -m benchmarks.report"
+             f"{' --quick' if quick else ''}`; {load_note()} at the start._\n"]
+    for title, module, args, quick_args in SECTIONS:
+        print(f"[report] {module} ...", file=sys.stderr, flush=True)
+        parts.append(f"## {title}\n\n`python -m {module} {' '.join(quick_args if quick else args)}`\n")
+        parts.append(run_section(module, quick_args if quick else args))
+    return "\n".join(parts)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.report", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", type=Path, help="write the Markdown here instead of stdout")
+    p.add_argument("--quick", action="store_true", help="small sizes: a smoke test, not figures")
+    a = p.parse_args(argv)
+    text = report(a.quick)
+    if a.out:
+        a.out.write_text(text)
+        print(f"[report] wrote {a.out}", file=sys.stderr)
+    else:
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
