@@ -20,7 +20,8 @@ Join (per N, clients spawned as fast as possible unless --spawn-rate):
                matching listener) and its hello has reached the router's command subscriber
   p50/p90      per-client join time, from its own spawn
   py / imp / open / decl   medians of the client's phases (its own monotonic stamps):
-               interpreter start (spawn to main module), imports (zenoh, msgpack, --client-import), zenoh.open,
+               interpreter start (spawn to main module), imports (zenoh, msgpack and any
+               --client-import), zenoh.open,
                declare + wait for its command publisher to match + subscribe
   idle cpu     CPU of all N idle clients (% of one core; the machine has os.cpu_count() cores)
   uss          median private memory (USS) of one client after the runs, MB
@@ -326,13 +327,15 @@ def run_periods(router: Router, fleet: Fleet, period_s: float, count: int, warmu
         "pub_max_ms": max((e - b) * 1e3 for b, e in zip(pub_start[counted], pub_end[counted])),
         "pub_run_ms": median([run_ns[s] / 1e6 for s in range(warmup, total)]),
         "pub_wait_ms": median([wait_ns[s] / 1e6 for s in range(warmup, total)]),
-        "overruns": overruns, "drain_ms": median(drain_ms) if drain_ms else NAN, "handler": router.handler, "late_max_ms": max(late), "late_p50_ms": percentiles(late, (50,))[0],
+        "overruns": overruns, "late_max_ms": max(late), "late_p50_ms": percentiles(late, (50,))[0],
         "late_p99_ms": percentiles(late, (99,))[0],
+        "drain_ms": median(drain_ms) if drain_ms else NAN, "handler": router.handler,
         "router_cpu_pct": 100 * (cpu_r1 - cpu_r0) / duration,
         "clients_cpu_pct": 100 * (cpu_c1 - cpu_c0) / duration,
         "cpu_per_answer_ms": 1e3 * (cpu_c1 - cpu_c0) / max(1, n * total),
         "machine_cpu_pct": 100 * (cpu_m1 - cpu_m0) / duration,
-        "others_cpu_pct": max(0.0, 100 * ((cpu_m1 - cpu_m0) - (cpu_r1 - cpu_r0) - (cpu_c1 - cpu_c0)) / duration),
+        "others_cpu_pct": max(0.0, 100 * ((cpu_m1 - cpu_m0) - (cpu_r1 - cpu_r0)
+                                          - (cpu_c1 - cpu_c0)) / duration),
         "payload_bytes": len(pack({"v": 1, "type": "scan", "slot": n - 1, "seq": seq_base, "t_s": 0.1,
                                    "points": pts[-1], "fix": fixes[-1]})),
     }
@@ -342,7 +345,8 @@ def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 
                  points: int = 10, spawn_rate: float = 0.0, join_timeout_s: float = 180.0,
                  express: bool = False, seq_base: int = 0, client_nice: int = 0,
                  client_env: dict[str, str] | None = None,
-                 fleet_session: bool = False, client_imports: tuple[str, ...] = ()) -> tuple[dict, list[dict]]:
+                 fleet_session: bool = False, client_imports: tuple[str, ...] = (),
+                 retries: int = 0, busy_others_pct: float = 25.0) -> tuple[dict, list[dict]]:
     """Spawn N clients, measure the join, run each period, tear down. Returns (join, per period)."""
     with ProcessGroup(f"bare-floor-{n}", new_session=fleet_session) as group:
         fleet = Fleet(router, n, group, express)
@@ -374,13 +378,24 @@ def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 
             time.sleep(1.0)
             join["idle_cpu_pct"] = 100 * (fleet.clients_cpu() - c0) / (time.monotonic() - t)
             results = []
-            for i, period_ms in enumerate(periods_ms):
-                r = run_periods(router, fleet, period_ms / 1e3, count, warmup, points,
-                                seq_base + i * (count + warmup + 10))
-                r["joined"] = joined
-                log(f"  period {period_ms:g} ms: in-period {100 * r['in_period']:.1f} %, "
-                    f"p99 {r['lat_p99_ms']:.2f} ms, overruns {r['overruns']}")
-                results.append(r)
+            runs = 0
+            for period_ms in periods_ms:
+                best = None
+                for attempt in range(1 + retries):
+                    r = run_periods(router, fleet, period_ms / 1e3, count, warmup, points,
+                                    seq_base + runs * (count + warmup + 10))
+                    runs += 1
+                    r["joined"], r["attempts"] = joined, attempt + 1
+                    log(f"  period {period_ms:g} ms: in-period {100 * r['in_period']:.1f} %, "
+                        f"p99 {r['lat_p99_ms']:.2f} ms, overruns {r['overruns']}, "
+                        f"others {r['others_cpu_pct']:.0f} % cpu")
+                    if best is None or r["others_cpu_pct"] < best["others_cpu_pct"]:
+                        best = r
+                    if r["others_cpu_pct"] <= busy_others_pct:
+                        break
+                    if attempt < retries:
+                        log(f"  others used {r['others_cpu_pct']:.0f} % cpu meanwhile: again")
+                results.append(best)
             uss = []
             for p in fleet.procs:
                 try:
@@ -398,19 +413,22 @@ def rows(sizes=SIZES, periods_ms=PERIODS_MS, *, count: int = 100, warmup: int = 
          spawn_rate: float = 0.0, join_timeout_s: float = 180.0, express: bool = False,
          client_nice: int = 0, client_env: dict[str, str] | None = None,
          handler: str = "callback", fleet_session: bool = False,
-         client_imports: tuple[str, ...] = ()) -> list[dict]:
+         client_imports: tuple[str, ...] = (), wait_quiet_s: float = 0.0,
+         retries: int = 0) -> list[dict]:
     """One dict per (N, period): the per-period measures, with the N's join measures merged in
     (join columns prefixed ``join_`` where they would clash)."""
     router = Router(free_tcp_port(), express, handler)
     out = []
     try:
         for i, n in enumerate(sizes):
+            if wait_quiet_s > 0:    # before the clients start: they are busy themselves
+                wait_for_quiet(wait_quiet_s)
             join, per = measure_size(router, n, periods_ms=periods_ms, count=count, warmup=warmup,
                                      points=points, spawn_rate=spawn_rate,
                                      join_timeout_s=join_timeout_s, express=express,
                                      seq_base=i * 100_000, client_nice=client_nice,
                                      client_env=client_env, fleet_session=fleet_session,
-                                     client_imports=client_imports)
+                                     client_imports=client_imports, retries=retries)
             for r in per:
                 out.append({**{k: v for k, v in join.items() if k not in r}, **r})
             if not per:
@@ -436,7 +454,7 @@ LOOP_COLUMNS = [("n", "N", "d"), ("period_ms", "period ms", ".0f"),
                 ("late_p99_ms", "late p99", ".2f"), ("late_max_ms", "late max", ".2f"),
                 ("router_cpu_pct", "router cpu %", ".0f"), ("clients_cpu_pct", "clients cpu %", ".0f"),
                 ("cpu_per_answer_ms", "client cpu/answer ms", ".2f"),
-                ("others_cpu_pct", "others cpu %", ".0f")]
+                ("others_cpu_pct", "others cpu %", ".0f"), ("attempts", "runs", "d")]
 
 
 def main(argv=None) -> int:
@@ -466,11 +484,13 @@ def main(argv=None) -> int:
     p.add_argument("--switch-interval", type=float,
                    help="sys.setswitchinterval of this (router) process, seconds (default 0.005)")
     p.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
-                   help="first wait up to S seconds for the machine to be idle (shared machines)")
+                   help="before each N, wait up to S seconds for the machine to be idle (shared machines)")
+    p.add_argument("--retries", type=int, default=0,
+                   help="run a period configuration again (up to this many times) when the rest "
+                        "of the machine used more than 25 %% of a core meanwhile; the quietest run "
+                        "is kept (column attempts)")
     p.add_argument("--markdown", action="store_true")
     a = p.parse_args(argv)
-    if a.wait_quiet > 0:
-        wait_for_quiet(a.wait_quiet)
     exit_on_sigterm()
     if a.switch_interval:
         sys.setswitchinterval(a.switch_interval)
@@ -478,10 +498,12 @@ def main(argv=None) -> int:
     result = rows(a.sizes, a.periods_ms, count=a.count, warmup=a.warmup, points=a.points,
                   spawn_rate=a.spawn_rate, join_timeout_s=a.join_timeout, express=a.express,
                   client_nice=a.client_nice, client_env=env or None, handler=a.router_handler,
-                  fleet_session=a.fleet_session, client_imports=tuple(a.client_import))
+                  fleet_session=a.fleet_session, client_imports=tuple(a.client_import),
+                  wait_quiet_s=a.wait_quiet, retries=a.retries)
     joins = [r for i, r in enumerate(result) if i == 0 or r["n"] != result[i - 1]["n"]]
     cores = os.cpu_count()
-    setup = ", ".join(f"{k} {v}" for k, v in (("client nice", a.client_nice), ("fleet session", a.fleet_session),
+    setup = ", ".join(f"{k} {v}" for k, v in (("client nice", a.client_nice),
+                                                 ("fleet session", a.fleet_session),
                                                  ("router handler", a.router_handler), ("express", a.express),
                                                  ("spawn rate", a.spawn_rate or "max"),
                                                  ("client imports", ",".join(a.client_import) or "-"))

@@ -183,19 +183,24 @@ def load_note() -> str:
     return f"load average {one:.2f} (1 min), {five:.2f} (5 min) on {os.cpu_count()} cores"
 
 
-def wait_for_quiet(max_wait_s: float, busy_pct: float = 20.0, window_s: float = 1.0) -> float:
-    """Wait (at most max_wait_s) until the machine's busy CPU over window_s is below busy_pct
-    (% of one core). Returns the last busy figure measured."""
+def wait_for_quiet(max_wait_s: float, busy_pct: float = 15.0, quiet_s: float = 5.0) -> float:
+    """Wait (at most max_wait_s) until the machine's busy CPU has stayed below busy_pct (% of
+    one core) for quiet_s seconds in a row, sampled every second. Returns the last busy figure."""
     deadline = time.monotonic() + max_wait_s
-    said = False
+    said, quiet_since = False, None
     while True:
         b0, t0 = machine_cpu_seconds(), time.monotonic()
-        time.sleep(window_s)
-        busy = 100 * (machine_cpu_seconds() - b0) / (time.monotonic() - t0)
-        if busy < busy_pct or time.monotonic() >= deadline:
+        time.sleep(1.0)
+        now = time.monotonic()
+        busy = 100 * (machine_cpu_seconds() - b0) / (now - t0)
+        quiet_since = (quiet_since or t0) if busy < busy_pct else None
+        if (quiet_since is not None and now - quiet_since >= quiet_s) or now >= deadline:
+            if said:
+                log(f"machine busy {busy:.0f} % of a core: going on")
             return busy
-        if not said:
-            log(f"machine busy {busy:.0f} % of a core: waiting up to {max_wait_s:.0f} s for quiet")
+        if not said and quiet_since is None:
+            log(f"machine busy {busy:.0f} % of a core: waiting up to {max_wait_s:.0f} s for "
+                f"{quiet_s:.0f} s of quiet")
             said = True
 
 

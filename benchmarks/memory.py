@@ -17,11 +17,12 @@ Kinds:
   import zenoh+msgpack   python + the bare client's imports, no session
   bare client            benchmarks.bare_client: session open, one publisher, one subscriber
   bare client + numpy    the same with ``--import numpy``
-  import robot_agent     python + robot_agent.agent and quietswarm.cli (the robot's imports)
-  robot (idle)           ``python -m robot_agent --connect ...``: session, token, join loop
-  robot + numpy          the same process with ``import numpy`` first
-  robot, lean entry      run_robot() called directly, without quietswarm.cli's argument parser
-                         (what a robot entry point that imports only the robot's modules costs)
+  import robot_agent     python + robot_agent.main and robot_agent.agent (the robot's imports)
+  robot (idle)           ``python -m robot_agent --connect ...`` (what `swarm run` starts):
+                         session, liveliness token, join loop
+  robot + numpy          the same robot with ``import numpy`` first (what numpy would add)
+  robot via swarm CLI    ``python -m quietswarm.cli robot ...`` (= ``swarm robot``): the same
+                         robot behind the full CLI's imports
 
 Column `start cpu s`: CPU the process used from exec until measured (start-up plus --settle
 idle): what a start-up storm of N such processes costs, N x this / cores. `ready s`: from the
@@ -53,13 +54,9 @@ def _import_only(modules: str) -> list[str]:
 def kinds(endpoint: str) -> list[tuple[str, str, object]]:
     """(name, how ready is seen, argv builder(index, ready_file))."""
     robot = ["--connect", endpoint, "--prefix", PREFIX, "--join-timeout", "3600"]
-    robot_np = ("import numpy, sys; from quietswarm.cli import main; "
-                f"sys.exit(main(['robot', {', '.join(repr(a) for a in robot)}]))")
+    robot_np = ("import numpy, sys; from robot_agent.main import main; "
+                f"sys.exit(main([{', '.join(repr(a) for a in robot)}]))")
     client = [PYTHON, "-m", "benchmarks.bare_client", "--connect", endpoint, "--prefix", PREFIX]
-    robot_lean = ("import sys; from robot_agent.agent import RobotOptions, run_robot; "
-                  "from quietswarm.keys import Keys; from quietswarm.zenoh_config import ZenohArgs; "
-                  f"sys.exit(run_robot(RobotOptions(ZenohArgs('client', ({endpoint!r},)), "
-                  f"Keys({PREFIX!r}), 3600.0)))")
     return [
         ("python", "file", lambda i, f: [*_import_only(""), f]),
         ("import numpy", "file", lambda i, f: [*_import_only("import numpy"), f]),
@@ -67,10 +64,10 @@ def kinds(endpoint: str) -> list[tuple[str, str, object]]:
         ("bare client", "hello", lambda i, f: [*client, "--slot", str(i)]),
         ("bare client + numpy", "hello", lambda i, f: [*client, "--slot", str(100 + i), "--import", "numpy"]),
         ("import robot_agent", "file",
-         lambda i, f: [*_import_only("import robot_agent.agent, quietswarm.cli"), f]),
+         lambda i, f: [*_import_only("import robot_agent.main, robot_agent.agent"), f]),
         ("robot (idle)", "token", lambda i, f: [PYTHON, "-m", "robot_agent", *robot]),
         ("robot + numpy", "token", lambda i, f: [PYTHON, "-c", robot_np]),
-        ("robot, lean entry", "token", lambda i, f: [PYTHON, "-c", robot_lean]),
+        ("robot via swarm CLI", "token", lambda i, f: [PYTHON, "-m", "quietswarm.cli", "robot", *robot]),
     ]
 
 
@@ -107,7 +104,8 @@ def _has_numpy(pid: int) -> bool:
 
 def measure_kind(name, ready, build, watch: _Watch, instances: int, settle_s: float,
                  timeout_s: float = 60.0) -> dict:
-    with tempfile.TemporaryDirectory(prefix="bench-mem-") as tmp, ProcessGroup(f"mem-{name.split()[0]}") as group:
+    with tempfile.TemporaryDirectory(prefix="bench-mem-") as tmp, \
+            ProcessGroup(f"mem-{name.split()[0]}") as group:
         tokens0 = watch.tokens
         files = [Path(tmp) / f"ready-{i}" for i in range(instances)]
         t0 = time.monotonic()

@@ -20,7 +20,11 @@ Columns (per seed):
              waypoint), '-' if never
   done       first step after which the leader's own brain considers its path complete (its
              noisy fix within tolerance of the last waypoint); it then stays put
-  end_err    true distance from the leader to its last waypoint at the end of the run
+  end_err    true distance from the leader to its last waypoint at the end of the run.
+             NB: the leader stops once its noisy fix is within tolerance, while the world's
+             "reached" uses its true position and the same tolerance, so a leader that did
+             arrive can stop up to tolerance + fix_error away and never count as reached
+             (about 1 seed in 5 at step_length 0.5). --arrival fix accepts such a stop.
   margin     1 - reached / steps: the fraction of the run left after the leader arrived
   links_min  fewest mutual links over the run (Fig. 4; >= n - 1 is needed to be connected)
   conn       connected at every step (quietswarm.graph.is_connected)
@@ -279,6 +283,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--drop", type=float, default=0.0,
                    help="probability that a robot's command misses a period (robot stays still)")
     p.add_argument("--drop-mode", choices=("command", "scan"), default="command")
+    p.add_argument("--arrival", choices=("world", "fix"), default="world",
+                   help="world: the leader must be within tolerance of its last waypoint (the "
+                        "world's leader_at_end); fix: also accept a leader that stopped on its own "
+                        "fix within tolerance + fix_error (marked '*')")
+    p.add_argument("--v-target", type=float, help="expected V angle, degrees (V scenarios)")
+    p.add_argument("--v-tol", type=float, default=10.0, help="allowed V angle error, degrees")
     p.add_argument("--min-margin", type=float, default=0.2,
                    help="fraction of the steps that must be left when the leader arrives")
     p.add_argument("--plot", type=Path, help="directory for one trajectory PNG per seed")
@@ -309,14 +319,14 @@ def main(argv: list[str] | None = None) -> int:
             ref = simulate(scenario)
             assert np.array_equal(ref.positions, stats.positions), f"seed {seed}: loop differs from simulate()"
             assert ref.leader_reached_step == stats.reached
-        margin = (1 - stats.reached / steps) if stats.reached else float("nan")
-        row = (f"{seed:>4} {stats.reached if stats.reached else '-':>7} "
-               f"{stats.done if stats.done else '-':>5} {stats.end_err:>7.2f} {margin:>6.0%} "
-               f"{int(stats.links.min()):>9} {'yes' if stats.connected else 'NO':>5} "
-               f"{len(stats.stuck_robots):>5} {stats.stuck_max:>9} {stats.wall_min:>8.2f} "
-               f"{stats.disk_hits:>9} {stats.lead_stall:>10} {stats.lead_run:>8}")
+        arrived_by_fix = (stats.done is not None and stats.end_err <= scenario.leader_path.tolerance
+                          + scenario.sensing.fix_error)
+        arrival, mark = stats.reached, ""
+        if args.arrival == "fix" and arrival is None and arrived_by_fix:
+            arrival, mark = stats.done, "*"
+        margin = (1 - arrival / steps) if arrival else float("nan")
         reasons = []
-        if stats.reached is None:
+        if arrival is None:
             if stats.done is not None:
                 reasons.append(f"leader stopped on its fix {stats.end_err:.2f} from the goal "
                                f"(> tolerance {scenario.leader_path.tolerance})")
@@ -328,11 +338,21 @@ def main(argv: list[str] | None = None) -> int:
             reasons.append(f"disconnected at step {stats.first_disconnected}")
         if stats.links.min() < n - 1:
             reasons.append(f"links below {n - 1}")
+        row = (f"{seed:>4} {(str(arrival) + mark) if arrival else '-':>7} "
+               f"{stats.done if stats.done else '-':>5} {stats.end_err:>7.2f} {margin:>6.0%} "
+               f"{int(stats.links.min()):>9} {'yes' if stats.connected else 'NO':>5} "
+               f"{len(stats.stuck_robots):>5} {stats.stuck_max:>9} {stats.wall_min:>8.2f} "
+               f"{stats.disk_hits:>9} {stats.lead_stall:>10} {stats.lead_run:>8}")
         ok = not reasons
         if has_v:
             vm = v_measures(scenario, stats)
             angles.append(vm["v_angle"])
             row += f" {vm['v_angle']:>7.1f} {'yes' if vm['vertex_ok'] else 'NO':>9} {vm['arm_resid']:>9.2f}"
+            if args.v_target is not None and abs(vm["v_angle"] - args.v_target) > args.v_tol:
+                reasons.append(f"V angle {vm['v_angle']:.1f} not within {args.v_tol} of {args.v_target}")
+            if not vm["vertex_ok"]:
+                reasons.append("leader is not the V's leading vertex")
+            ok = not reasons
         if not ok:
             fails += 1
             row += "   <-- FAIL: " + "; ".join(reasons)

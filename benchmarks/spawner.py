@@ -27,8 +27,9 @@ def main() -> int:
     parent = int(sys.argv[1]) if len(sys.argv) > 1 else None
     if parent is not None and os.getppid() != parent:
         return 4
-    holder = subprocess.Popen([sys.executable, "-S", "-c", "import ctypes, signal; "
-                               "ctypes.CDLL('libc.so.6').prctl(1, signal.SIGKILL); signal.pause()"], stdin=subprocess.DEVNULL,
+    holder = subprocess.Popen([sys.executable, "-S", "-c", "import ctypes, signal; ctypes.CDLL("
+                               "'libc.so.6').prctl(1, signal.SIGKILL); signal.pause()"],
+                              stdin=subprocess.DEVNULL,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, process_group=0)
     pgid = holder.pid
     children = [holder]

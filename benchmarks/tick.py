@@ -34,10 +34,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 
 import numpy as np
 
-from benchmarks.common import load_note, log, median, print_table, time_calls, wait_for_quiet
+from benchmarks.common import (load_note, log, machine_cpu_seconds, median, print_table, time_calls,
+                               wait_for_quiet)
 
 SIZES = (10, 30, 100, 300, 1000)
 DMAX, RANGE_ERROR, ANGLE_ERROR_DEG, DIAMETER = 30.0, 0.9, 12.0, 1.5
@@ -93,7 +95,6 @@ def _reference_mutual_pass(seen: np.ndarray) -> np.ndarray:
 def _time_loop(x, model, vec_links, loop_full_max: int, loop_rows: int, rng) -> dict:
     """Time the reference links: in full, or on a sample of viewer rows, extrapolated."""
     from world_server import sensing, sensing_reference as ref
-    import time
     n = len(x)
     if n <= loop_full_max:
         reps = 5 if n <= 30 else (3 if n <= 100 else 1)
@@ -172,8 +173,12 @@ def rows(sizes=SIZES, *, seed: int = 0, budget_s: float = 1.0, loop_full_max: in
     out = []
     for n in sizes:
         log(f"tick: N = {n}")
-        out.append(measure_size(n, seed=seed, budget_s=budget_s, loop_full_max=loop_full_max,
-                                loop_rows=loop_rows, loop=loop))
+        m0, c0, t0 = machine_cpu_seconds(), time.process_time(), time.monotonic()
+        row = measure_size(n, seed=seed, budget_s=budget_s, loop_full_max=loop_full_max,
+                           loop_rows=loop_rows, loop=loop)
+        busy = (machine_cpu_seconds() - m0) - (time.process_time() - c0)
+        row["others_cpu_pct"] = max(0.0, 100 * busy / (time.monotonic() - t0))
+        out.append(row)
     return out
 
 
@@ -181,7 +186,8 @@ TICK_COLUMNS = [("n", "N", "d"), ("deg", "deg", ".1f"), ("sense_ms", "sense ms",
                 ("move_ms", "move ms", ".2f"), ("tick_ms", "tick ms", ".2f"),
                 ("encode_ms", "encode ms", ".2f"), ("vec_ms", "vec links ms", ".2f"),
                 ("loop_ms", "loop links ms", ".1f"), ("loop_over_vec", "loop/vec", ".0f"),
-                ("loop_how", "loop timed as", ""), ("agree", "agree", "")]
+                ("loop_how", "loop timed as", ""), ("agree", "agree", ""),
+                ("others_cpu_pct", "others cpu %", ".0f")]
 RULE_COLUMNS = [("n", "N", "d"), ("sense_ms", "cone ms", ".2f"), ("sense_los_ms", "line_of_sight ms", ".2f"),
                 ("los_over_cone", "los/cone", ".2f"), ("links", "links cone", "d"),
                 ("links_los", "links los", "d"), ("scan_bytes", "scan bytes", ".0f"),
@@ -212,7 +218,10 @@ def main(argv=None) -> int:
                 notes=["tick = sense + move; encode (scans -> msgpack, as _publish) is extra, "
                        "not in tick.",
                        "loop/vec compares links only (visible + mutual), the reference's work.",
-                       f"one thread; before: {before}; after: {load_note()}"])
+                       "others cpu: the rest of the machine while this N was measured (% of one "
+                       "core; /proc/stat busy minus this process): timings are one thread's, and "
+                       "only as good as the machine was quiet.",
+                       f"before: {before}; after: {load_note()}"])
     print_table("Occlusion rule: sense() with cone vs line_of_sight (median ms)", result,
                 RULE_COLUMNS, a.markdown,
                 notes=["scan bytes: mean encoded scan size (wire.encode_scan) under the cone rule; "

@@ -138,4 +138,4 @@ def world_label(world: WorldServer):
 def robot_argv(options: LaunchOptions) -> list[str]:
     endpoint = options.zenoh.listen[0].replace("0.0.0.0", "127.0.0.1")
     return [sys.executable, "-m", "robot_agent", "--connect", endpoint,
-            "--prefix", options.keys.prefix, "--parent-pid", str(os.getpid())]
+            "--prefix", options.keys.prefix]

@@ -42,8 +42,7 @@ class ProcessFaults:
         for late in spec.late:
             if late.step == step:
                 for _ in range(late.count):
-                    proc = self.fleet.spawn()
-                    self._event(step, "late_start", pid=proc.pid)
+                    self._event(step, "late_start", pid=self.fleet.spawn())
         for crash in spec.crash:
             if crash.step == step:
                 pid = self._pid_of(crash.slot)
@@ -51,8 +50,7 @@ class ProcessFaults:
                 self._event(step, "crash", slot=crash.slot, pid=pid, done=done)
         for restart_step in spec.restart:
             if restart_step == step:
-                proc = self.fleet.spawn()
-                self._event(step, "restart", pid=proc.pid)
+                self._event(step, "restart", pid=self.fleet.spawn())
         for pause in spec.pause:
             if pause.step == step:
                 pid = self._pid_of(pause.slot)

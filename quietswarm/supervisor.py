@@ -1,22 +1,25 @@
 """Supervising robot processes on this machine, the way ros2 launch does it.
 
-Robots are started with fork+exec (subprocess: no Python runs between the two, so no Zenoh
-session or thread is ever copied into a child) in one process group of their own, so a Ctrl-C
-on the terminal reaches the supervisor only and shutdown stays in our hands: wait for robots to
-leave by themselves, then SIGINT, then SIGTERM, then SIGKILL, each with a timeout. Every line a
-child prints is prefixed with its slot (or its pid until it has one).
+Robots are started by a small spawner process in a session of its own (`quietswarm/spawner.py`
+says why: fast forks, and the scheduler's autogroups keep the world's share of the CPU). Nothing
+is ever forked with a Zenoh session in it. A Ctrl-C on the terminal reaches the supervisor only,
+so shutdown stays in our hands: wait for robots to leave by themselves, then SIGINT, then
+SIGTERM, then SIGKILL, each with a timeout. Every line a robot prints is prefixed with its slot
+(or its pid until it has one).
 """
 
 from __future__ import annotations
 
 import os
-import selectors
+import re
 import signal
 import subprocess
 import sys
 import threading
 import time
 from typing import Callable, Sequence, TextIO
+
+_TAGGED = re.compile(r"^\[(\d+)\] ?(.*)$")
 
 
 class RobotFleet:
@@ -25,76 +28,92 @@ class RobotFleet:
         self.argv = list(argv)              # the command of one robot process
         self.label_for_pid = label_for_pid
         self.out = out if out is not None else sys.stderr
-        self.procs: list[subprocess.Popen] = []
-        self._pgid: int | None = None
-        self._selector = selectors.DefaultSelector()
-        self._pump: threading.Thread | None = None
-        self._lock = threading.Lock()
-        self._closing = False
+        self.pids: list[int] = []
+        self.exits: dict[int, int] = {}
+        self._cond = threading.Condition()
+        self._spawner: subprocess.Popen | None = None
+        self._threads: list[threading.Thread] = []
 
-    def start(self, count: int, extra_env: dict[str, str] | None = None) -> None:
-        env = {**os.environ, "PYTHONUNBUFFERED": "1", **(extra_env or {})}
-        for _ in range(count):
-            self.spawn(env)
-        if self._pump is None:
-            self._pump = threading.Thread(target=self._pump_output, name="robot-output", daemon=True)
-            self._pump.start()
+    def start(self, count: int) -> None:
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self._spawner = subprocess.Popen(
+            [sys.executable, "-m", "quietswarm.spawner", str(os.getpid()), str(count), *self.argv],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+            start_new_session=True, text=True, bufsize=1)
+        for target in (self._read_reports, self._read_output):
+            thread = threading.Thread(target=target, daemon=True)
+            thread.start()
+            self._threads.append(thread)
 
-    def spawn(self, env: dict[str, str] | None = None) -> subprocess.Popen:
-        proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, env=env or {**os.environ, "PYTHONUNBUFFERED": "1"},
-                                process_group=self._pgid if self._pgid is not None else 0)
-        with self._lock:
-            if self._pgid is None:
-                self._pgid = proc.pid
-            self.procs.append(proc)
-            self._selector.register(proc.stdout, selectors.EVENT_READ, proc)
-        return proc
+    def _read_reports(self) -> None:
+        for line in self._spawner.stdout:
+            words = line.split()
+            with self._cond:
+                if words[:1] == ["pid"]:
+                    self.pids.append(int(words[1]))
+                elif words[:1] == ["exit"]:
+                    self.exits[int(words[1])] = int(words[2])
+                self._cond.notify_all()
 
-    def _pump_output(self) -> None:
-        while True:
-            with self._lock:
-                empty = not self._selector.get_map()
-            if empty:
-                if self._closing:
-                    return
-                time.sleep(0.05)
-                continue
-            for key, _ in self._selector.select(timeout=0.1):
-                proc = key.data
-                line = key.fileobj.readline()
-                if not line:
-                    with self._lock:
-                        self._selector.unregister(key.fileobj)
-                    key.fileobj.close()
-                    continue
-                text = line.decode("utf-8", "replace").rstrip("\n")
-                print(f"[{self.label_for_pid(proc.pid)}] {text}", file=self.out, flush=True)
+    def _read_output(self) -> None:
+        for line in self._spawner.stderr:
+            line = line.rstrip("\n")
+            tagged = _TAGGED.match(line)
+            if tagged:
+                label, line = self.label_for_pid(int(tagged.group(1))), tagged.group(2)
+            else:
+                label = "robots"
+            print(f"[{label}] {line}", file=self.out, flush=True)
 
-    def alive(self) -> list[subprocess.Popen]:
-        return [p for p in self.procs if p.poll() is None]
+    def spawn(self, timeout_s: float = 10.0) -> int | None:
+        """Start one more robot; its pid, or None if the spawner did not answer."""
+        with self._cond:
+            before = len(self.pids)
+            self._spawner.stdin.write("spawn\n")
+            self._spawner.stdin.flush()
+            if not self._cond.wait_for(lambda: len(self.pids) > before, timeout=timeout_s):
+                return None
+            return self.pids[before]
+
+    def wait_started(self, count: int, timeout_s: float = 30.0) -> bool:
+        with self._cond:
+            return self._cond.wait_for(lambda: len(self.pids) >= count, timeout=timeout_s)
+
+    def alive(self) -> list[int]:
+        with self._cond:
+            return [p for p in self.pids if p not in self.exits]
 
     def signal_all(self, sig: int) -> None:
-        for proc in self.alive():
+        for pid in self.alive():
             try:
-                os.kill(proc.pid, sig)
+                os.kill(pid, sig)
             except ProcessLookupError:
                 pass
 
     def wait_all(self, timeout_s: float) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while self.alive() and time.monotonic() < deadline:
-            time.sleep(0.02)
-        return not self.alive()
+        with self._cond:
+            return self._cond.wait_for(lambda: all(p in self.exits for p in self.pids),
+                                       timeout=timeout_s)
 
     def stop(self, grace_s: float = 5.0, step_s: float = 3.0) -> dict[int, int]:
         """Let robots leave on their own, then escalate; returns pid -> exit status."""
+        if self._spawner is None:
+            return {}
         if not self.wait_all(grace_s):
             for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
                 self.signal_all(sig)
                 if self.wait_all(step_s):
                     break
-        self._closing = True
-        if self._pump is not None:
-            self._pump.join(timeout=2.0)
-        return {p.pid: p.returncode for p in self.procs}
+        try:
+            self._spawner.stdin.close()
+        except OSError:
+            pass
+        try:
+            self._spawner.wait(timeout=step_s)
+        except subprocess.TimeoutExpired:
+            self._spawner.kill()
+            self._spawner.wait()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        with self._cond:
+            return dict(self.exits)

@@ -101,12 +101,14 @@ def run_robot(options: RobotOptions) -> int:
     if options.parent_pid is not None:
         _die_with_parent(options.parent_pid)
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
-    # A supervisor prefixes our lines with the slot already; alone, we say who we are.
+    # Supervised, lines start with our pid and the supervisor puts our slot there; alone, we
+    # say who we are.
     supervised = options.parent_pid is not None
     prefix = [f"robot pid {os.getpid()}"]
 
     def log(message: str) -> None:
-        print(message if supervised else f"{prefix[0]}: {message}", file=sys.stderr, flush=True)
+        print(f"[{os.getpid()}] {message}" if supervised else f"{prefix[0]}: {message}",
+              file=sys.stderr, flush=True)
 
     keys = options.keys
     deadline = time.monotonic() + options.join_timeout_s

@@ -1,0 +1,118 @@
+"""The free-running study: what breaking the paper's synchrony does to links and connectivity.
+
+Each configuration is a real `swarm run` of scenarios/timing_study.toml (10 robot processes over
+Zenoh): first on the world's clock (the paper's synchrony, stale answers refused), then with
+robots on their own clocks (`--free-running`) and growing asynchrony: clock jitter, clock drift,
+and command delays (which, free running, are applied late instead of refused). Counted from each
+record: links that break by range (Theorem 1 forbids these), steps with a disconnected group,
+the fewest links, and how old the scans behind applied commands were.
+
+    python -m benchmarks.free_running [--seeds 2] [--steps 300] [--out docs]
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = ROOT / "scenarios" / "timing_study.toml"
+
+CONFIGS = [
+    ("world clock (paper)", []),
+    ("free, phase only", ["--free-running", "--phase", "1", "--jitter", "0", "--drift", "0"]),
+    ("free, jitter 0.25 dt", ["--free-running", "--jitter", "0.25"]),
+    ("free, jitter 0.5 dt", ["--free-running", "--jitter", "0.5"]),
+    ("free, drift 10 %", ["--free-running", "--drift", "0.1", "--jitter", "0.25"]),
+    ("free, drift 30 %", ["--free-running", "--drift", "0.3", "--jitter", "0.5"]),
+    ("free, delay <= 1 dt", ["--free-running", "--jitter", "0.25", "--delay-command", "1:0:0.05"]),
+    ("free, delay <= 3 dt", ["--free-running", "--jitter", "0.25", "--delay-command", "1:0:0.15"]),
+]
+
+
+def run_config(flags: list[str], seed: int, steps: int, record: Path) -> dict:
+    from quietswarm.linkstats import link_stats
+    from quietswarm.record import read_record
+    cmd = [sys.executable, "-m", "quietswarm.cli", "run", str(SCENARIO), "--seed", str(seed),
+           "--steps", str(steps), "--record", str(record), "--quiet", *flags]
+    subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   timeout=steps * 0.05 * 4 + 60)
+    rec = read_record(record)
+    stats = link_stats(rec)
+    ages = (rec.summary or {}).get("command_age_periods") or {}
+    total = sum(ages.values())
+    return {"range_breaks": stats.range_breaks, "link_steps": stats.link_steps,
+            "disconnected_steps": stats.disconnected_steps, "steps": stats.steps,
+            "links_min": stats.links_min,
+            "old_share": (sum(v for a, v in ages.items() if int(a) >= 1) / total) if total else 0.0}
+
+
+def study(seeds: int, steps: int) -> list[dict]:
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, flags in CONFIGS:
+            runs = [run_config(flags, 100 + s, steps, Path(tmp) / f"r{len(rows)}-{s}.qsrec")
+                    for s in range(seeds)]
+            link_steps = sum(r["link_steps"] for r in runs)
+            rows.append({"config": label, "flags": " ".join(flags) or "(default)",
+                         "range_breaks": sum(r["range_breaks"] for r in runs),
+                         "breaks_per_1000": 1000 * sum(r["range_breaks"] for r in runs) / max(1, link_steps),
+                         "disconnected_steps": sum(r["disconnected_steps"] for r in runs),
+                         "steps": sum(r["steps"] for r in runs),
+                         "links_min": min(r["links_min"] for r in runs),
+                         "old_scan_share": sum(r["old_share"] for r in runs) / len(runs)})
+            print(_row(rows[-1]), flush=True)
+    return rows
+
+
+HEADER = ("| configuration | flags | range breaks | per 1000 link-steps | disconnected steps | "
+          "min links | commands on an older scan |\n| --- | --- | ---: | ---: | ---: | ---: | ---: |")
+
+
+def _row(r: dict) -> str:
+    return (f"| {r['config']} | `{r['flags']}` | {r['range_breaks']} | {r['breaks_per_1000']:.2f} | "
+            f"{r['disconnected_steps']} of {r['steps']} | {r['links_min']} | {100 * r['old_scan_share']:.1f} % |")
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(9, 4.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax1, ax2 = fig.subplots(1, 2)
+    labels = [r["config"] for r in rows]
+    y = range(len(rows))
+    ax1.barh(y, [r["breaks_per_1000"] for r in rows], color="tab:red")
+    ax1.set_yticks(list(y), labels)
+    ax1.invert_yaxis()
+    ax1.set_xlabel("range breaks per 1000 link-steps")
+    ax2.barh(y, [r["links_min"] for r in rows], color="tab:blue")
+    ax2.axvline(9, color="k", linestyle="--", label="N-1 = 9")
+    ax2.set_yticks(list(y), [""] * len(rows))
+    ax2.invert_yaxis()
+    ax2.set_xlabel("fewest links in any step")
+    ax2.legend(loc="lower right")
+    fig.suptitle("Breaking synchrony: 10 robot processes, world clock vs free-running clocks")
+    fig.savefig(path, dpi=110)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--out", type=Path, help="write the table and figure for docs/timing.md here")
+    args = parser.parse_args()
+    print(HEADER)
+    rows = study(args.seeds, args.steps)
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        plot(rows, args.out / "timing-free-running.png")
+        (args.out / "timing-free-running.md").write_text(
+            f"{HEADER}\n" + "\n".join(_row(r) for r in rows) + "\n")
+
+
+if __name__ == "__main__":
+    main()
