@@ -125,8 +125,12 @@ def encode_refusal(m: Refusal) -> bytes:
 
 
 def encode_scan(m: Scan) -> bytes:
-    return _pack("scan", {"slot": m.slot, "seq": m.seq, "t_s": m.t_s,
-                          "points": [list(p) for p in m.points], "fix": list(m.fix)})
+    return pack_scan(m.slot, m.seq, m.t_s, [list(p) for p in m.points], list(m.fix))
+
+
+def pack_scan(slot: int, seq: int, t_s: float, points: list[list[float]], fix: list[float]) -> bytes:
+    """A scan straight from lists (the world's hot path: no Scan object, no tuple copies)."""
+    return _pack("scan", {"slot": slot, "seq": seq, "t_s": t_s, "points": points, "fix": fix})
 
 
 def encode_command(m: Command) -> bytes:

@@ -30,7 +30,7 @@ from quietswarm.keys import Keys
 from quietswarm.formation import formation_measures
 from quietswarm.record import RecordWriter, read_record
 from quietswarm.scenario import Scenario
-from quietswarm.wire import Scan, Stop, encode_scan, encode_stop
+from quietswarm.wire import Stop, encode_stop, pack_scan
 from quietswarm.zenoh_config import ZenohArgs, open_session
 from world_server.clock import PeriodClock
 from world_server.core import Observation, WorldCore
@@ -227,10 +227,10 @@ class WorldServer:
         started = time.perf_counter()
         self._scan_times[seq] = time.monotonic()
         self._scan_times.pop(seq - 1000, None)     # free running: ages beyond 1000 periods are moot
+        fixes = obs.fixes.tolist()
         for slot in self.slots.held():
-            scan = Scan(slot=slot, seq=seq, t_s=t, points=tuple(map(tuple, obs.scans[slot].tolist())),
-                        fix=tuple(obs.fixes[slot].tolist()))
-            payload, publisher = encode_scan(scan), self.publishers[slot]
+            payload = pack_scan(slot, seq, t, obs.scans[slot].tolist(), fixes[slot])
+            publisher = self.publishers[slot]
             self._published_at[slot] = time.monotonic()
             if self.netfaults is None:
                 publisher.put(payload)
