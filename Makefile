@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow faults bench demo-netns clean
+.PHONY: install run test test-slow faults bench timing-study demo-netns clean
 
 install: $(STAMP)
 
@@ -35,6 +35,14 @@ faults: install
 # World and robots in two network namespaces (root): the multi-machine path on one box.
 demo-netns: install
 	deploy/netns-demo.sh scenarios/open_field.toml 100
+
+# Benchmarks (not part of `make test`): tick, bare Zenoh floor, the real swarm, memory.
+bench: install
+	$(BIN)/python -m benchmarks.report --out docs/performance-measured.md
+
+# The free-running timing study (docs/timing.md): 8 configurations x 2 seeds, about 6 minutes.
+timing-study: install
+	$(BIN)/python -m benchmarks.free_running --seeds 2 --steps 300 --out docs
 
 clean:
 	rm -rf $(RUNS) .pytest_cache

@@ -13,6 +13,7 @@ the fewest links, and how old the scans behind applied commands were.
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 import tempfile
@@ -89,12 +90,10 @@ def plot(rows: list[dict], path: Path) -> None:
     ax1.set_yticks(list(y), labels)
     ax1.invert_yaxis()
     ax1.set_xlabel("range breaks per 1000 link-steps")
-    ax2.barh(y, [r["links_min"] for r in rows], color="tab:blue")
-    ax2.axvline(9, color="k", linestyle="--", label="N-1 = 9")
+    ax2.barh(y, [100 * r["old_scan_share"] for r in rows], color="tab:blue")
     ax2.set_yticks(list(y), [""] * len(rows))
     ax2.invert_yaxis()
-    ax2.set_xlabel("fewest links in any step")
-    ax2.legend(loc="lower right")
+    ax2.set_xlabel("commands applied on an older scan (%)")
     fig.suptitle("Breaking synchrony: 10 robot processes, world clock vs free-running clocks")
     fig.savefig(path, dpi=110)
 
@@ -112,6 +111,7 @@ def main() -> None:
         plot(rows, args.out / "timing-free-running.png")
         (args.out / "timing-free-running.md").write_text(
             f"{HEADER}\n" + "\n".join(_row(r) for r in rows) + "\n")
+        (args.out / "timing-free-running.json").write_text(json.dumps(rows, indent=1) + "\n")
 
 
 if __name__ == "__main__":

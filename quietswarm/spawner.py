@@ -25,6 +25,7 @@ def main(argv: list[str]) -> int:
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
     if os.getppid() != parent:
         return 4
+
     lock = threading.Lock()
     children: list[subprocess.Popen] = []
 

@@ -20,7 +20,7 @@ from quietswarm.drops import DropCounter
 from quietswarm.keys import Keys
 from quietswarm.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
 from quietswarm.zenoh_config import ZenohArgs, open_session
-from robot_agent.answer import LatestScan, Responder, answer_each_scan, answer_on_own_clock
+from robot_agent.answer import LatestScan, Responder, answer_on_own_clock
 from robot_agent.brain import Brain
 
 EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD = 0, 3, 4
@@ -138,14 +138,18 @@ def run_robot(options: RobotOptions) -> int:
         matched_by = time.monotonic() + 5.0
         while not publisher.matching_status.matching and time.monotonic() < matched_by and not stop.is_set():
             time.sleep(0.01)
-        latest = LatestScan()
-        held.append(session.declare_subscriber(keys.scan(slot),
-                                               lambda s: latest.put(s.payload.to_bytes())))
         responder = Responder(brain, publisher, slot, lease, welcome.params.dim, DropCounter(prefix[0]))
         clock = welcome.params.free_clock
         if clock is None:
-            answer_each_scan(responder, latest, stop)
+            # On the world's clock the answer is computed on Zenoh's delivery thread: no hand-off
+            # to another thread, so no wake-up latency between a scan and its command.
+            held.append(session.declare_subscriber(keys.scan(slot), responder.on_sample))
+            while not stop.wait(0.5):   # wakes now and then so signals are handled promptly
+                pass
         else:
+            latest = LatestScan()
+            held.append(session.declare_subscriber(keys.scan(slot),
+                                                   lambda s: latest.put(s.payload.to_bytes())))
             answer_on_own_clock(responder, latest, stop, clock)
         log("the run is over")
         return EXIT_OK

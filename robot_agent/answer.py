@@ -69,23 +69,19 @@ class Responder:
             return None
         return scan
 
+    def on_sample(self, sample) -> None:
+        """World clock: one command per scan, as soon as it arrives (on Zenoh's thread)."""
+        arrived = time.perf_counter()
+        scan = self.check(sample.payload.to_bytes())
+        if scan is not None:
+            self.answer(scan, arrived)
+
     def answer(self, scan: Scan, since: float) -> None:
         """Decide and publish; `since` (perf_counter) starts the reported compute time."""
         self.last_seq = scan.seq
         step = self.brain.decide(scan)
         compute_s = time.perf_counter() - since
         self.publisher.put(encode_command(Command(self.slot, self.lease, scan.seq, step, compute_s)))
-
-
-def answer_each_scan(responder: Responder, latest: LatestScan, stop: threading.Event) -> None:
-    """World clock: one command per scan, as soon as it arrives."""
-    while not stop.is_set():
-        taken = latest.take(timeout_s=0.2)
-        if taken is None:
-            continue
-        scan = responder.check(taken[0])
-        if scan is not None:
-            responder.answer(scan, taken[1])
 
 
 def answer_on_own_clock(responder: Responder, latest: LatestScan, stop: threading.Event,
