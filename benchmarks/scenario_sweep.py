@@ -35,9 +35,11 @@ Columns (per seed):
   disk_hits  periods x robots in which another disk shortened a step (contact stops)
   lead_stall periods before arrival in which the leader moved < half its step_length
   lead_run   the longest run of such periods
-  v_angle    (scenarios with exactly two follower groups using line costs) the final V angle,
-             see v_angle_deg; also vertex_ok: the leader is the robot farthest along the
-             travel direction.
+  v_angle    (scenarios with exactly two follower groups whose last cost is a line) the V angle
+             of the final formation, see v_angle_deg; v_moving: the same at the step the leader
+             arrived (still moving: arms swept back by the trailing lag); vertex_ok: the leader
+             is the robot farthest along the travel direction; arm_resid: the largest distance of
+             a robot from its arm's fitted line.
 """
 
 from __future__ import annotations
@@ -222,6 +224,11 @@ def v_measures(scenario: Scenario, stats: RunStats) -> dict:
     travel = travel / np.linalg.norm(travel)
     vertex = final[leader]
     angle = v_angle_deg(final[groups[0][1]], final[groups[1][1]], vertex)
+    # the same measure while moving: at the step the leader arrived (the arms trail by
+    # step_length / gamma per robot there, which narrows the V until the group settles)
+    t = stats.reached or stats.done
+    moving = (v_angle_deg(stats.positions[t][groups[0][1]], stats.positions[t][groups[1][1]],
+                          stats.positions[t][leader]) if t else float("nan"))
     along = final @ travel
     vertex_ok = bool(np.argmax(along) == leader)
     # straightness: worst perpendicular residual of an arm's robots from its fitted line
@@ -232,7 +239,7 @@ def v_measures(scenario: Scenario, stats: RunStats) -> dict:
             ax = principal_axis(pts)
             rel = pts - pts.mean(axis=0)
             resid = max(resid, float(np.max(np.abs(rel[:, 0] * ax[1] - rel[:, 1] * ax[0]))))
-    return {"v_angle": angle, "vertex_ok": vertex_ok, "arm_resid": resid}
+    return {"v_angle": angle, "v_moving": moving, "vertex_ok": vertex_ok, "arm_resid": resid}
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -306,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     head = (f"{'seed':>4} {'reached':>7} {'done':>5} {'end_err':>7} {'margin':>6} {'links_min':>9} {'conn':>5} {'stuck':>5} "
             f"{'stuck_max':>9} {'wall_min':>8} {'disk_hits':>9} {'lead_stall':>10} {'lead_run':>8}")
     if has_v:
-        head += f" {'v_angle':>7} {'vertex_ok':>9} {'arm_resid':>9}"
+        head += f" {'v_angle':>7} {'v_moving':>8} {'vertex_ok':>9} {'arm_resid':>9}"
     print(head)
     fails = 0
     angles = []
@@ -347,7 +354,8 @@ def main(argv: list[str] | None = None) -> int:
         if has_v:
             vm = v_measures(scenario, stats)
             angles.append(vm["v_angle"])
-            row += f" {vm['v_angle']:>7.1f} {'yes' if vm['vertex_ok'] else 'NO':>9} {vm['arm_resid']:>9.2f}"
+            row += (f" {vm['v_angle']:>7.1f} {vm['v_moving']:>8.1f} {'yes' if vm['vertex_ok'] else 'NO':>9}"
+                    f" {vm['arm_resid']:>9.2f}")
             if args.v_target is not None and abs(vm["v_angle"] - args.v_target) > args.v_tol:
                 reasons.append(f"V angle {vm['v_angle']:.1f} not within {args.v_tol} of {args.v_target}")
             if not vm["vertex_ok"]:

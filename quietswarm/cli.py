@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 from quietswarm.keys import DEFAULT_PREFIX, Keys
-from quietswarm.scenario import ScenarioError, load_scenario
 from quietswarm.fault_flags import add_fault_args, fault_overrides
 from robot_agent.main import add_robot_args, run_from_args
 from quietswarm.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
@@ -89,6 +88,7 @@ def _timing_overrides(args) -> dict:
 
 
 def _load(args) -> "Scenario":
+    from quietswarm.scenario import ScenarioError, load_scenario   # numpy: not for `swarm robot`
     scenario = load_scenario(args.scenario, dt_s=args.dt, steps=args.steps, seed=args.seed,
                              robots=args.robots, faults=fault_overrides(args),
                              timing=_timing_overrides(args))
@@ -118,6 +118,10 @@ def cmd_check(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["robot"]:      # a robot process loads no more than it needs (no numpy)
+        from robot_agent.main import main as robot_main
+        return robot_main(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         if args.command == "run":
@@ -136,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "timing":
             from quietswarm.timing_report import cmd_timing
             return cmd_timing(args)
-    except (ScenarioError, ValueError, ConnectionError) as exc:
+    except (ValueError, ConnectionError) as exc:    # ScenarioError, SpecError, RecordError too
         print(f"swarm {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     return EXIT_USAGE

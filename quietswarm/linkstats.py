@@ -26,10 +26,14 @@ class LinkStats:
 
 
 def link_stats(record) -> LinkStats:
-    dmax = float(record.header["dmax"])
-    n = record.n_robots
-    positions = record.positions()
-    link_sets = [set(map(tuple, s["links"])) for s in record.steps]
+    return link_stats_of(record.positions(), [s["links"] for s in record.steps],
+                         float(record.header["dmax"]))
+
+
+def link_stats_of(positions: np.ndarray, links_per_step, dmax: float) -> LinkStats:
+    """From (T, n, dim) positions and each step's (m, 2) link pairs."""
+    n = positions.shape[1]
+    link_sets = [set(map(tuple, np.asarray(links).tolist())) for links in links_per_step]
     range_breaks = other = 0
     for k in range(len(link_sets) - 1):
         gone = link_sets[k] - link_sets[k + 1]
