@@ -42,10 +42,14 @@ def zero(dim: int) -> Vector:
 
 def unit(a: Sequence[float]) -> Vector | None:
     """``a / |a|``, or None for the zero vector (the caller decides what "no direction" means)."""
-    n = norm(a)
-    if n == 0.0:
+    biggest = max((abs(x) for x in a), default=0.0)
+    if biggest == 0.0:
         return None
-    return tuple(x / n for x in a)
+    # Scale by the largest component first: for subnormal vectors |a| itself is rounded so
+    # coarsely that a / |a| is not a unit vector (hypothesis found (5e-324, 5e-324) -> (1, 1)).
+    scaled = [x / biggest for x in a]
+    n = math.hypot(*scaled)
+    return tuple(x / n for x in scaled)
 
 
 def unit_or_zero(a: Sequence[float]) -> Vector:

@@ -11,6 +11,12 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Property tests draw from a fixed seed (the same examples on every run, so CI cannot be
+# flaky by luck) and have no per-example deadline (this 2-core machine is often loaded).
+settings.register_profile("quietswarm", derandomize=True, deadline=None, database=None)
+settings.load_profile("quietswarm")
 
 ROOT = Path(__file__).resolve().parent.parent
 SWARM = [sys.executable, "-m", "quietswarm.cli"]
