@@ -38,7 +38,7 @@ demo-netns: install
 
 # Benchmarks (not part of `make test`): tick, bare Zenoh floor, the real swarm, memory.
 bench: install
-	$(BIN)/python -m benchmarks.report --out docs/performance-measured.md
+	$(BIN)/python -m benchmarks.report --preface benchmarks/performance_preface.md --out docs/performance.md
 
 # The free-running timing study (docs/timing.md): 8 configurations x 2 seeds, about 6 minutes.
 timing-study: install
