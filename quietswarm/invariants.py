@@ -91,11 +91,13 @@ def check_record(record: Record, require_leader_end: bool = False,
                 report.add(Violation("wall", k, f"slot {i} crossed a wall"))
     leader = int(h["leader"])
     end = np.array(h["leader_path"][-1], dtype=float)
-    near = np.linalg.norm(positions[:, leader] - end, axis=1) <= float(h.get("leader_tolerance", d))
+    # within the path's tolerance of the last waypoint as the leader's own noisy fix saw it
+    reach = float(h.get("leader_tolerance", d)) + float(h.get("fix_error", 0.0))
+    near = np.linalg.norm(positions[:, leader] - end, axis=1) <= reach
     leader_end = int(np.argmax(near)) if near.any() else None
     if require_leader_end and leader_end is None:
         report.add(Violation("leader_end", None, f"the leader (slot {leader}) never came within "
-                             f"{h.get('leader_tolerance', d)} of its last waypoint {end.tolist()}; "
+                             f"{reach:g} of its last waypoint {end.tolist()}; "
                              f"closest {np.linalg.norm(positions[:, leader] - end, axis=1).min():.3g}"))
     report.measures.update(
         formation=formation_measures(record),

@@ -37,7 +37,9 @@ class WorldCore:
         self.max_step = scenario.sensing.dm / 2
         goal = scenario.leader_path
         self._leader_goal = np.array(goal.waypoints[-1], dtype=float)
-        self._leader_tolerance = goal.tolerance
+        # The leader stops once its own noisy fix is within tolerance: in truth it is then
+        # within tolerance + fix_error, and that is what "reached" can honestly mean.
+        self._leader_tolerance = goal.tolerance + scenario.sensing.fix_error
 
     def observe(self) -> Observation:
         frame = sense(self.positions, self.model, self.rng)
