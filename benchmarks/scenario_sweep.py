@@ -21,10 +21,12 @@ Columns (per seed):
   done       first step after which the leader's own brain considers its path complete (its
              noisy fix within tolerance of the last waypoint); it then stays put
   end_err    true distance from the leader to its last waypoint at the end of the run.
-             NB: the leader stops once its noisy fix is within tolerance, while the world's
-             "reached" uses its true position and the same tolerance, so a leader that did
-             arrive can stop up to tolerance + fix_error away and never count as reached
-             (about 1 seed in 5 at step_length 0.5). --arrival fix accepts such a stop.
+             The leader stops once its noisy fix is within tolerance, i.e. up to
+             tolerance + fix_error from the goal in truth. "reached" is whatever
+             WorldCore.leader_at_end says (it used to test the bare tolerance, so a leader
+             that did arrive could fail it; it now tests tolerance + fix_error). With
+             --arrival fix a stop within tolerance + fix_error also counts (marked '*'),
+             whichever version of leader_at_end is installed.
   margin     1 - reached / steps: the fraction of the run left after the leader arrived
   links_min  fewest mutual links over the run (Fig. 4; >= n - 1 is needed to be connected)
   conn       connected at every step (quietswarm.graph.is_connected)

@@ -83,13 +83,9 @@ def _reference_visible_rows(x: np.ndarray, model, rows: np.ndarray) -> np.ndarra
 
 
 def _reference_mutual_pass(seen: np.ndarray) -> np.ndarray:
-    """The O(N^2) second half of sensing_reference.mutual_links, line for line."""
-    n = seen.shape[0]
-    out = np.zeros((n, n), dtype=bool)
-    for i in range(n):
-        for j in range(n):
-            out[i, j] = bool(seen[i, j] and seen[j, i])
-    return out
+    """The O(N^2) second half of sensing_reference.mutual_links."""
+    from world_server import sensing_reference as ref
+    return ref.mutual_pass(seen)
 
 
 def _time_loop(x, model, vec_links, loop_full_max: int, loop_rows: int, rng) -> dict:

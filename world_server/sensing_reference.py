@@ -103,7 +103,11 @@ def visible(positions: np.ndarray, model: SensorModel) -> np.ndarray:
 
 def mutual_links(positions: np.ndarray, model: SensorModel) -> np.ndarray:
     """(n, n) bool: i-j only where i sees j and j sees i."""
-    seen = visible(positions, model)
+    return mutual_pass(visible(positions, model))
+
+
+def mutual_pass(seen: np.ndarray) -> np.ndarray:
+    """(n, n) bool from the directed (n, n) "i sees j": both ways, pair by pair."""
     n = seen.shape[0]
     out = np.zeros((n, n), dtype=bool)
     for i in range(n):
