@@ -16,8 +16,8 @@ index advanced) but the command was lost; with ``--drop-mode scan`` the robot ne
 never shift the world's sensing noise stream.
 
 Columns (per seed):
-  reached    leader_reached_step (first step the leader is within tolerance of its last
-             waypoint), '-' if never
+  reached    leader_reached_step: the first step WorldCore.leader_at_end() holds (the leader
+             near its last waypoint, see end_err), '-' if never
   done       first step after which the leader's own brain considers its path complete (its
              noisy fix within tolerance of the last waypoint); it then stays put
   end_err    true distance from the leader to its last waypoint at the end of the run.
@@ -50,7 +50,7 @@ import argparse
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -91,7 +91,8 @@ def v_angle_deg(positions_of_arm_a, positions_of_arm_b, vertex) -> float:
     segment vertex -> robot instead), oriented to point from the vertex toward the arm's
     centroid; the angle is the one between the two oriented directions. The vertex (the leader)
     is used only to orient the axes, not in the fits, so an arm that is straight but does not
-    quite meet the vertex still measures as straight.
+    quite meet the vertex still measures as straight. (quietswarm/formation.py has a variant
+    that includes the vertex in each fit; on the shipped V runs the two agree within ~1 deg.)
     """
     v = np.asarray(vertex, dtype=float)
     dirs = []
@@ -138,8 +139,7 @@ class RunStats:
     lead_stall: int
     lead_run: int
     dropped: int
-    positions: np.ndarray
-    extra: dict = field(default_factory=dict)
+    positions: np.ndarray       # (steps + 1, n, dim)
 
 
 def run(scenario: Scenario, drop: float = 0.0, drop_mode: str = "command",
@@ -193,7 +193,7 @@ def run(scenario: Scenario, drop: float = 0.0, drop_mode: str = "command",
         if done is None and brains[leader].waypoint == n_wp:
             done = k
         # walls holding robots
-        want = np.linalg.norm(np.minimum(np.linalg.norm(moves, axis=1), core.max_step)[:, None], axis=1)
+        want = np.minimum(np.linalg.norm(moves, axis=1), core.max_step)      # the capped command
         got = np.linalg.norm(result.applied_steps, axis=1)
         is_held = result.blocked_by_wall & (want > STUCK_MIN_COMMAND) & (got < STUCK_FRACTION * want)
         held = np.where(is_held, held + 1, 0)
