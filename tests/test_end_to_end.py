@@ -86,3 +86,14 @@ def test_ctrl_c_leaves_no_orphans_and_a_closed_record(tmp_path, procs):
     assert record.summary is not None and record.summary["reason"] == "interrupted"
     assert not record.truncated
     wait_until(lambda: not any(pid_alive(p) for p in pids), 15, "robot processes to exit")
+
+
+def test_every_scenario_runs_briefly_with_real_processes(tmp_path):
+    """Each file in scenarios/ through `swarm run --lockstep` for a few steps (scale: 20 robots)."""
+    for path in sorted((ROOT / "scenarios").glob("*.toml")):
+        extra = ["--robots", "20"] if path.stem == "scale" else []
+        record = tmp_path / f"{path.stem}.qsrec"
+        done = run_swarm(["run", str(path), "--lockstep", "--steps", "3", "--record", str(record), *extra])
+        assert done.returncode == 0, (path.name, done.stderr[-2000:])
+        report = check_record(read_record(record))
+        assert report.ok, (path.name, format_report(report))
