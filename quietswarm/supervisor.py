@@ -75,10 +75,6 @@ class RobotFleet:
                 return None
             return self.pids[before]
 
-    def wait_started(self, count: int, timeout_s: float = 30.0) -> bool:
-        with self._cond:
-            return self._cond.wait_for(lambda: len(self.pids) >= count, timeout=timeout_s)
-
     def alive(self) -> list[int]:
         with self._cond:
             return [p for p in self.pids if p not in self.exits]

@@ -166,7 +166,7 @@ class WorldServer:
         steps = np.zeros_like(self.core.positions)
         steps[cmd.slot] = cmd.step
         with self._motion_lock:
-            if cmd.slot not in self.slots.held():
+            if self.slots.lease_of(cmd.slot) is None:     # vacated since it was sent
                 return
             self.core.move(steps)
             self._moves[cmd.slot] += 1
@@ -203,8 +203,9 @@ class WorldServer:
         latency = np.full(self.n, np.nan)           # scan publication -> command arrival, s
         compute = np.full(self.n, np.nan)           # the robot's own time on it, s
         held = self.slots.held()
+        holding = set(held)
         for slot, (cmd, arrival) in answers.items():
-            if slot in held:
+            if slot in holding:
                 steps[slot] = cmd.step
                 applied[slot] = True
                 latency[slot] = arrival - self._published_at[slot]
