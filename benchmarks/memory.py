@@ -39,7 +39,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import (PYTHON, ProcessGroup, cpu_seconds, exit_on_sigterm, free_tcp_port,
+from benchmarks.procs import ProcessGroup, exit_on_sigterm
+from benchmarks.common import (PYTHON, cpu_seconds, free_tcp_port,
                                load_note, log, median, memory_mb, print_table, thread_count,
                                zenoh_config)
 
