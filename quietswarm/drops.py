@@ -30,8 +30,9 @@ class DropCounter:
                 return
             self._last_logged[kind] = now
             total = self._counts[kind]
-        print(f"{self.who}: dropped a message ({kind}, {total} so far): {detail}",
-              file=self.stream, flush=True)
+        # One write per line: processes that share a pipe must not interleave halves of lines.
+        self.stream.write(f"{self.who}: dropped a message ({kind}, {total} so far): {detail}\n")
+        self.stream.flush()
 
     def counts(self) -> dict[str, int]:
         with self._lock:

@@ -91,7 +91,7 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     try:
         world.open()
         if fleet_size:
-            fleet = RobotFleet(robot_argv(options), world_label(world))
+            fleet = RobotFleet(robot_args(options), world_label(world))
             fleet.start(fleet_size - scenario.faults.late_count)
             process_faults = ProcessFaults(scenario.faults, fleet, world)
             world.step_hooks.append(process_faults)
@@ -135,7 +135,8 @@ def world_label(world: WorldServer):
     return label
 
 
-def robot_argv(options: LaunchOptions) -> list[str]:
+def robot_args(options: LaunchOptions) -> list[str]:
+    """The command-line arguments of one robot (`python -m robot_agent ARGS`)."""
     endpoint = options.zenoh.listen[0].replace("0.0.0.0", "127.0.0.1")
-    return [sys.executable, "-m", "robot_agent", "--connect", endpoint,
+    return ["--connect", endpoint,
             "--prefix", options.keys.prefix]

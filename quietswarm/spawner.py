@@ -1,63 +1,134 @@
-"""The robot spawner: a small process, in a session of its own, that starts robot processes.
+"""The robot spawner: a small process, in a session of its own, that forks robot processes.
 
-Why a separate process: forking the world (numpy, Zenoh's threads, a big heap) costs ~80 ms a
-child, so 300 robots would take half a minute to start; this process is small, so each fork is
-quick. Why a session of its own: with the kernel's scheduler autogroups (on by default), CPU is
-shared first between sessions, so hundreds of robots in their own session weigh as much as the
-world, not hundreds of times as much, and the world's clock keeps its period under load.
+It imports the robot's code (Zenoh, msgpack, the steering; no numpy) once and opens no Zenoh
+session, then forks one child per robot; each child opens its own session and runs
+`robot_agent.main` exactly as `python -m robot_agent` would. A robot started this way costs
+a fork (a few ms of CPU) instead of an interpreter start and its imports (~90 ms of CPU), which
+is what lets hundreds of robots join within seconds on two cores. The rule that matters for
+Zenoh holds: no session, and no thread, exists in this process when it forks.
+
+Why a process of its own, not the world: forking the world (numpy, Zenoh's threads, a big heap)
+is slow and would fork a live session. Why a session of its own: with the kernel's scheduler
+autogroups (on by default), CPU is shared first between sessions, so hundreds of robots in
+their own session weigh as much as the world, not hundreds of times as much.
 
 Protocol, one line each way: it prints `pid N` for every robot it starts and `exit N CODE` when
-one ends; it reads `spawn` (start one more) and, at end of input, waits for its children. The
-robots' output goes to this process's stderr, each line starting with `[pid]`.
-Imports stay minimal on purpose: this process must stay small.
+one ends (CODE as subprocess reports it: negative for a signal); it reads `spawn` (start one
+more) and, at end of input, waits for its children. The robots' output goes to this process's
+stderr, each line starting with `[pid]`. One thread only: forking from a threaded process
+could hand a child a lock that some other thread held.
+
+    python -m quietswarm.spawner PARENT_PID COUNT ROBOT_ARG...
 """
 
 import ctypes
 import os
+import selectors
 import signal
-import subprocess
 import sys
-import threading
+import traceback
+
+from robot_agent.main import main as robot_main     # imported here, once, for every child
+
+
+def _run_child(robot_args: list[str], closing: list[int]) -> None:
+    """In the forked child: become a plain robot process, run it, never return."""
+    code = 1
+    try:
+        for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGCHLD):
+            signal.signal(sig, signal.SIG_DFL)
+        signal.set_wakeup_fd(-1)
+        for fd in closing:
+            os.close(fd)
+        devnull = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(devnull, 0)
+        os.close(devnull)
+        os.dup2(2, 1)          # robots print to our stderr, as the supervisor expects
+        if os.environ.get("QS_ROBOT_RUNTIME"):
+            os.environ["ZENOH_RUNTIME"] = os.environ["QS_ROBOT_RUNTIME"]
+        code = robot_main([*robot_args, "--parent-pid", str(os.getppid())])
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    except BaseException:      # a robot's crash must not run the spawner's code after fork
+        traceback.print_exc()
+    finally:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            os._exit(code)
 
 
 def main(argv: list[str]) -> int:
-    parent, count, robot_argv = int(argv[0]), int(argv[1]), argv[2:]
+    parent, count, robot_args = int(argv[0]), int(argv[1]), argv[2:]
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
     if os.getppid() != parent:
         return 4
 
-    lock = threading.Lock()
-    children: list[subprocess.Popen] = []
+    children: set[int] = set()
+    wake_r, wake_w = os.pipe()
+    os.set_blocking(wake_r, False)
+    os.set_blocking(wake_w, False)
+    signal.set_wakeup_fd(wake_w)       # SIGCHLD wakes the select below
+    signal.signal(signal.SIGCHLD, lambda *_: None)
 
     def say(line: str) -> None:
-        with lock:
-            sys.stdout.write(line + "\n")
-            sys.stdout.flush()
+        sys.stdout.write(line + "\n")
+        sys.stdout.flush()
 
     def spawn() -> None:
-        proc = subprocess.Popen([*robot_argv, "--parent-pid", str(os.getpid())],
-                                stdin=subprocess.DEVNULL, stdout=sys.stderr, stderr=sys.stderr)
-        children.append(proc)
-        say(f"pid {proc.pid}")
-        threading.Thread(target=lambda: say(f"exit {proc.pid} {proc.wait()}"), daemon=True).start()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:
+            _run_child(robot_args, [wake_r, wake_w])
+        children.add(pid)
+        say(f"pid {pid}")
+
+    def reap() -> None:
+        while children:
+            try:
+                pid, status = os.waitpid(-1, os.WNOHANG)
+            except ChildProcessError:
+                return
+            if pid == 0:
+                return
+            children.discard(pid)
+            say(f"exit {pid} {os.waitstatus_to_exitcode(status)}")
 
     def forward(signum, _frame) -> None:     # the supervisor's escalation reaches the robots
-        for proc in children:
-            if proc.poll() is None:
-                try:
-                    proc.send_signal(signum)
-                except ProcessLookupError:
-                    pass
+        for pid in list(children):
+            try:
+                os.kill(pid, signum)
+            except ProcessLookupError:
+                pass
 
     signal.signal(signal.SIGTERM, forward)
     signal.signal(signal.SIGINT, forward)
     for _ in range(count):
         spawn()
-    for line in sys.stdin:
-        if line.strip() == "spawn":
-            spawn()
-    for proc in children:
-        proc.wait()
+    selector = selectors.DefaultSelector()
+    selector.register(wake_r, selectors.EVENT_READ)
+    selector.register(0, selectors.EVENT_READ)
+    stdin_open, pending = True, b""
+    while stdin_open or children:
+        for key, _ in selector.select(timeout=1.0):
+            if key.fd == wake_r:
+                try:
+                    while os.read(wake_r, 512):
+                        pass
+                except BlockingIOError:
+                    pass
+            else:
+                chunk = os.read(0, 4096)
+                if not chunk:
+                    selector.unregister(0)
+                    stdin_open = False
+                *lines, pending = (pending + chunk).split(b"\n")
+                for line in lines:
+                    if line.strip() == b"spawn":
+                        spawn()
+        reap()
     return 0
 
 

@@ -1,8 +1,9 @@
 """Supervising robot processes on this machine, the way ros2 launch does it.
 
-Robots are started by a small spawner process in a session of its own (`quietswarm/spawner.py`
-says why: fast forks, and the scheduler's autogroups keep the world's share of the CPU). Nothing
-is ever forked with a Zenoh session in it. A Ctrl-C on the terminal reaches the supervisor only,
+Robots are forked by a small spawner process in a session of its own that has the robot's code
+imported and no Zenoh session open (`quietswarm/spawner.py` says why: a robot then starts in a
+few ms of CPU, and the scheduler's autogroups keep the world's share of the CPU). Nothing is
+ever forked with a Zenoh session in it. A Ctrl-C on the terminal reaches the supervisor only,
 so shutdown stays in our hands: wait for robots to leave by themselves, then SIGINT, then
 SIGTERM, then SIGKILL, each with a timeout. Every line a robot prints is prefixed with its slot
 (or its pid until it has one).
@@ -25,7 +26,7 @@ _TAGGED = re.compile(r"^\[(\d+)\] ?(.*)$")
 class RobotFleet:
     def __init__(self, argv: Sequence[str], label_for_pid: Callable[[int], str],
                  out: TextIO | None = None):
-        self.argv = list(argv)              # the command of one robot process
+        self.argv = list(argv)              # one robot's arguments, as for `python -m robot_agent`
         self.label_for_pid = label_for_pid
         self.out = out if out is not None else sys.stderr
         self.pids: list[int] = []

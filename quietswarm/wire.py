@@ -134,8 +134,13 @@ def pack_scan(slot: int, seq: int, t_s: float, points: list[list[float]], fix: l
 
 
 def encode_command(m: Command) -> bytes:
-    return _pack("cmd", {"slot": m.slot, "lease": m.lease, "seq": m.seq,
-                         "step": list(m.step), "compute_s": m.compute_s})
+    return pack_command(m.slot, m.lease, m.seq, m.step, m.compute_s)
+
+
+def pack_command(slot: int, lease: int, seq: int, step: Vector, compute_s: float) -> bytes:
+    """A command straight from its fields (the robot's hot path: no Command object)."""
+    return _pack("cmd", {"slot": slot, "lease": lease, "seq": seq, "step": list(step),
+                         "compute_s": compute_s})
 
 
 def encode_stop(m: Stop) -> bytes:
@@ -193,6 +198,9 @@ def _str(obj: dict, key: str) -> str:
     return value
 
 
+_NUMBERS = {int, float}
+
+
 def _vector(value: Any, what: str, dim: int | None = None) -> Vector:
     if not isinstance(value, list) or not 1 <= len(value) <= MAX_DIM:
         raise WireError("field", f"{what} must be a list of 1..{MAX_DIM} numbers")
@@ -204,6 +212,19 @@ def _vector(value: Any, what: str, dim: int | None = None) -> Vector:
         if not math.isfinite(x):
             raise WireError("non_finite", f"{what} holds {x!r}")
     return tuple(float(x) for x in value)
+
+
+def _points(value: Any, dim: int) -> tuple[Vector, ...]:
+    """A scan's points: the rules of _vector for every point, checked in bulk (a robot decodes
+    one scan a period, and per-point checks were most of that work). Anything the bulk test
+    does not pass goes through _vector point by point, which names what is wrong."""
+    if not isinstance(value, list):
+        raise WireError("field", "'points' must be a list of vectors")
+    if all(type(p) is list and len(p) == dim for p in value):
+        flat = [x for p in value for x in p]
+        if {type(x) for x in flat} <= _NUMBERS and math.isfinite(sum(flat)):
+            return tuple(tuple(map(float, p)) for p in value)
+    return tuple(_vector(p, "a scan point", dim) for p in value)
 
 
 def decode_join_request(payload: bytes) -> JoinRequest:
@@ -248,12 +269,8 @@ def decode_reply(payload: bytes) -> Welcome | Refusal:
 
 def decode_scan(payload: bytes, dim: int) -> Scan:
     obj = _unpack(payload, "scan", {"slot", "seq", "t_s", "points", "fix"})
-    points = obj["points"]
-    if not isinstance(points, list):
-        raise WireError("field", "'points' must be a list of vectors")
     return Scan(slot=_int(obj, "slot"), seq=_int(obj, "seq"), t_s=_float(obj, "t_s"),
-                points=tuple(_vector(p, "a scan point", dim) for p in points),
-                fix=_vector(obj["fix"], "'fix'", dim))
+                points=_points(obj["points"], dim), fix=_vector(obj["fix"], "'fix'", dim))
 
 
 def decode_command(payload: bytes, dim: int) -> Command:

@@ -56,6 +56,17 @@ def make_config(args: ZenohArgs) -> zenoh.Config:
     return config
 
 
+def on_network_thread(callback):
+    """A subscriber handler that runs ``callback`` on Zenoh's own receiving thread.
+
+    By default zenoh-python hands every sample to a Python thread of its own (``indirect``),
+    one thread wake-up per message; run directly, a robot's answer saves that hop. Only for
+    short callbacks in processes that have nothing else for that thread to do: while the
+    callback holds the GIL, that Zenoh thread receives nothing else.
+    """
+    return zenoh.handlers.Callback(callback, indirect=False)
+
+
 def open_session(args: ZenohArgs) -> zenoh.Session:
     try:
         return zenoh.open(make_config(args))

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from quietswarm.drops import DropCounter
 from quietswarm.keys import Keys
 from quietswarm.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
-from quietswarm.zenoh_config import ZenohArgs, open_session
+from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session
 from robot_agent.answer import LatestScan, Responder, answer_on_own_clock
 from robot_agent.brain import Brain
 
@@ -107,8 +107,10 @@ def run_robot(options: RobotOptions) -> int:
     prefix = [f"robot pid {os.getpid()}"]
 
     def log(message: str) -> None:
-        print(f"[{os.getpid()}] {message}" if supervised else f"{prefix[0]}: {message}",
-              file=sys.stderr, flush=True)
+        # One write per line: robots share one pipe, and print() writes the newline apart.
+        line = f"[{os.getpid()}] {message}" if supervised else f"{prefix[0]}: {message}"
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
 
     keys = options.keys
     deadline = time.monotonic() + options.join_timeout_s
@@ -141,9 +143,9 @@ def run_robot(options: RobotOptions) -> int:
         responder = Responder(brain, publisher, slot, lease, welcome.params.dim, DropCounter(prefix[0]))
         clock = welcome.params.free_clock
         if clock is None:
-            # On the world's clock the answer is computed on Zenoh's delivery thread: no hand-off
+            # On the world's clock the answer is computed on Zenoh's receiving thread: no hand-off
             # to another thread, so no wake-up latency between a scan and its command.
-            held.append(session.declare_subscriber(keys.scan(slot), responder.on_sample))
+            held.append(session.declare_subscriber(keys.scan(slot), on_network_thread(responder.on_sample)))
             while not stop.wait(0.5):   # wakes now and then so signals are handled promptly
                 pass
         else:
@@ -157,5 +159,12 @@ def run_robot(options: RobotOptions) -> int:
         log("interrupted")
         return EXIT_OK
     finally:
+        # Undeclare before closing, newest first: a subscriber with a callback lives on in the
+        # background until undeclared, and its callback must not run into a closed session.
+        for entity in reversed(held):
+            try:
+                entity.undeclare()
+            except Exception:   # already gone with a broken session: nothing left to undo
+                pass
         held.clear()
         session.close()

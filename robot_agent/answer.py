@@ -13,7 +13,7 @@ import time
 
 from quietswarm.drops import DropCounter
 from quietswarm.specs import FreeClockSpec
-from quietswarm.wire import Command, Scan, WireError, decode_scan, encode_command
+from quietswarm.wire import Scan, WireError, decode_scan, pack_command
 from robot_agent.brain import Brain
 
 
@@ -81,7 +81,10 @@ class Responder:
         self.last_seq = scan.seq
         step = self.brain.decide(scan)
         compute_s = time.perf_counter() - since
-        self.publisher.put(encode_command(Command(self.slot, self.lease, scan.seq, step, compute_s)))
+        try:
+            self.publisher.put(pack_command(self.slot, self.lease, scan.seq, step, compute_s))
+        except Exception as exc:    # zenoh.ZError once the session is closing: say so, once
+            self.drops.drop("unsent", f"command for scan {scan.seq} not sent ({exc})")
 
 
 def answer_on_own_clock(responder: Responder, latest: LatestScan, stop: threading.Event,

@@ -41,8 +41,18 @@ def _spacing_value(x: Sequence[float], neighbours: Neighbours, d: float) -> floa
 
 
 def _spacing_gradient(neighbours: Neighbours, d: float, dim: int) -> Vector:
-    # d/dx (|z_k| - d)^2 = 2 (|z_k| - d) z_k/|z_k|, at x = 0: 2 (|x_k| - d) (-unit(x_k))
-    return vsum((scale(unit_or_zero(x_k), -2.0 * (norm(x_k) - d)) for x_k in neighbours), dim)
+    # d/dx (|z_k| - d)^2 = 2 (|z_k| - d) z_k/|z_k|, at x = 0: 2 (|x_k| - d) (-unit(x_k)).
+    # One pass, no intermediate vectors: this is most of a robot's work in a period.
+    acc = [0.0] * dim
+    for x_k in neighbours:
+        if len(x_k) != dim:
+            raise ValueError(f"vector {tuple(x_k)!r} has {len(x_k)} coordinates, expected {dim}")
+        length = math.hypot(*x_k)
+        u = unit_or_zero(x_k)
+        pull = -2.0 * (length - d)
+        for i, c in enumerate(u):
+            acc[i] += pull * c
+    return tuple(acc)
 
 
 @dataclass(frozen=True, slots=True)

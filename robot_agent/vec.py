@@ -3,20 +3,32 @@
 Pure Python on purpose: every robot is its own OS process and we want hundreds of them, so the
 robot side avoids numpy (tens of MB per process) for vectors that have 2 or 3 coordinates.
 
-Every binary helper zips with ``strict=True``: mixing a 2-D scan with a 3-D direction is a bug
-that must raise, not silently drop a coordinate.
+Every binary helper checks lengths: mixing a 2-D scan with a 3-D direction is a bug that must
+raise, not silently drop a coordinate. These run once per neighbour per period in hundreds of
+robot processes, so the common cases avoid generators where a C-level map will do.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from operator import mul
 
 Vector = tuple[float, ...]
 
+# Below this length a / |a| loses precision (|a| is rounded too coarsely); above it, dividing
+# by the length directly is exact to rounding. Far below any distance a robot can sense.
+_TINY = 1e-150
+
+
+def _same_dim(a: Sequence[float], b: Sequence[float]) -> None:
+    if len(a) != len(b):
+        raise ValueError(f"vectors of {len(a)} and {len(b)} coordinates")
+
 
 def dot(a: Sequence[float], b: Sequence[float]) -> float:
-    return math.fsum(x * y for x, y in zip(a, b, strict=True))
+    _same_dim(a, b)
+    return math.fsum(map(mul, a, b))
 
 
 def norm(a: Sequence[float]) -> float:
@@ -42,6 +54,9 @@ def zero(dim: int) -> Vector:
 
 def unit(a: Sequence[float]) -> Vector | None:
     """``a / |a|``, or None for the zero vector (the caller decides what "no direction" means)."""
+    length = math.hypot(*a)
+    if _TINY < length < math.inf:       # the common case: no rescaling needed
+        return tuple(x / length for x in a)
     biggest = max((abs(x) for x in a), default=0.0)
     if biggest == 0.0:
         return None

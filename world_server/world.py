@@ -145,8 +145,8 @@ class WorldServer:
         reason = "completed"
         try:
             obs = self.core.observe()
-            self._record_step(0, np.zeros(self.n, bool), obs, {})
             self._publish(0, obs)
+            self._record_step(0, np.zeros(self.n, bool), obs, {})
             for k in range(1, steps + 1):
                 t_wait = time.monotonic()
                 if self.options.lockstep:
@@ -154,9 +154,12 @@ class WorldServer:
                     late_s = 0.0
                 else:
                     late_s = clock.wait_for_tick(k)
-                obs = self._tick(k, {"wait_s": time.monotonic() - t_wait, "late_s": late_s})
-                if k < steps:
-                    self._publish(k, obs)
+                timing = {"wait_s": time.monotonic() - t_wait, "late_s": late_s}
+                obs, applied, moves = self._tick(k, timing)
+                self._before_publish(k, applied, obs, timing, moves)
+                # The scans first: they are what the robots wait for; the record can wait.
+                timing["publish_s"] = self._publish(k, obs) if k < steps else 0.0
+                self._record_step(k, applied, obs, timing, moves)
         except KeyboardInterrupt:
             reason = "interrupted"
         return self.finish(reason)
@@ -175,7 +178,7 @@ class WorldServer:
             self.counts["applied"] += 1
             self.counts[f"age:{self.inbox.open_seq - cmd.seq}"] += 1
 
-    def _tick_free(self, k: int, timing: dict) -> Observation:
+    def _tick_free(self, k: int, timing: dict) -> tuple[Observation, np.ndarray, np.ndarray]:
         """Free running: a period only snapshots what arrivals have done since the last one."""
         t0 = time.perf_counter()
         self.inbox.close_period(next_seq=k)
@@ -190,10 +193,11 @@ class WorldServer:
         self.counts["vacant"] += self.n - len(held)
         timing.update(apply_s=t1 - t0, move_s=0.0, sense_s=t2 - t1, latency_s=latency,
                       compute_s=np.full(self.n, np.nan))
-        self._record_step(k, moves > 0, obs, timing, moves=moves)
-        return obs
+        return obs, moves > 0, moves
 
-    def _tick(self, k: int, timing: dict) -> Observation:
+    def _tick(self, k: int, timing: dict) -> tuple[Observation, np.ndarray, np.ndarray | None]:
+        """Period k: apply the answers to scan k - 1, move, sense. Returns the observation,
+        who moved, and (free running only) how many times each body moved."""
         if self.free_running:
             return self._tick_free(k, timing)
         t0 = time.perf_counter()
@@ -220,10 +224,10 @@ class WorldServer:
         t3 = time.perf_counter()
         timing.update(apply_s=t1 - t0, move_s=t2 - t1, sense_s=t3 - t2,
                       latency_s=latency, compute_s=compute)
-        self._record_step(k, applied, obs, timing)
-        return obs
+        return obs, applied, None
 
-    def _publish(self, seq: int, obs: Observation) -> None:
+    def _publish(self, seq: int, obs: Observation) -> float:
+        """Scan `seq` to every held slot; returns the seconds it took."""
         t = self.now()
         started = time.perf_counter()
         self._scan_times[seq] = time.monotonic()
@@ -237,7 +241,19 @@ class WorldServer:
                 publisher.put(payload)
             elif not self.netfaults.deliver("scan", slot, seq, lambda: publisher.put(payload)):
                 self.inbox.excuse(slot, seq)
-        self._publish_s = time.perf_counter() - started
+        return time.perf_counter() - started
+
+    def _before_publish(self, k: int, applied: np.ndarray, obs: Observation, timing: dict,
+                        moves: np.ndarray | None) -> None:
+        """Process faults due at step k act before scan k goes out (a robot crashed at k never
+        sees scan k); a world killed at k records step k first."""
+        for hook in self.step_hooks:
+            hook(k)
+        if self.faults.kill_world == k:
+            self._record_step(k, applied, obs, {**timing, "publish_s": 0.0}, moves)
+            self._drain_events()
+            self.record.write({"type": "fault", "kind": "kill_world", "step": k, "t": self.now()})
+            os.kill(os.getpid(), signal.SIGKILL)
 
     def _record_step(self, k: int, applied: np.ndarray, obs: Observation, timing: dict,
                      moves: np.ndarray | None = None) -> None:
@@ -254,14 +270,7 @@ class WorldServer:
             entry["moves"] = moves.tolist()     # free running: a body may move 0, 1, 2... times
         self.record.write(entry)
         if timing:
-            self.record.write(_timing_entry(k, timing, getattr(self, "_publish_s", 0.0),
-                                            time.perf_counter() - started))
-        for hook in self.step_hooks:
-            hook(k)
-        if self.faults.kill_world == k:
-            self._drain_events()
-            self.record.write({"type": "fault", "kind": "kill_world", "step": k, "t": self.now()})
-            os.kill(os.getpid(), signal.SIGKILL)
+            self.record.write(_timing_entry(k, timing, time.perf_counter() - started))
         if self.on_progress:
             self.on_progress(Progress(k, self.scenario.run.steps, len(obs.pairs),
                                       int(applied.sum()), len(self.slots.held())))
@@ -322,10 +331,10 @@ class WorldServer:
             self.record.close()
 
 
-def _timing_entry(k: int, timing: dict, publish_s: float, record_s: float) -> dict:
+def _timing_entry(k: int, timing: dict, record_s: float) -> dict:
     nan_to_none = lambda a: [None if np.isnan(x) else float(x) for x in a]
     return {"type": "timing", "step": k, "wait_s": timing["wait_s"], "late_s": timing["late_s"],
             "apply_s": timing["apply_s"], "move_s": timing["move_s"], "sense_s": timing["sense_s"],
-            "publish_s": publish_s, "record_s": record_s,
+            "publish_s": timing["publish_s"], "record_s": record_s,
             "latency_s": nan_to_none(timing["latency_s"]),
             "compute_s": nan_to_none(timing["compute_s"])}
