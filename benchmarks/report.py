@@ -4,10 +4,10 @@
     python -m benchmarks.report --out docs/performance.md
     python -m benchmarks.report --quick               # smaller sizes, for a smoke test
 
-Runs benchmarks.tick, benchmarks.bare_floor, benchmarks.swarm_scale and benchmarks.memory in turn, each in a child
+Runs benchmarks.noise, benchmarks.tick, benchmarks.bare_floor, benchmarks.swarm_scale and benchmarks.memory in turn, each in a child
 process of its own (so one benchmark's Zenoh session and threads never share a process with
 the next one's timings), with --markdown, and joins their tables under one heading each.
-Budget on a quiet 2-core machine: about 20 s (tick), 2.5 min (bare floor), 15 s (memory); on a
+Budget on a quiet 2-core machine: about 20 s (noise), 20 s (tick), 2.5 min (bare floor), 15 s (memory); on a
 busy one, plus up to 5 min of waiting for quiet per benchmark (and per N of the bare floor).
 """
 
@@ -24,6 +24,7 @@ from benchmarks.common import PYTHON, ROOT, load_note
 # (title, module, full arguments, --quick arguments). Full runs wait (up to 5 min) for a quiet
 # machine and re-run a bare-floor configuration that something else disturbed.
 SECTIONS = [
+    ("Machine noise", "benchmarks.noise", [], ["--seconds", "2"]),
     ("World tick", "benchmarks.tick", ["--wait-quiet", "300"], ["--sizes", "10", "100", "300"]),
     ("Bare Zenoh floor", "benchmarks.bare_floor", ["--wait-quiet", "300", "--retries", "2"],
      ["--sizes", "20", "50", "--count", "30"]),
