@@ -18,8 +18,10 @@ Kinds:
   bare client            benchmarks.bare_client: session open, one publisher, one subscriber
   bare client + numpy    the same with ``--import numpy``
   import robot_agent     python + robot_agent.main and robot_agent.agent (the robot's imports)
-  robot (idle)           ``python -m robot_agent --connect ...`` (what `swarm run` starts):
-                         session, liveliness token, join loop
+  robot (idle)           ``python -m robot_agent --connect ...`` (a robot started by hand,
+                         or in a container): session, liveliness token, join loop
+  robot (forked)         the same robot forked by ``quietswarm.spawner`` (what `swarm run`
+                         starts): it shares the spawner's imported pages until it writes them
   robot + numpy          the same robot with ``import numpy`` first (what numpy would add)
   robot via swarm CLI    ``python -m quietswarm.cli robot ...`` (= ``swarm robot``): the same
                          robot behind the full CLI's imports
@@ -52,23 +54,38 @@ def _import_only(modules: str) -> list[str]:
     return [PYTHON, "-c", f"{modules}; {_SLEEP_AFTER_READY}" if modules else _SLEEP_AFTER_READY]
 
 
+def _forked_child(pid: int) -> int:
+    """The robot a quietswarm.spawner (started with count 1) forked: what is measured."""
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            kids = f.read().split()
+        if kids:
+            return int(kids[0])
+        time.sleep(0.02)
+    raise RuntimeError(f"spawner {pid} forked no robot")
+
+
 def kinds(endpoint: str) -> list[tuple[str, str, object]]:
-    """(name, how ready is seen, argv builder(index, ready_file))."""
+    """(name, how ready is seen, argv builder(index, ready_file, parent pid)); the name of a forked kind
+    ends in "(forked)" and its measured process is the one its command forks."""
     robot = ["--connect", endpoint, "--prefix", PREFIX, "--join-timeout", "3600"]
     robot_np = ("import numpy, sys; from robot_agent.main import main; "
                 f"sys.exit(main([{', '.join(repr(a) for a in robot)}]))")
     client = [PYTHON, "-m", "benchmarks.bare_client", "--connect", endpoint, "--prefix", PREFIX]
     return [
-        ("python", "file", lambda i, f: [*_import_only(""), f]),
-        ("import numpy", "file", lambda i, f: [*_import_only("import numpy"), f]),
-        ("import zenoh+msgpack", "file", lambda i, f: [*_import_only("import zenoh, msgpack"), f]),
-        ("bare client", "hello", lambda i, f: [*client, "--slot", str(i)]),
-        ("bare client + numpy", "hello", lambda i, f: [*client, "--slot", str(100 + i), "--import", "numpy"]),
+        ("python", "file", lambda i, f, parent: [*_import_only(""), f]),
+        ("import numpy", "file", lambda i, f, parent: [*_import_only("import numpy"), f]),
+        ("import zenoh+msgpack", "file", lambda i, f, parent: [*_import_only("import zenoh, msgpack"), f]),
+        ("bare client", "hello", lambda i, f, parent: [*client, "--slot", str(i)]),
+        ("bare client + numpy", "hello", lambda i, f, parent: [*client, "--slot", str(100 + i), "--import", "numpy"]),
         ("import robot_agent", "file",
-         lambda i, f: [*_import_only("import robot_agent.main, robot_agent.agent"), f]),
-        ("robot (idle)", "token", lambda i, f: [PYTHON, "-m", "robot_agent", *robot]),
-        ("robot + numpy", "token", lambda i, f: [PYTHON, "-c", robot_np]),
-        ("robot via swarm CLI", "token", lambda i, f: [PYTHON, "-m", "quietswarm.cli", "robot", *robot]),
+         lambda i, f, parent: [*_import_only("import robot_agent.main, robot_agent.agent"), f]),
+        ("robot (idle)", "token", lambda i, f, parent: [PYTHON, "-m", "robot_agent", *robot]),
+        ("robot (forked)", "token",
+         lambda i, f, parent: [PYTHON, "-m", "quietswarm.spawner", str(parent), "1", *robot]),
+        ("robot + numpy", "token", lambda i, f, parent: [PYTHON, "-c", robot_np]),
+        ("robot via swarm CLI", "token", lambda i, f, parent: [PYTHON, "-m", "quietswarm.cli", "robot", *robot]),
     ]
 
 
@@ -110,7 +127,7 @@ def measure_kind(name, ready, build, watch: _Watch, instances: int, settle_s: fl
         tokens0 = watch.tokens
         files = [Path(tmp) / f"ready-{i}" for i in range(instances)]
         t0 = time.monotonic()
-        procs = [group.spawn(build(i, str(files[i]))) for i in range(instances)]
+        procs = [group.spawn(build(i, str(files[i]), group.parent_pid)) for i in range(instances)]
 
         def is_ready() -> bool:
             if ready == "file":
@@ -128,10 +145,11 @@ def measure_kind(name, ready, build, watch: _Watch, instances: int, settle_s: fl
             time.sleep(0.02)
         ready_s = time.monotonic() - t0
         time.sleep(settle_s)
-        mems = [memory_mb(p.pid) for p in procs]
-        threads = [thread_count(p.pid) for p in procs]
-        numpy = [_has_numpy(p.pid) for p in procs]
-        cpu = [cpu_seconds(p.pid) for p in procs]
+        pids = [_forked_child(p.pid) if name.endswith("(forked)") else p.pid for p in procs]
+        mems = [memory_mb(pid) for pid in pids]
+        threads = [thread_count(pid) for pid in pids]
+        numpy = [_has_numpy(pid) for pid in pids]
+        cpu = [cpu_seconds(pid) for pid in pids]
     return {"kind": name, "instances": instances,
             "uss_mb": median(m["uss_mb"] for m in mems), "pss_mb": median(m["pss_mb"] for m in mems),
             "rss_mb": median(m["rss_mb"] for m in mems), "threads": int(median(threads)),

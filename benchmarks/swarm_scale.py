@@ -2,10 +2,11 @@
 processes, each with its own Zenoh session, the world as router), read back from its record.
 
 Per (N, Δt): share of commands applied in their own period, join time (first to last join),
-scan-to-command latency p50 / p99, world overruns. Compare with benchmarks.bare_floor, run in
-the same report: same star, same N, no steering.
+scan-to-command latency p50 / p99, world overruns; beside them the bare Zenoh floor
+(benchmarks.bare_floor: same star, same N, no steering) measured just before, at the same N
+and Δt, so every ratio comes from one pair of runs minutes apart.
 
-    python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 100] [--markdown]
+    python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 100] [--no-bare] [--markdown]
 """
 
 from __future__ import annotations
@@ -39,30 +40,63 @@ def run_one(n: int, period_ms: int, steps: int, record: Path) -> dict:
             "overruns": stats["overruns"], "periods": stats["periods"]}
 
 
-def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = 100) -> list[dict]:
+def bare_one(router, n: int, period_ms: int, steps: int) -> dict:
+    """The bare floor (benchmarks.bare_floor) at the same N and period, just before our run."""
+    from benchmarks.bare_floor import measure_size
+    join, per = measure_size(router, n, periods_ms=[period_ms], count=steps)
+    r = per[0] if per else {}
+    return {"bare_share": r.get("in_period"), "bare_p99_ms": r.get("lat_p99_ms"),
+            "bare_join_s": join.get("join_all_s")}
+
+
+def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = 100,
+         paired: bool = True) -> list[dict]:
+    """One row per (N, period); ``paired``: each preceded by the bare floor at the same N and
+    period, so that the two are compared within minutes, not across the whole report (this
+    machine's own stalls come and go, benchmarks/noise.py)."""
     out = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for period in periods_ms:
-            for n in sizes:
-                out.append(run_one(n, period, steps, Path(tmp) / f"s{n}-{period}.qsrec"))
-                print(format_row(out[-1]), file=sys.stderr, flush=True)
+    router = None
+    if paired:
+        from benchmarks.bare_star import Router
+        from benchmarks.common import free_tcp_port
+        router = Router(free_tcp_port(), False, "callback")
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for period in periods_ms:
+                for n in sizes:
+                    bare = bare_one(router, n, period, steps) if router is not None else {}
+                    out.append({**run_one(n, period, steps, Path(tmp) / f"s{n}-{period}.qsrec"), **bare})
+                    print(format_row(out[-1]), file=sys.stderr, flush=True)
+    finally:
+        if router is not None:
+            router.close()
     return out
 
 
-HEADER = ("| N | Δt | applied in own period | joins (first to last) | world start after | "
-          "latency p50 | p99 | overruns |\n| --: | --: | --: | --: | --: | --: | --: | --: |")
+HEADER = ("| N | Δt | applied in own period | bare floor in period | joins (first to last) | "
+          "world start after | bare: all joined after | latency p50 | p99 | bare p99 | p99 / bare | "
+          "overruns |\n| --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: |")
 
 
 def _ms(x):
     return "-" if x is None else f"{x:.1f} ms"
 
 
+def _pct(x):
+    return "-" if x is None or x != x else f"{100 * x:.1f} %"
+
+
+def _s(x):
+    return "-" if x is None or x != x else f"{x:.1f} s"
+
+
 def format_row(r: dict) -> str:
-    share = "-" if r["applied_share"] is None else f"{100 * r['applied_share']:.1f} %"
-    join = "-" if r["join_s"] is None else f"{r['join_s']:.1f} s"
-    start = "-" if r["start_s"] is None else f"{r['start_s']:.1f} s"
-    return (f"| {r['n']} | {r['period_ms']} ms | {share} | {join} | {start} | {_ms(r['latency_p50_ms'])} | "
-            f"{_ms(r['latency_p99_ms'])} | {r['overruns']} of {r['periods']} |")
+    ours, bare = r["latency_p99_ms"], r.get("bare_p99_ms")
+    ratio = f"{ours / bare:.2f}" if ours and bare and bare == bare else "-"
+    return (f"| {r['n']} | {r['period_ms']} ms | {_pct(r['applied_share'])} | {_pct(r.get('bare_share'))} | "
+            f"{_s(r['join_s'])} | {_s(r['start_s'])} | {_s(r.get('bare_join_s'))} | "
+            f"{_ms(r['latency_p50_ms'])} | {_ms(ours)} | {_ms(bare)} | {ratio} | "
+            f"{r['overruns']} of {r['periods']} |")
 
 
 def main(argv=None) -> int:
@@ -71,8 +105,9 @@ def main(argv=None) -> int:
     p.add_argument("--periods-ms", type=int, nargs="+", default=[100, 20])
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--markdown", action="store_true")
+    p.add_argument("--no-bare", action="store_true", help="skip the paired bare-floor runs")
     a = p.parse_args(argv)
-    result = rows(a.sizes, a.periods_ms, a.steps)
+    result = rows(a.sizes, a.periods_ms, a.steps, paired=not a.no_bare)
     print(HEADER)
     for r in result:
         print(format_row(r))

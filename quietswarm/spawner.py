@@ -28,7 +28,9 @@ import signal
 import sys
 import traceback
 
-from robot_agent.main import main as robot_main     # imported here, once, for every child
+# Imported here, once, for every child: main itself imports the agent only when it runs.
+import robot_agent.agent  # noqa: F401
+from robot_agent.main import main as robot_main
 
 
 def _run_child(robot_args: list[str], closing: list[int]) -> None:
@@ -109,8 +111,11 @@ def main(argv: list[str]) -> int:
         spawn()
     selector = selectors.DefaultSelector()
     selector.register(wake_r, selectors.EVENT_READ)
-    selector.register(0, selectors.EVENT_READ)
     stdin_open, pending = True, b""
+    try:
+        selector.register(0, selectors.EVENT_READ)
+    except PermissionError:     # stdin is a file or /dev/null: no spawn requests can come
+        stdin_open = False
     while stdin_open or children:
         for key, _ in selector.select(timeout=1.0):
             if key.fd == wake_r:

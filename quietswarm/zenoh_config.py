@@ -57,10 +57,11 @@ def make_config(args: ZenohArgs) -> zenoh.Config:
 
 
 def on_network_thread(callback):
-    """A subscriber handler that runs ``callback`` on Zenoh's own receiving thread.
+    """A handler (subscriber, queryable) that runs ``callback`` on Zenoh's receiving thread.
 
     By default zenoh-python hands every sample to a Python thread of its own (``indirect``),
-    one thread wake-up per message; run directly, a robot's answer saves that hop. Only for
+    one thread wake-up per message; run directly, a robot's answer saves that hop, and
+    messages from one peer are handled in the order they came. Only for
     short callbacks in processes that have nothing else for that thread to do: while the
     callback holds the GIL, that Zenoh thread receives nothing else.
     """

@@ -31,7 +31,7 @@ from quietswarm.formation import formation_measures
 from quietswarm.record import RecordWriter, read_record
 from quietswarm.scenario import Scenario
 from quietswarm.wire import Stop, encode_stop, pack_scan
-from quietswarm.zenoh_config import ZenohArgs, open_session
+from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session
 from world_server.clock import PeriodClock
 from world_server.core import Observation, WorldCore
 from world_server.header import record_header
@@ -105,9 +105,12 @@ class WorldServer:
         self.session = open_session(self.options.zenoh)
         s, k, m = self.session, self.keys, self.membership
         self._held.append(s.liveliness().declare_token(k.world_alive))
-        self._held.append(s.liveliness().declare_subscriber(k.robot_alive_all, m.on_liveliness,
-                                                            history=True))
-        self._held.append(s.declare_queryable(k.join, m.on_join))
+        # Presence and joins are handled on Zenoh's receiving thread, in the order they arrive:
+        # a robot declares its token before it asks to join, so the join never overtakes the
+        # token (on zenoh-python's own callback threads it could, under load, and be refused).
+        self._held.append(s.liveliness().declare_subscriber(
+            k.robot_alive_all, on_network_thread(m.on_liveliness), history=True))
+        self._held.append(s.declare_queryable(k.join, on_network_thread(m.on_join)))
         self._held.append(s.declare_subscriber(
             k.cmd_all, lambda sample: self.inbox.offer(k.slot_of_cmd(str(sample.key_expr)),
                                                        sample.payload.to_bytes())))
