@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from dataclasses import dataclass
 
 import zenoh
@@ -54,6 +55,24 @@ def make_config(args: ZenohArgs) -> zenoh.Config:
     if args.listen:
         config.insert_json5("listen/endpoints", json.dumps(list(args.listen)))
     return config
+
+
+# Zenoh's runtimes (app, rx, tx, net, acc) all handed over to one worker thread (RON syntax of
+# zenoh-runtime's ZENOH_RUNTIME variable). See use_one_runtime_thread.
+ONE_RUNTIME_THREAD = ("(app: (worker_threads: 1), rx: (handover: app), tx: (handover: app), "
+                      "net: (handover: app), acc: (handover: app))")
+
+
+def use_one_runtime_thread() -> None:
+    """Run this process's Zenoh on one worker thread, unless ZENOH_RUNTIME says otherwise.
+
+    For a robot: one session, one scan in and one command out a period. With the default
+    runtimes a scan crosses several threads (rx, then the tx task, plus idle workers that
+    wake to steal work); on one thread it does not. Measured on 2 cores with 250 robots at
+    100 ms: 70-76 % of commands in their period instead of 29-40 % (docs/performance.md).
+    Must run before the first session opens: Zenoh reads the variable once, then.
+    """
+    os.environ.setdefault("ZENOH_RUNTIME", ONE_RUNTIME_THREAD)
 
 
 def on_network_thread(callback):

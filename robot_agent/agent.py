@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from quietswarm.drops import DropCounter
 from quietswarm.keys import Keys
 from quietswarm.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
-from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session
+from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session, use_one_runtime_thread
 from robot_agent.answer import LatestScan, Responder, answer_on_own_clock
 from robot_agent.brain import Brain
 
@@ -114,6 +114,7 @@ def run_robot(options: RobotOptions) -> int:
 
     keys = options.keys
     deadline = time.monotonic() + options.join_timeout_s
+    use_one_runtime_thread()
     session = connect(options, deadline, log)
     if session is None:
         return EXIT_NO_WORLD
