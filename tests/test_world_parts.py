@@ -182,7 +182,7 @@ def test_old_tenant_cannot_steer_the_new_one(parts):
     inbox.offer(1, old)                                  # vacant slot
     table.assign("z7", 7, "h")
     inbox.offer(1, old)                                  # new tenant, new lease
-    assert drops["wrong_lease"] == 2
+    assert drops["vacant_slot"] == 1 and drops["wrong_lease"] == 1
     inbox.offer(1, cmd(table, 1, 0, step=(0.0, 1.0)))
     assert inbox.close_period(next_seq=1)[1][0].step == (0.0, 1.0)
 

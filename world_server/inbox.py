@@ -43,7 +43,10 @@ class CommandInbox:
             self.drops.drop("wrong_slot", f"command for slot {cmd.slot} on the key of slot {key_slot}")
             return
         lease = self._lease_of(cmd.slot)
-        if lease is None or cmd.lease != lease:
+        if lease is None:       # e.g. the robot's token went (it left) while this was on its way
+            self.drops.drop("vacant_slot", f"slot {cmd.slot}: command for a slot nobody holds")
+            return
+        if cmd.lease != lease:
             self.drops.drop("wrong_lease", f"slot {cmd.slot}: command from a process that does not hold it")
             return
         if self.faults is None:
