@@ -6,7 +6,7 @@ scan-to-command latency p50 / p99, world overruns; beside them the bare Zenoh fl
 (benchmarks.bare_floor: same star, same N, no steering) measured just before, at the same N
 and Δt, so every ratio comes from one pair of runs minutes apart.
 
-    python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 100] [--no-bare] [--markdown]
+    python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 100] [--repeat 1] [--no-bare] [--markdown]
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def bare_one(router, n: int, period_ms: int, steps: int) -> dict:
 
 
 def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = 100,
-         paired: bool = True) -> list[dict]:
+         paired: bool = True, repeat: int = 1) -> list[dict]:
     """One row per (N, period); ``paired``: each preceded by the bare floor at the same N and
     period, so that the two are compared within minutes, not across the whole report (this
     machine's own stalls come and go, benchmarks/noise.py)."""
@@ -64,9 +64,10 @@ def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = 100,
         with tempfile.TemporaryDirectory() as tmp:
             for period in periods_ms:
                 for n in sizes:
-                    bare = bare_one(router, n, period, steps) if router is not None else {}
-                    out.append({**run_one(n, period, steps, Path(tmp) / f"s{n}-{period}.qsrec"), **bare})
-                    print(format_row(out[-1]), file=sys.stderr, flush=True)
+                    for _ in range(repeat):     # the spread between pairs is itself a figure
+                        bare = bare_one(router, n, period, steps) if router is not None else {}
+                        out.append({**run_one(n, period, steps, Path(tmp) / f"s{n}-{period}.qsrec"), **bare})
+                        print(format_row(out[-1]), file=sys.stderr, flush=True)
     finally:
         if router is not None:
             router.close()
@@ -106,8 +107,9 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--markdown", action="store_true")
     p.add_argument("--no-bare", action="store_true", help="skip the paired bare-floor runs")
+    p.add_argument("--repeat", type=int, default=1, help="pairs per (N, period), one row each")
     a = p.parse_args(argv)
-    result = rows(a.sizes, a.periods_ms, a.steps, paired=not a.no_bare)
+    result = rows(a.sizes, a.periods_ms, a.steps, paired=not a.no_bare, repeat=a.repeat)
     print(HEADER)
     for r in result:
         print(format_row(r))
