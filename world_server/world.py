@@ -236,7 +236,11 @@ class WorldServer:
         self._scan_times[seq] = time.monotonic()
         self._scan_times.pop(seq - 1000, None)     # free running: ages beyond 1000 periods are moot
         fixes = obs.fixes.tolist()
-        for slot in self.slots.held():
+        held = self.slots.held()
+        # Each period starts the round at another slot: putting hundreds of scans takes a few
+        # ms, and no robot should always be the last to hear (and so the first to miss).
+        start = seq % len(held) if held else 0
+        for slot in held[start:] + held[:start]:
             payload = pack_scan(slot, seq, t, obs.scans[slot].tolist(), fixes[slot])
             publisher = self.publishers[slot]
             self._published_at[slot] = time.monotonic()
