@@ -35,7 +35,6 @@ Column `numpy`: whether numpy's core extension is mapped into the process (/proc
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 import time

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 from pathlib import Path
 
 from quietswarm.keys import DEFAULT_PREFIX, Keys
 from quietswarm.fault_flags import add_fault_args, fault_overrides
 from robot_agent.main import add_robot_args, run_from_args
 from quietswarm.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
+
+if TYPE_CHECKING:
+    from quietswarm.scenario import Scenario
 
 EXIT_USAGE = 2
 DEFAULT_PORT = 7447

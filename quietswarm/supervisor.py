@@ -17,7 +17,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from typing import Callable, Sequence, TextIO
 
 _TAGGED = re.compile(r"^\[(\d+)\] ?(.*)$")

@@ -20,7 +20,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from robot_agent.vec import Vector, as_vector, dot, norm, scale, sub, unit, unit_or_zero, vsum, zero
+from robot_agent.vec import Vector, as_vector, dot, norm, scale, sub, unit, unit_or_zero, zero
 
 Neighbours = Sequence[Sequence[float]]
 

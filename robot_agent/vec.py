@@ -73,17 +73,6 @@ def unit_or_zero(a: Sequence[float]) -> Vector:
     return zero(len(a)) if u is None else u
 
 
-def vsum(vectors: Iterable[Sequence[float]], dim: int) -> Vector:
-    """Coordinate-wise sum; ``dim`` is needed so that an empty sum has a shape."""
-    acc = [0.0] * dim
-    for v in vectors:
-        if len(v) != dim:
-            raise ValueError(f"vector {tuple(v)!r} has {len(v)} coordinates, expected {dim}")
-        for i, x in enumerate(v):
-            acc[i] += x
-    return tuple(acc)
-
-
 def is_finite(a: Sequence[float]) -> bool:
     return all(math.isfinite(x) for x in a)
 
