@@ -109,14 +109,23 @@ def check_record(record: Record, require_leader_end: bool = False,
 
 def _check_joins(record: Record, report: Report, require_all_joined: bool) -> None:
     world_pid = record.header.get("world_pid")
-    seen: dict[tuple, int] = {}
-    for j in record.joins:
-        key = (j.get("host"), j.get("pid"))
-        if j.get("pid") == world_pid:
-            report.add(Violation("joins", None, f"slot {j.get('slot')} joined from the world's own process"))
-        if key in seen:
-            report.add(Violation("joins", None, f"slots {seen[key]} and {j.get('slot')} joined from one process {key}"))
-        seen[key] = j.get("slot")
+    # One process holds one slot at a time: it may join again once it has left (a robot that
+    # lost its slot, say paused past Zenoh's lease, rejoins), never while it holds one.
+    events = sorted([(float(j.get("t", 0.0)), 1, j) for j in record.joins] +
+                    [(float(e.get("t", 0.0)), 0, e) for e in record.events.get("leave", [])],
+                    key=lambda x: (x[0], x[1]))
+    holding: dict[tuple, int] = {}
+    for _, is_join, e in events:
+        key = (e.get("host"), e.get("pid"))
+        if not is_join:
+            if holding.get(key) == e.get("slot"):
+                del holding[key]
+            continue
+        if e.get("pid") == world_pid:
+            report.add(Violation("joins", None, f"slot {e.get('slot')} joined from the world's own process"))
+        if key in holding:
+            report.add(Violation("joins", None, f"slots {holding[key]} and {e.get('slot')} held at once by one process {key}"))
+        holding[key] = e.get("slot")
     slots = {j.get("slot") for j in record.joins}
     if require_all_joined and len(slots) < record.n_robots:
         missing = sorted(set(range(record.n_robots)) - slots)

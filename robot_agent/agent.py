@@ -3,7 +3,9 @@
 It starts with no identity, declares a liveliness token (its presence, as the world sees it),
 asks the world for a slot, then answers each scan of its slot with one command. It keeps no
 history of others and talks to no other robot. It stops when the world says the run is over,
-when the world's own liveliness token goes, or on SIGINT / SIGTERM.
+or on SIGINT / SIGTERM. If the world's liveliness token goes without a stop (its link to the
+world broke, say it was paused past Zenoh's lease, or the world died) it starts again as a
+robot that has just arrived: a new session, a new join, until the join deadline.
 """
 
 from __future__ import annotations
@@ -112,48 +114,99 @@ def run_robot(options: RobotOptions) -> int:
         sys.stderr.write(line + "\n")
         sys.stderr.flush()
 
-    keys = options.keys
-    deadline = time.monotonic() + options.join_timeout_s
     use_one_runtime_thread()
-    session = connect(options, deadline, log)
-    if session is None:
-        return EXIT_NO_WORLD
+    while True:
+        deadline = time.monotonic() + options.join_timeout_s
+        session = connect(options, deadline, log)
+        if session is None:
+            return EXIT_NO_WORLD
+        outcome = _serve(session, options.keys, deadline, log, prefix)
+        if outcome != LOST_WORLD:
+            return outcome
+        # Our link to the world broke (say we were paused past Zenoh's lease) or the world went
+        # without saying the run is over: start again, as a robot that has just arrived.
+        log("lost the world without a stop; joining again until the join deadline")
+        prefix[0] = f"robot pid {os.getpid()}"
+
+
+LOST_WORLD = -1     # _serve's outcome when the world's token went before its stop message
+# A robot that hears no scan for this long (and at least this many periods) asks the world
+# whether it still holds its slot.
+SILENCE_MIN_S, SILENCE_PERIODS = 2.0, 20
+
+
+def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: threading.Event):
+    """Take the slot a welcome gives: a brain, the command publisher (matched before the scan
+    subscription, so the first command is not lost), a responder. Returns (responder, entities)."""
+    brain = Brain(welcome.params)
+    prefix[0] = f"robot slot {welcome.slot} (pid {os.getpid()})"
+    log("joined" + (" as the leader" if brain.is_leader else ""))
+    # Command route first, then the scan subscription (the caller's): the world starts a run
+    # once every scan publisher matches a subscriber, and by then our first command must not be
+    # lost to a publisher that has not yet learnt of the world's subscription.
+    publisher = session.declare_publisher(keys.cmd(welcome.slot))
+    matched_by = time.monotonic() + 5.0
+    while not publisher.matching_status.matching and time.monotonic() < matched_by and not ended.is_set():
+        time.sleep(0.01)
+    responder = Responder(brain, publisher, welcome.slot, welcome.lease, welcome.params.dim,
+                          DropCounter(prefix[0]))
+    return responder, [publisher]
+
+
+def _serve(session, keys: Keys, deadline: float, log, prefix: list[str]) -> int:
+    """One session's life: join, answer scans until the run ends; an exit status or LOST_WORLD."""
     held = []    # every declared entity: dropping one would undeclare it
+    why: list[str] = []     # the first of "stop" (the run is over) and "lost" (the world went)
+    ended = threading.Event()
+
+    def end(reason: str) -> None:
+        why.append(reason)
+        ended.set()
     try:
         zid = str(session.info.zid())
         held.append(session.liveliness().declare_token(keys.robot_alive(zid)))
-        stop = threading.Event()
-        held.append(session.declare_subscriber(keys.stop, lambda _s: stop.set()))
-        held.append(session.liveliness().declare_subscriber(
-            keys.world_alive, lambda s: stop.set() if str(s.kind).endswith("DELETE") else None))
+        # Both on Zenoh's receiving thread, so they are seen in the order the world sent them:
+        # at the end of a run its stop comes before its token goes.
+        held.append(session.declare_subscriber(keys.stop, on_network_thread(lambda _s: end("stop"))))
+        held.append(session.liveliness().declare_subscriber(keys.world_alive, on_network_thread(
+            lambda s: end("lost") if str(s.kind).endswith("DELETE") else None)))
         welcome = join_world(session, keys, zid, deadline, log)
         if isinstance(welcome, int):
             return welcome
-        slot, lease = welcome.slot, welcome.lease
-        brain = Brain(welcome.params)
-        prefix[0] = f"robot slot {slot} (pid {os.getpid()})"
-        log("joined" + (" as the leader" if brain.is_leader else ""))
-        # Command route first, then the scan subscription: the world starts a run once every
-        # scan publisher matches a subscriber, and by then our first command must not be lost
-        # to a publisher that has not yet learnt of the world's subscription.
-        publisher = session.declare_publisher(keys.cmd(slot))
-        held.append(publisher)
-        matched_by = time.monotonic() + 5.0
-        while not publisher.matching_status.matching and time.monotonic() < matched_by and not stop.is_set():
-            time.sleep(0.01)
-        responder = Responder(brain, publisher, slot, lease, welcome.params.dim, DropCounter(prefix[0]))
         clock = welcome.params.free_clock
+        responder, entities = _seat(session, keys, welcome, log, prefix, ended)
+        held.extend(entities)
         if clock is None:
             # On the world's clock the answer is computed on Zenoh's receiving thread: no hand-off
             # to another thread, so no wake-up latency between a scan and its command.
-            held.append(session.declare_subscriber(keys.scan(slot), on_network_thread(responder.on_sample)))
-            while not stop.wait(0.5):   # wakes now and then so signals are handled promptly
-                pass
+            scans = session.declare_subscriber(keys.scan(welcome.slot), on_network_thread(responder.on_sample))
+            held.append(scans)
+            silence_s = max(SILENCE_MIN_S, SILENCE_PERIODS * welcome.params.dt_s)
+            while not ended.wait(0.5):   # wakes now and then so signals are handled promptly
+                if responder.silent_for() < silence_s:
+                    continue
+                # No scan for a while: has the world given our slot away (we were paused past
+                # Zenoh's lease and it saw us leave)? Asking is harmless: while we hold the
+                # slot, a join gives the same slot and lease back.
+                again = join_world(session, keys, zid, time.monotonic() + 5.0, log)
+                if isinstance(again, int) or (again.slot, again.lease) == (responder.slot, responder.lease):
+                    responder.heard_now()
+                    continue
+                log(f"slot {responder.slot} was vacated while we heard nothing; now slot {again.slot}")
+                for entity in (scans, *entities):
+                    entity.undeclare()
+                    held.remove(entity)
+                responder, entities = _seat(session, keys, again, log, prefix, ended)
+                held.extend(entities)
+                scans = session.declare_subscriber(keys.scan(again.slot), on_network_thread(responder.on_sample))
+                held.append(scans)
         else:
             latest = LatestScan()
-            held.append(session.declare_subscriber(keys.scan(slot),
+            held.append(session.declare_subscriber(keys.scan(welcome.slot),
                                                    lambda s: latest.put(s.payload.to_bytes())))
-            answer_on_own_clock(responder, latest, stop, clock)
+            answer_on_own_clock(responder, latest, ended, clock)
+        if why[0] == "lost":
+            return LOST_WORLD
         log("the run is over")
         return EXIT_OK
     except KeyboardInterrupt:
@@ -168,4 +221,7 @@ def run_robot(options: RobotOptions) -> int:
             except Exception:   # already gone with a broken session: nothing left to undo
                 pass
         held.clear()
-        session.close()
+        # A session whose link broke can block in close(): give it two seconds, not forever.
+        closer = threading.Thread(target=session.close, daemon=True)
+        closer.start()
+        closer.join(timeout=2.0)

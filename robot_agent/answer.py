@@ -53,6 +53,14 @@ class Responder:
         self.slot, self.lease, self.dim = slot, lease, dim
         self.drops = drops
         self.last_seq = -1
+        self._last_heard = time.monotonic()
+
+    def silent_for(self) -> float:
+        """Seconds since the last scan arrived (or since this responder was made)."""
+        return time.monotonic() - self._last_heard
+
+    def heard_now(self) -> None:
+        self._last_heard = time.monotonic()
 
     def check(self, payload: bytes) -> Scan | None:
         """The scan, if it is well formed, ours, and newer than the last one acted on."""
@@ -72,6 +80,7 @@ class Responder:
     def on_sample(self, sample) -> None:
         """World clock: one command per scan, as soon as it arrives (on Zenoh's thread)."""
         arrived = time.perf_counter()
+        self._last_heard = time.monotonic()
         scan = self.check(sample.payload.to_bytes())
         if scan is not None:
             self.answer(scan, arrived)

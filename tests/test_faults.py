@@ -7,6 +7,7 @@ import signal
 import time
 
 import msgpack
+import numpy as np
 import pytest
 
 from quietswarm.faults import FaultDice, FaultSpec, Delay, parse_faults
@@ -143,3 +144,20 @@ def test_a_small_campaign_finds_no_violation():
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
     assert "0 failed runs" in done.stdout
     assert "| connectivity | 0 |" in done.stdout
+
+
+def test_a_robot_paused_past_the_lease_rejoins(tmp_path):
+    # 12.5 s stopped: Zenoh's lease (10 s) runs out, the world sees the robot leave and frees
+    # its slot; continued, the robot hears no scan, asks, and joins again from the same process.
+    path = tmp_path / "pause.qsrec"
+    done = run_swarm(["run", OPEN_FIELD, "--steps", "400", "--dt", "0.05", "--pause", "2@10-260",
+                      "--record", str(path)])
+    assert done.returncode == 0, done.stderr[-3000:]
+    record = read_record(path)
+    assert [e["slot"] for e in record.events["leave"]] == [2]
+    first, again = [j for j in record.joins if j["slot"] == 2]
+    assert again["pid"] == first["pid"] and again["t"] > record.events["leave"][0]["t"]
+    applied = np.array(record.applied())
+    assert applied[300:, 2].mean() > 0.8, applied[300:, 2].mean()
+    report = check_record(record)
+    assert report.ok, format_report(report)

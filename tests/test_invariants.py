@@ -25,7 +25,7 @@ def clean_positions() -> np.ndarray:
 
 
 def build(tmp_path: Path, positions: np.ndarray | None = None, links=None, numbers=None,
-          joins=None, walls=None, leader_path=None, name: str = "r") -> Path:
+          joins=None, walls=None, leader_path=None, name: str = "r", leaves=()) -> Path:
     positions = clean_positions() if positions is None else positions
     links = links if links is not None else [[[0, 1], [1, 2]]] * len(positions)
     numbers = numbers if numbers is not None else list(range(len(positions)))
@@ -41,6 +41,8 @@ def build(tmp_path: Path, positions: np.ndarray | None = None, links=None, numbe
     w.write(header)
     for j in joins:
         w.write({"type": "join", "t": 0.0, **j})
+    for e in leaves:
+        w.write({"type": "leave", "reason": "liveliness lost", **e})
     for k, (number, p, l) in enumerate(zip(numbers, positions, links)):
         w.write({"type": "step", "step": number, "t": 0.1 * k, "positions": p.tolist(),
                  "applied": [k > 0] * N, "links": l})
@@ -187,6 +189,17 @@ def test_duplicate_pids(tmp_path):
     report = check(build(tmp_path, joins=joins))
     only(report, "joins")
     assert report.counts["joins"] == 1 and "one process" in report.examples[0].message
+
+
+def test_a_process_may_join_again_once_it_has_left(tmp_path):
+    # a robot paused past Zenoh's lease loses its slot, then rejoins from the same process
+    joins = [{"slot": s, "pid": 1000 + s, "host": "hostA", "zid": f"z{s}"} for s in range(N)]
+    joins.append({"slot": 1, "pid": 1001, "host": "hostA", "zid": "z1b", "t": 0.3})
+    leave = {"slot": 1, "pid": 1001, "host": "hostA", "t": 0.2}
+    assert check(build(tmp_path, joins=joins, leaves=[leave])).ok
+    report = check(build(tmp_path, joins=joins, name="no-leave"))
+    only(report, "joins")
+    assert "held at once" in report.examples[0].message
 
 
 def test_same_pid_on_two_hosts_is_two_processes(tmp_path):
