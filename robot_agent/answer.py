@@ -53,11 +53,12 @@ class Responder:
         self.slot, self.lease, self.dim = slot, lease, dim
         self.drops = drops
         self.last_seq = -1
-        self._last_heard = time.monotonic()
+        self._last_heard: float | None = None
 
     def silent_for(self) -> float:
-        """Seconds since the last scan arrived (or since this responder was made)."""
-        return time.monotonic() - self._last_heard
+        """Seconds since the last scan arrived; 0 before the first (a world still waiting for
+        robots to join is quiet, and rightly so)."""
+        return 0.0 if self._last_heard is None else time.monotonic() - self._last_heard
 
     def heard_now(self) -> None:
         self._last_heard = time.monotonic()
