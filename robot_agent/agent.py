@@ -26,6 +26,10 @@ from robot_agent.answer import LatestScan, Responder, answer_on_own_clock
 from robot_agent.brain import Brain
 
 EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD = 0, 3, 4
+LOST_WORLD = -1     # _serve's outcome when the world's token went before its stop message
+# A robot that hears no scan for this long (and at least this many periods) asks the world
+# whether it still holds its slot.
+SILENCE_MIN_S, SILENCE_PERIODS = 2.0, 20
 
 
 @dataclass(frozen=True)
@@ -127,12 +131,6 @@ def run_robot(options: RobotOptions) -> int:
         # without saying the run is over: start again, as a robot that has just arrived.
         log("lost the world without a stop; joining again until the join deadline")
         prefix[0] = f"robot pid {os.getpid()}"
-
-
-LOST_WORLD = -1     # _serve's outcome when the world's token went before its stop message
-# A robot that hears no scan for this long (and at least this many periods) asks the world
-# whether it still holds its slot.
-SILENCE_MIN_S, SILENCE_PERIODS = 2.0, 20
 
 
 def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: threading.Event):
