@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Sequence
 
 from benchmarks.common import PYTHON, ROOT, wait_until
+from quietswarm.supervisor import end_spawner
 
 # A process that only waits: the leader that holds a process group open. It asks Linux to
 # SIGKILL it when its parent dies, so even a SIGKILLed benchmark leaves nothing behind.
@@ -117,15 +118,7 @@ class ProcessGroup:
             pass
         deadline = time.monotonic() + timeout_s
         if self._spawner is not None:
-            try:
-                self._spawner.stdin.close()     # the spawner reaps its children, then exits
-            except OSError:
-                pass
-            try:
-                self._spawner.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                self._spawner.kill()
-                self._spawner.wait()
+            end_spawner(self._spawner, timeout_s)
         for proc in [self._leader, *self.procs]:
             try:
                 proc.wait(timeout=max(0.1, deadline - time.monotonic()))

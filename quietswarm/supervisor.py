@@ -22,6 +22,20 @@ from typing import Callable, Sequence, TextIO
 _TAGGED = re.compile(r"^\[(\d+)\] ?(.*)$")
 
 
+def end_spawner(spawner: subprocess.Popen, timeout_s: float) -> None:
+    """Close a spawner's input (it then reaps its children and exits); kill it if it has not
+    exited within ``timeout_s``."""
+    try:
+        spawner.stdin.close()
+    except OSError:
+        pass
+    try:
+        spawner.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        spawner.kill()
+        spawner.wait()
+
+
 class RobotFleet:
     def __init__(self, argv: Sequence[str], label_for_pid: Callable[[int], str],
                  out: TextIO | None = None):
@@ -100,15 +114,7 @@ class RobotFleet:
                 self.signal_all(sig)
                 if self.wait_all(step_s):
                     break
-        try:
-            self._spawner.stdin.close()
-        except OSError:
-            pass
-        try:
-            self._spawner.wait(timeout=step_s)
-        except subprocess.TimeoutExpired:
-            self._spawner.kill()
-            self._spawner.wait()
+        end_spawner(self._spawner, step_s)
         for thread in self._threads:
             thread.join(timeout=2.0)
         with self._cond:
