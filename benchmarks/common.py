@@ -215,7 +215,8 @@ def free_tcp_port() -> int:
 
 
 def zenoh_config(mode: str, *, listen: Sequence[str] = (), connect: Sequence[str] = ()):
-    """A Zenoh config as quietswarm.zenoh_config builds it: multicast scouting off (a star)."""
+    """The bare floor's config: Zenoh's defaults with multicast scouting off (a star), nothing
+    else tuned (quietswarm.zenoh_config.STAR_DEFAULTS also turns shared memory off)."""
     import json
 
     import zenoh

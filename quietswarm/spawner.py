@@ -46,8 +46,6 @@ def _run_child(robot_args: list[str], closing: list[int]) -> None:
         os.dup2(devnull, 0)
         os.close(devnull)
         os.dup2(2, 1)          # robots print to our stderr, as the supervisor expects
-        if os.environ.get("QS_ROBOT_RUNTIME"):
-            os.environ["ZENOH_RUNTIME"] = os.environ["QS_ROBOT_RUNTIME"]
         code = robot_main([*robot_args, "--parent-pid", str(os.getppid())])
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else 1

@@ -9,11 +9,24 @@ robot processes on one host, and what crosses machines and containers predictabl
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import os
+import threading
 from dataclasses import dataclass
 
 import zenoh
+
+
+# What the default config changes from Zenoh's own defaults (a config file replaces all of it).
+STAR_DEFAULTS = {
+    # A star: the world is a router that robots connect to, no multicast discovery.
+    "scouting/multicast/enabled": "false",
+    # Shared memory is never used here (every message is a few hundred bytes), yet with it on
+    # an idle Zenoh 1.10 client wakes ~30 times a second (strace: 152 wake-ups in 5 s, 11
+    # with it off) and 100 idle clients take 0.10 core instead of 0.02 (docs/performance.md).
+    "transport/shared_memory/enabled": "false",
+}
 
 
 @dataclass(frozen=True)
@@ -48,7 +61,8 @@ def make_config(args: ZenohArgs) -> zenoh.Config:
             raise ValueError(f"--config {args.config_file}: not a usable Zenoh config ({exc})") from None
     else:
         config = zenoh.Config()
-        config.insert_json5("scouting/multicast/enabled", "false")
+        for key, value in STAR_DEFAULTS.items():
+            config.insert_json5(key, value)
     config.insert_json5("mode", json.dumps(args.mode))
     if args.connect:
         config.insert_json5("connect/endpoints", json.dumps(list(args.connect)))
@@ -84,7 +98,28 @@ def on_network_thread(callback):
     short callbacks in processes that have nothing else for that thread to do: while the
     callback holds the GIL, that Zenoh thread receives nothing else.
     """
-    return zenoh.handlers.Callback(callback, indirect=False)
+    def run(sample):
+        if threading.get_ident() not in _threads_with_state:
+            _keep_thread_state()
+        callback(sample)
+    return zenoh.handlers.Callback(run, indirect=False)
+
+
+_threads_with_state: set[int] = set()
+
+
+def _keep_thread_state() -> None:
+    """Keep the calling Zenoh thread's Python thread state for good.
+
+    Zenoh's threads are not Python's: each time one calls back into Python, CPython makes it
+    a thread state and frees it afterwards, 16 KB of frame stack mapped and unmapped per
+    message (strace: an mmap and a munmap per scan). One PyGILState_Ensure never released
+    keeps the state, so later calls reuse it: 101-106 instead of 121-134 µs of CPU per echoed
+    message in a one-client test. Safe because every entity is undeclared before the session
+    closes: no callback runs once Python begins to finalize.
+    """
+    ctypes.pythonapi.PyGILState_Ensure()
+    _threads_with_state.add(threading.get_ident())
 
 
 def open_session(args: ZenohArgs) -> zenoh.Session:
