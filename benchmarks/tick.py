@@ -44,13 +44,16 @@ from benchmarks.common import (load_note, log, machine_cpu_seconds, median, prin
 SIZES = (10, 30, 100, 300, 1000)
 DMAX, RANGE_ERROR, ANGLE_ERROR_DEG, DIAMETER = 30.0, 0.9, 12.0, 1.5
 AREA_PER_ROBOT = 36.0     # one robot per 6 x 6
+DENSE_AREA_PER_ROBOT = 14.0   # what scenarios/scale.toml contracts to (300 robots, 6 s in)
+DENSE_SIZES = (300, 1000)
 MAX_STEP_LEN = 0.5        # "small random steps"
 FIX_ERROR = 0.5
 
 
-def placement(n: int, rng: np.random.Generator, diameter: float = DIAMETER) -> np.ndarray:
+def placement(n: int, rng: np.random.Generator, diameter: float = DIAMETER,
+              area_per_robot: float = AREA_PER_ROBOT) -> np.ndarray:
     """(n, 2) uniform in a square of side sqrt(36 n), no two centres closer than `diameter`."""
-    side = math.sqrt(AREA_PER_ROBOT * n)
+    side = math.sqrt(area_per_robot * n)
     pts = np.empty((n, 2))
     k = 0
     while k < n:
@@ -178,6 +181,33 @@ def rows(sizes=SIZES, *, seed: int = 0, budget_s: float = 1.0, loop_full_max: in
     return out
 
 
+def dense_rows(sizes=DENSE_SIZES, *, seed: int = 0, budget_s: float = 1.0) -> list[dict]:
+    """The cone rule in a dense swarm, where most robots in range are hidden: sense() as it
+    runs (two stages once there are over sensing._TWO_STAGE_MIN_WIDTH candidates per viewer)
+    against one stage forced, same positions, same run; the outputs are checked equal."""
+    from world_server import sensing
+    model = sensing.SensorModel(DMAX, RANGE_ERROR, ANGLE_ERROR_DEG, DIAMETER, "cone")
+    out = []
+    for n in sizes:
+        log(f"tick: dense N = {n}")
+        x = placement(n, np.random.default_rng([seed, n, 3]), area_per_robot=DENSE_AREA_PER_ROBOT)
+        noise = np.random.default_rng([seed, n, 4])
+        row = {"n": n, "candidates": float(sensing._padded(n, *sensing._close_pairs(x, DMAX))[3].mean()),
+               "deg": float(sensing.mutual_links(x, model).sum(axis=1).mean())}
+        shipped = sensing.visible(x, model)
+        row["two_stage_ms"] = median(time_calls(lambda: sensing.sense(x, model, noise), budget_s=budget_s)) * 1e3
+        saved = sensing._TWO_STAGE_MIN_WIDTH
+        sensing._TWO_STAGE_MIN_WIDTH = math.inf
+        try:
+            row["agree"] = bool(np.array_equal(shipped, sensing.visible(x, model)))
+            row["one_stage_ms"] = median(time_calls(lambda: sensing.sense(x, model, noise), budget_s=budget_s)) * 1e3
+        finally:
+            sensing._TWO_STAGE_MIN_WIDTH = saved
+        row["one_over_two"] = row["one_stage_ms"] / row["two_stage_ms"]
+        out.append(row)
+    return out
+
+
 TICK_COLUMNS = [("n", "N", "d"), ("deg", "deg", ".1f"), ("sense_ms", "sense ms", ".2f"),
                 ("move_ms", "move ms", ".2f"), ("tick_ms", "tick ms", ".2f"),
                 ("encode_ms", "encode ms", ".2f"), ("vec_ms", "vec links ms", ".2f"),
@@ -188,6 +218,9 @@ RULE_COLUMNS = [("n", "N", "d"), ("sense_ms", "cone ms", ".2f"), ("sense_los_ms"
                 ("los_over_cone", "los/cone", ".2f"), ("links", "links cone", "d"),
                 ("links_los", "links los", "d"), ("scan_bytes", "scan bytes", ".0f"),
                 ("disk_stops", "disk stops", "d")]
+DENSE_COLUMNS = [("n", "N", "d"), ("candidates", "in range per robot", ".0f"), ("deg", "deg", ".1f"),
+                 ("two_stage_ms", "sense ms (as run)", ".2f"), ("one_stage_ms", "one stage ms", ".2f"),
+                 ("one_over_two", "one / as run", ".2f"), ("agree", "agree", "")]
 
 
 def main(argv=None) -> int:
@@ -200,6 +233,7 @@ def main(argv=None) -> int:
                    help="largest N for which the reference loop runs in full")
     p.add_argument("--loop-rows", type=int, default=50, help="viewer rows sampled above that")
     p.add_argument("--no-loop", action="store_true", help="skip the reference loop")
+    p.add_argument("--no-dense", action="store_true", help="skip the dense-swarm table")
     p.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
                    help="first wait up to S seconds for the machine to be idle (shared machines)")
     p.add_argument("--markdown", action="store_true")
@@ -222,6 +256,13 @@ def main(argv=None) -> int:
                 RULE_COLUMNS, a.markdown,
                 notes=["scan bytes: mean encoded scan size (wire.encode_scan) under the cone rule; "
                        "disk stops: robots whose step a contact shortened."])
+    if not a.no_dense:
+        print_table(f"Dense swarm, cone rule: 1 robot per {DENSE_AREA_PER_ROBOT:.0f} area units "
+                    "(what scenarios/scale.toml contracts to), median ms of sense()",
+                    dense_rows(seed=a.seed, budget_s=a.budget), DENSE_COLUMNS, a.markdown,
+                    notes=["as run: two stages, the nearest "
+                           "occluders first, since there are over 100 robots in range of each; "
+                           "one stage: every nearer robot against every farther one at once."])
     return 0
 
 

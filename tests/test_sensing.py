@@ -3,6 +3,7 @@ unlabeled (shuffled) scans, and determinism."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from world_server import sensing_reference as ref
+from world_server import sensing, sensing_reference as ref
 from world_server.sensing import (
     SensorModel,
     link_count,
@@ -148,6 +149,51 @@ def test_lattice_ties_and_overlaps_match_reference(occ, spacing):
     # A perfect lattice has many equal distances (equal never hides) and exact dmax hits.
     x = np.stack(np.meshgrid(np.arange(6.0), np.arange(6.0)), -1).reshape(-1, 2) * spacing
     np.testing.assert_array_equal(visible(x, EXACT[occ]), ref.visible(x, EXACT[occ]))
+
+
+@contextlib.contextmanager
+def two_stage_cone_test(near: int):
+    """Force the cone test's two stages (normally only for dense swarms), with `near` nearest
+    occluders in the first, so that small configurations exercise the second stage too."""
+    saved = sensing._TWO_STAGE_MIN_WIDTH, sensing._NEAR_OCCLUDERS
+    sensing._TWO_STAGE_MIN_WIDTH, sensing._NEAR_OCCLUDERS = -1, near
+    try:
+        yield
+    finally:
+        sensing._TWO_STAGE_MIN_WIDTH, sensing._NEAR_OCCLUDERS = saved
+
+
+@settings(max_examples=40, deadline=None, database=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(2, 28),
+    spacing=st.floats(1.6, 8.0),
+    dim=st.sampled_from([2, 3]),
+    near=st.integers(1, 6),
+)
+def test_two_stage_cone_test_matches_reference(seed, n, spacing, dim, near):
+    x = scatter(np.random.default_rng(seed), n, spacing, dim)
+    with two_stage_cone_test(near):
+        got = visible(x, EXACT["cone"])
+    np.testing.assert_array_equal(got, ref.visible(x, EXACT["cone"]))
+
+
+@pytest.mark.parametrize("near", [1, 2, 5])
+def test_two_stage_cone_test_on_lattice_ties_and_coincident_robots(near):
+    x = np.stack(np.meshgrid(np.arange(6.0), np.arange(6.0)), -1).reshape(-1, 2) * 4.0
+    x[7] = x[3]
+    with two_stage_cone_test(near):
+        got = visible(x, EXACT["cone"])
+    np.testing.assert_array_equal(got, ref.visible(x, EXACT["cone"]))
+
+
+def test_a_dense_swarm_takes_the_two_stage_test_and_matches_reference():
+    # 144 robots 2 apart: ~130 candidates in range of each, most hidden (and many ties).
+    x = np.stack(np.meshgrid(np.arange(12.0), np.arange(12.0)), -1).reshape(-1, 2) * 2.0
+    x += np.random.default_rng(5).uniform(-0.2, 0.2, x.shape) * (np.arange(len(x)) % 2)[:, None]
+    width = np.count_nonzero(np.linalg.norm(x[:, None] - x[None], axis=2) <= 30.0, axis=1) - 1
+    assert width.mean() > sensing._TWO_STAGE_MIN_WIDTH
+    np.testing.assert_array_equal(visible(x, EXACT["cone"]), ref.visible(x, EXACT["cone"]))
 
 
 def test_coincident_robots_match_reference():

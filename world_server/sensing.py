@@ -119,15 +119,24 @@ def _padded(n: int, ia: np.ndarray, ib: np.ndarray, dist: np.ndarray):
     return viewers, pidx[near].reshape(n, k), pdist[near].reshape(n, k), counts[viewers]
 
 
-def _chunks(width: np.ndarray):
-    """Row chunks [a, b) (rows sorted widest first), chunk * k * k near _BLOCK_ELEMENTS,
+def _chunks(width: np.ndarray, per_row=lambda k: k * k):
+    """Row chunks [a, b) (rows sorted widest first), chunk * per_row(k) near _BLOCK_ELEMENTS,
     k = the chunk's widest row: bounded scratch memory and little padding per chunk."""
     a, n = 0, width.size
     while a < n and width[a] > 0:
         k = int(width[a])
-        b = min(n, a + max(1, _BLOCK_ELEMENTS // (k * k)))
+        b = min(n, a + max(1, _BLOCK_ELEMENTS // max(1, per_row(k))))
         yield a, b, k
         a = b
+
+
+# In a dense swarm most robots in range are hidden, nearly always by one of the nearest few,
+# so above this many candidates per viewer (on average) the cone test runs in two stages:
+# every j against the _NEAR_OCCLUDERS nearest, then only the still visible against the rest.
+# sense() 1.1-1.2x faster with 127-158 in range (python -m benchmarks.tick, dense table), 4x
+# on a 20 x 20 lattice 2 apart; at the paper's density (69 in range) one stage is faster.
+_TWO_STAGE_MIN_WIDTH = 100
+_NEAR_OCCLUDERS = 32
 
 
 def _cone_hidden(rel: list[np.ndarray], dist: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
@@ -160,15 +169,41 @@ def _cone_hidden(rel: list[np.ndarray], dist: np.ndarray, width: np.ndarray, r: 
     tied_row = tie.any(axis=1)
     first = np.maximum.accumulate(np.where(tie, 0, slots), axis=1)  # (n, K) slot of run start
     threshold = np.where(slots[:, None] < slots[None, :], 0.0, np.inf)  # [k, j]
+    two_stage = width.size > 0 and width.mean() > _TWO_STAGE_MIN_WIDTH
+    near = (lambda k: min(k, _NEAR_OCCLUDERS)) if two_stage else (lambda k: k)
     hidden = np.zeros((n, kmax), dtype=bool)
-    for a, b, k in _chunks(width):
-        overlap = np.matmul(wk[a:b, :k], wj[a:b, :, :k])  # (c, k, j): > 0 if cones overlap
+    for a, b, k in _chunks(width, lambda k: near(k) * k):
+        m = near(k)   # occluders: the m nearest (all of them in one stage)
+        overlap = np.matmul(wk[a:b, :m], wj[a:b, :, :k])  # (c, m, j): > 0 if cones overlap
         if tied_row[a:b].any():
-            hit = (overlap > 0) & (slots[None, :k, None] < first[a:b, None, :k])
+            hit = (overlap > 0) & (slots[None, :m, None] < first[a:b, None, :k])
         else:
-            hit = overlap > threshold[:k, :k]
+            hit = overlap > threshold[:m, :k]
         hidden[a:b, :k] = hit.any(axis=1)
+    if two_stage:
+        _hidden_by_farther(hidden, wk, wj, first, width, _NEAR_OCCLUDERS)
     return hidden
+
+
+def _hidden_by_farther(hidden, wk, wj, first, width, m: int) -> None:
+    """Second stage, in place: each j >= m not yet hidden, against occluders m .. j - 1.
+    Per chunk, a row's open j are gathered first (as columns, padded to the chunk's most)."""
+    slots = np.arange(hidden.shape[1])
+    for a, b, k in _chunks(width, lambda k: max(1, k - m) * m):
+        if k <= m:
+            break
+        open_j = ~hidden[a:b, :k] & (slots[None, :k] >= m) & (slots[None, :k] < width[a:b, None])
+        most = int(open_j.sum(axis=1).max())
+        if most == 0:
+            continue
+        cols = np.argsort(~open_j, axis=1, kind="stable")[:, :most]   # (c, most): open j first
+        real = np.take_along_axis(open_j, cols, axis=1)               # False where padding
+        wj_open = np.take_along_axis(wj[a:b, :, :k], cols[:, None, :], axis=2)  # (c, D, most)
+        overlap = np.matmul(wk[a:b, m:k], wj_open)                    # (c, k - m, most)
+        nearer = slots[None, m:k, None] < np.take_along_axis(first[a:b, :k], cols, axis=1)[:, None, :]
+        hit = ((overlap > 0) & nearer).any(axis=1) & real
+        rows, at = np.nonzero(hit)
+        hidden[a + rows, cols[rows, at]] = True
 
 
 def _los_hidden(rel: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
