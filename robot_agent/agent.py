@@ -135,11 +135,12 @@ def run_robot(options: RobotOptions) -> int:
 
 def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: threading.Event):
     """Take the slot a welcome gives: a brain, the command publisher (matched before the scan
-    subscription, so the first command is not lost), a responder. Returns (responder, entities)."""
+    subscription, so the first command is not lost), a responder, the scan subscription.
+    Returns (responder, the newest-scan holder when free running or None, entities)."""
     brain = Brain(welcome.params)
     prefix[0] = f"robot slot {welcome.slot} (pid {os.getpid()})"
     log("joined" + (" as the leader" if brain.is_leader else ""))
-    # Command route first, then the scan subscription (the caller's): the world starts a run
+    # Command route first, then the scan subscription: the world starts a run
     # once every scan publisher matches a subscriber, and by then our first command must not be
     # lost to a publisher that has not yet learnt of the world's subscription.
     publisher = session.declare_publisher(keys.cmd(welcome.slot))
@@ -148,7 +149,19 @@ def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: 
         time.sleep(0.01)
     responder = Responder(brain, publisher, welcome.slot, welcome.lease, welcome.params.dim,
                           DropCounter(prefix[0]))
-    return responder, [publisher]
+    latest = None
+    if welcome.params.free_clock is None:
+        # On the world's clock the answer is computed on Zenoh's receiving thread: no hand-off
+        # to another thread, so no wake-up latency between a scan and its command.
+        scans = session.declare_subscriber(keys.scan(welcome.slot), on_network_thread(responder.on_sample))
+    else:
+        latest = LatestScan()
+
+        def keep(sample) -> None:
+            responder.heard_now()
+            latest.put(sample.payload.to_bytes())
+        scans = session.declare_subscriber(keys.scan(welcome.slot), keep)
+    return responder, latest, [publisher, scans]
 
 
 def _serve(session, keys: Keys, deadline: float, log, prefix: list[str]) -> int:
@@ -172,37 +185,31 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str]) -> int:
         if isinstance(welcome, int):
             return welcome
         clock = welcome.params.free_clock
-        responder, entities = _seat(session, keys, welcome, log, prefix, ended)
+        responder, latest, entities = _seat(session, keys, welcome, log, prefix, ended)
         held.extend(entities)
-        if clock is None:
-            # On the world's clock the answer is computed on Zenoh's receiving thread: no hand-off
-            # to another thread, so no wake-up latency between a scan and its command.
-            scans = session.declare_subscriber(keys.scan(welcome.slot), on_network_thread(responder.on_sample))
-            held.append(scans)
-            silence_s = max(SILENCE_MIN_S, SILENCE_PERIODS * welcome.params.dt_s)
-            while not ended.wait(0.5):   # wakes now and then so signals are handled promptly
-                if responder.silent_for() < silence_s:
-                    continue
-                # No scan for a while: has the world given our slot away (we were paused past
-                # Zenoh's lease and it saw us leave)? Asking is harmless: while we hold the
-                # slot, a join gives the same slot and lease back.
-                again = join_world(session, keys, zid, time.monotonic() + 5.0, log)
-                if isinstance(again, int) or (again.slot, again.lease) == (responder.slot, responder.lease):
-                    responder.heard_now()
-                    continue
-                log(f"slot {responder.slot} was vacated while we heard nothing; now slot {again.slot}")
-                for entity in (scans, *entities):
-                    entity.undeclare()
-                    held.remove(entity)
-                responder, entities = _seat(session, keys, again, log, prefix, ended)
-                held.extend(entities)
-                scans = session.declare_subscriber(keys.scan(again.slot), on_network_thread(responder.on_sample))
-                held.append(scans)
-        else:
-            latest = LatestScan()
-            held.append(session.declare_subscriber(keys.scan(welcome.slot),
-                                                   lambda s: latest.put(s.payload.to_bytes())))
-            answer_on_own_clock(responder, latest, ended, clock)
+        silence_s = max(SILENCE_MIN_S, SILENCE_PERIODS * (welcome.params.dt_s if clock is None
+                                                          else clock.period_s))
+        while True:
+            if clock is None:
+                while not ended.wait(0.5) and responder.silent_for() < silence_s:
+                    pass     # wakes now and then so signals are handled promptly
+            else:
+                answer_on_own_clock(responder, latest, ended, clock, silence_s)
+            if ended.is_set():
+                break
+            # No scan for a while: has the world given our slot away (we were paused past
+            # Zenoh's lease and it saw us leave)? Asking is harmless: while we hold the slot,
+            # a join gives the same slot and lease back.
+            again = join_world(session, keys, zid, time.monotonic() + 5.0, log)
+            if isinstance(again, int) or (again.slot, again.lease) == (responder.slot, responder.lease):
+                responder.heard_now()
+                continue
+            log(f"slot {responder.slot} was vacated while we heard nothing; now slot {again.slot}")
+            for entity in entities:
+                entity.undeclare()
+                held.remove(entity)
+            responder, latest, entities = _seat(session, keys, again, log, prefix, ended)
+            held.extend(entities)
         if why[0] == "lost":
             return LOST_WORLD
         log("the run is over")

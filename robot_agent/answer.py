@@ -98,18 +98,22 @@ class Responder:
 
 
 def answer_on_own_clock(responder: Responder, latest: LatestScan, stop: threading.Event,
-                        clock: FreeClockSpec) -> None:
+                        clock: FreeClockSpec, silence_s: float = float("inf")) -> None:
     """Free running: act every `period_s` (from the first scan, plus the phase, plus jitter) on
-    the newest scan held; a tick with nothing newer than the last one acted on does nothing."""
+    the newest scan held; a tick with nothing newer than the last one acted on does nothing.
+    Returns once `stop` is set, or once no scan has arrived for `silence_s` (the caller asks
+    the world whether the slot is still ours; called again, the clock starts anew)."""
     rng = random.Random(clock.seed)
     held: tuple[Scan, float] | None = None
     while held is None and not stop.is_set():
+        if responder.silent_for() >= silence_s:
+            return
         taken = latest.take(timeout_s=0.2)
         if taken is not None and (scan := responder.check(taken[0])) is not None:
             held = (scan, taken[1])
     t0 = time.monotonic() + clock.phase_s
     k = 0
-    while not stop.is_set():
+    while not stop.is_set() and responder.silent_for() < silence_s:
         due = t0 + k * clock.period_s + rng.uniform(-clock.jitter_s, clock.jitter_s)
         k += 1
         wait = due - time.monotonic()

@@ -146,18 +146,20 @@ def test_a_small_campaign_finds_no_violation():
     assert "| connectivity | 0 |" in done.stdout
 
 
-def test_a_robot_paused_past_the_lease_rejoins(tmp_path):
+@pytest.mark.parametrize("clock", [[], ["--free-running"]], ids=["world_clock", "free_running"])
+def test_a_robot_paused_past_the_lease_rejoins(tmp_path, clock):
     # 12.5 s stopped: Zenoh's lease (10 s) runs out, the world sees the robot leave and frees
     # its slot; continued, the robot hears no scan, asks, and joins again from the same process.
     path = tmp_path / "pause.qsrec"
     done = run_swarm(["run", OPEN_FIELD, "--steps", "400", "--dt", "0.05", "--pause", "2@10-260",
-                      "--record", str(path)])
+                      "--record", str(path), *clock])
     assert done.returncode == 0, done.stderr[-3000:]
     record = read_record(path)
     assert [e["slot"] for e in record.events["leave"]] == [2]
     first, again = [j for j in record.joins if j["slot"] == 2]
     assert again["pid"] == first["pid"] and again["t"] > record.events["leave"][0]["t"]
     applied = np.array(record.applied())
-    assert applied[300:, 2].mean() > 0.8, applied[300:, 2].mean()
+    # Free running, a robot's own clock drifts and jitters against the world's periods.
+    assert applied[300:, 2].mean() > (0.5 if clock else 0.8), applied[300:, 2].mean()
     report = check_record(record)
     assert report.ok, format_report(report)
