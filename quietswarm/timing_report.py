@@ -7,8 +7,8 @@ them this module gives:
   percentiles of each world-tick phase (apply, move, sense, publish, record), of the world's busy
   time per period (their sum), of the wait, of how late each deadline was met, of the
   scan-to-command latency (all slots pooled) and of the robots' own compute time; and counts:
-  periods, overruns, deadline misses, the share of commands applied in their own period and the
-  busy share of the period.
+  periods, overruns, deadline misses (and how many periods had any, the worst ones), the share
+  of commands applied in their own period and the busy share of the period.
 * ``format_timing(stats)`` -- that as a table in milliseconds.
 * ``plot_timing(record, ...)`` -- ``<stem>-timing-hist.png`` (distributions, Δt marked) and
   ``<stem>-timing-series.png`` (the same over the steps of the run).
@@ -181,6 +181,7 @@ def timing_stats(record: Record) -> dict:
             "overruns_summary": (int(summary["overruns"]) if "overruns" in summary else None),
             "slot_periods": int(timed_held.sum()),
             "deadline_misses": no_command + late_commands,
+            "miss_periods": _miss_periods(s),
             "misses_no_command": no_command,
             "misses_late": late_commands,
             "commands_applied": applied, "commands_missing": missing,
@@ -191,6 +192,16 @@ def timing_stats(record: Record) -> dict:
             "busy_share": {"mean": float(busy_share.mean()),
                            "p99": float(np.percentile(busy_share, 99)),
                            "max": float(busy_share.max())}}
+
+
+def _miss_periods(series: dict, worst: int = 3) -> dict:
+    """How the deadline misses fall over the periods: in how many periods any slot missed,
+    and the worst periods as (step, misses). A stalled machine shows a few periods where many
+    slots miss at once; a steadily overloaded one, misses spread over most periods."""
+    per_period = series["miss"].sum(axis=1)
+    order = np.argsort(-per_period, kind="stable")[:worst]
+    return {"periods": int(np.count_nonzero(per_period)),
+            "worst": [(int(series["step"][i]), int(per_period[i])) for i in order if per_period[i] > 0]}
 
 
 def _ms(value: float | None) -> str:
@@ -230,6 +241,10 @@ def format_timing(stats: dict) -> str:
               f"deadline misses:               {misses} of {held} slot-periods"
               f" ({_pct(misses / held if held else None)}): {stats['misses_no_command']} with no "
               f"command applied, {stats['misses_late']} applied with latency >= dt",
+              f"periods with a miss:           {stats['miss_periods']['periods']} of {stats['periods']}"
+              + ("; worst: " + ", ".join(f"step {k} ({m} of {stats['n_robots']})"
+                                         for k, m in stats["miss_periods"]["worst"])
+                 if stats["miss_periods"]["worst"] else ""),
               f"applied in their own period:   {_pct(applied_share)}  ({stats['commands_applied']}"
               f" applied, {stats['commands_missing']} missing"
               + (f", {stats['commands_stale']} refused as stale"
