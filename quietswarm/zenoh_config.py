@@ -105,6 +105,8 @@ def on_network_thread(callback):
     return zenoh.handlers.Callback(run, indirect=False)
 
 
+# Idents of Zenoh threads whose state is kept. A thread that reuses the ident of one that ended
+# only misses the saving (CPython then makes it a state per call, as before).
 _threads_with_state: set[int] = set()
 
 
