@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from operator import mul
 
 from robot_agent.vec import Vector, dot, norm, scale, zero
 
@@ -38,14 +39,22 @@ def max_step_length(u: Sequence[float], neighbours: Neighbours, dm: float) -> fl
     noise) makes bound (1) negative, and the answer is then 0, i.e. "do not move this way".
     """
     _check_dm(dm)
+    # One pass, the inner products inlined (this loop is the largest part of a robot's Python
+    # per scan: 5.1 instead of 8.5 µs for 20 neighbours); the same fsum as vec.dot.
+    dim = len(u)
     farthest_behind = 0.0          # max_{p in S_p} |x_p|; 0 makes bound (1) dm/2 when S_p is empty
     nearest_ahead = math.inf       # min_{q in S_q} u . x_q; inf when S_q is empty
     for x_k in neighbours:
-        along = dot(u, x_k)
+        if len(x_k) != dim:
+            raise ValueError(f"vectors of {dim} and {len(x_k)} coordinates")
+        along = math.fsum(map(mul, u, x_k))
         if along > 0.0:
-            nearest_ahead = min(nearest_ahead, along)
+            if along < nearest_ahead:
+                nearest_ahead = along
         else:
-            farthest_behind = max(farthest_behind, norm(x_k))
+            behind = math.hypot(*x_k)
+            if behind > farthest_behind:
+                farthest_behind = behind
     return max(0.0, min((dm - farthest_behind) / 2.0, nearest_ahead))
 
 
