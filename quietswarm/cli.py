@@ -124,8 +124,8 @@ def cmd_check(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["robot"]:      # a robot process loads no more than it needs (no numpy)
-        from robot_agent.main import main as robot_main
-        return robot_main(argv[1:])
+        from robot_agent.main import exit_process, main as robot_main
+        exit_process(robot_main(argv[1:]))
     args = build_parser().parse_args(argv)
     try:
         if args.command == "run":

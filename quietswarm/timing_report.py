@@ -196,12 +196,14 @@ def timing_stats(record: Record) -> dict:
 
 def _miss_periods(series: dict, worst: int = 3) -> dict:
     """How the deadline misses fall over the periods: in how many periods any slot missed,
-    and the worst periods as (step, misses). A stalled machine shows a few periods where many
+    and the worst periods as (step, misses, slots held). A stalled machine shows a few periods where many
     slots miss at once; a steadily overloaded one, misses spread over most periods."""
     per_period = series["miss"].sum(axis=1)
+    held = series["held"].sum(axis=1)
     order = np.argsort(-per_period, kind="stable")[:worst]
     return {"periods": int(np.count_nonzero(per_period)),
-            "worst": [(int(series["step"][i]), int(per_period[i])) for i in order if per_period[i] > 0]}
+            "worst": [(int(series["step"][i]), int(per_period[i]), int(held[i]))
+                      for i in order if per_period[i] > 0]}
 
 
 def _ms(value: float | None) -> str:
@@ -242,8 +244,8 @@ def format_timing(stats: dict) -> str:
               f" ({_pct(misses / held if held else None)}): {stats['misses_no_command']} with no "
               f"command applied, {stats['misses_late']} applied with latency >= dt",
               f"periods with a miss:           {stats['miss_periods']['periods']} of {stats['periods']}"
-              + ("; worst: " + ", ".join(f"step {k} ({m} of {stats['n_robots']})"
-                                         for k, m in stats["miss_periods"]["worst"])
+              + ("; worst: " + ", ".join(f"step {k} ({m} of {held} held)"
+                                         for k, m, held in stats["miss_periods"]["worst"])
                  if stats["miss_periods"]["worst"] else ""),
               f"applied in their own period:   {_pct(applied_share)}  ({stats['commands_applied']}"
               f" applied, {stats['commands_missing']} missing"

@@ -117,8 +117,11 @@ def _keep_thread_state() -> None:
     a thread state and frees it afterwards, 16 KB of frame stack mapped and unmapped per
     message (strace: an mmap and a munmap per scan). One PyGILState_Ensure never released
     keeps the state, so later calls reuse it: 101-106 instead of 121-134 µs of CPU per echoed
-    message in a one-client test. Safe because every entity is undeclared before the session
-    closes: no callback runs once Python begins to finalize.
+    message in a one-client test. Safe because no callback runs once the session is closed
+    (the world and the robots undeclare every entity, then close their session), and a robot
+    process ends with os._exit (robot_agent.main.exit_process): Python never finalizes while
+    a session whose close timed out might still call back. A Zenoh thread that ends leaves
+    its state behind (a few KB); Zenoh's threads live as long as the process.
     """
     ctypes.pythonapi.PyGILState_Ensure()
     _threads_with_state.add(threading.get_ident())

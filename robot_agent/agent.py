@@ -166,7 +166,7 @@ def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: 
 
 def _serve(session, keys: Keys, deadline: float, log, prefix: list[str]) -> int:
     """One session's life: join, answer scans until the run ends; an exit status or LOST_WORLD."""
-    held = []    # every declared entity: dropping one would undeclare it
+    held = []    # every declared entity, undeclared on the way out (callbacks live on until then)
     why: list[str] = []     # the first of "stop" (the run is over) and "lost" (the world went)
     ended = threading.Event()
 
@@ -187,8 +187,8 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str]) -> int:
         clock = welcome.params.free_clock
         responder, latest, entities = _seat(session, keys, welcome, log, prefix, ended)
         held.extend(entities)
-        silence_s = max(SILENCE_MIN_S, SILENCE_PERIODS * (welcome.params.dt_s if clock is None
-                                                          else clock.period_s))
+        # Scans come at the world's period whichever clock the robot acts on.
+        silence_s = max(SILENCE_MIN_S, SILENCE_PERIODS * welcome.params.dt_s)
         while True:
             if clock is None:
                 while not ended.wait(0.5) and responder.silent_for() < silence_s:

@@ -102,7 +102,8 @@ def answer_on_own_clock(responder: Responder, latest: LatestScan, stop: threadin
     """Free running: act every `period_s` (from the first scan, plus the phase, plus jitter) on
     the newest scan held; a tick with nothing newer than the last one acted on does nothing.
     Returns once `stop` is set, or once no scan has arrived for `silence_s` (the caller asks
-    the world whether the slot is still ours; called again, the clock starts anew)."""
+    the world whether the slot is still ours). Called again, the clock starts anew: a new
+    phase from the next scan, and the jitter drawn again from the start of the seed's stream."""
     rng = random.Random(clock.seed)
     held: tuple[Scan, float] | None = None
     while held is None and not stop.is_set():

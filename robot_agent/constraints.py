@@ -22,7 +22,7 @@ import math
 from collections.abc import Sequence
 from operator import mul
 
-from robot_agent.vec import Vector, dot, norm, scale, zero
+from robot_agent.vec import Vector, check_same_dim, dot, norm, scale, zero
 
 Neighbours = Sequence[Sequence[float]]
 
@@ -46,7 +46,7 @@ def max_step_length(u: Sequence[float], neighbours: Neighbours, dm: float) -> fl
     nearest_ahead = math.inf       # min_{q in S_q} u . x_q; inf when S_q is empty
     for x_k in neighbours:
         if len(x_k) != dim:
-            raise ValueError(f"vectors of {dim} and {len(x_k)} coordinates")
+            check_same_dim(u, x_k)      # raises
         along = math.fsum(map(mul, u, x_k))
         if along > 0.0:
             if along < nearest_ahead:

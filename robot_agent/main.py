@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+from typing import NoReturn
 
 from quietswarm.keys import DEFAULT_PREFIX, Keys
 from quietswarm.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
@@ -29,6 +32,15 @@ def run_from_args(args: argparse.Namespace) -> int:
         print(f"swarm robot: {exc}")
         return 2
     return run_robot(RobotOptions(zargs, keys, args.join_timeout, args.parent_pid))
+
+
+def exit_process(code: int) -> NoReturn:
+    """End a robot process at once, skipping interpreter finalization: Zenoh's threads keep
+    Python thread states (quietswarm.zenoh_config.on_network_thread), and a session whose
+    close timed out could still call back into an interpreter being torn down."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def main(argv: list[str]) -> int:

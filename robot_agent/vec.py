@@ -21,13 +21,13 @@ Vector = tuple[float, ...]
 _TINY = 1e-150
 
 
-def _same_dim(a: Sequence[float], b: Sequence[float]) -> None:
+def check_same_dim(a: Sequence[float], b: Sequence[float]) -> None:
     if len(a) != len(b):
         raise ValueError(f"vectors of {len(a)} and {len(b)} coordinates")
 
 
 def dot(a: Sequence[float], b: Sequence[float]) -> float:
-    _same_dim(a, b)
+    check_same_dim(a, b)
     return math.fsum(map(mul, a, b))
 
 

@@ -152,15 +152,17 @@ def test_lattice_ties_and_overlaps_match_reference(occ, spacing):
 
 
 @contextlib.contextmanager
-def two_stage_cone_test(near: int):
+def two_stage_cone_test(near: int, block: int | None = None):
     """Force the cone test's two stages (normally only for dense swarms), with `near` nearest
-    occluders in the first, so that small configurations exercise the second stage too."""
-    saved = sensing._TWO_STAGE_MIN_WIDTH, sensing._NEAR_OCCLUDERS
+    occluders in the first, so that small configurations exercise the second stage too; a
+    small `block` makes every chunk split into blocks of a few rows."""
+    saved = sensing._TWO_STAGE_MIN_WIDTH, sensing._NEAR_OCCLUDERS, sensing._BLOCK_ELEMENTS
     sensing._TWO_STAGE_MIN_WIDTH, sensing._NEAR_OCCLUDERS = -1, near
+    sensing._BLOCK_ELEMENTS = block or saved[2]
     try:
         yield
     finally:
-        sensing._TWO_STAGE_MIN_WIDTH, sensing._NEAR_OCCLUDERS = saved
+        sensing._TWO_STAGE_MIN_WIDTH, sensing._NEAR_OCCLUDERS, sensing._BLOCK_ELEMENTS = saved
 
 
 @settings(max_examples=40, deadline=None, database=None)
@@ -178,11 +180,11 @@ def test_two_stage_cone_test_matches_reference(seed, n, spacing, dim, near):
     np.testing.assert_array_equal(got, ref.visible(x, EXACT["cone"]))
 
 
-@pytest.mark.parametrize("near", [1, 2, 5])
-def test_two_stage_cone_test_on_lattice_ties_and_coincident_robots(near):
+@pytest.mark.parametrize("near, block", [(1, None), (2, None), (5, None), (1, 40), (3, 200)])
+def test_two_stage_cone_test_on_lattice_ties_and_coincident_robots(near, block):
     x = np.stack(np.meshgrid(np.arange(6.0), np.arange(6.0)), -1).reshape(-1, 2) * 4.0
     x[7] = x[3]
-    with two_stage_cone_test(near):
+    with two_stage_cone_test(near, block):
         got = visible(x, EXACT["cone"])
     np.testing.assert_array_equal(got, ref.visible(x, EXACT["cone"]))
 

@@ -104,7 +104,7 @@ def test_overruns_and_deadline_misses(tmp_path):
     assert stats["misses_no_command"] == 2
     assert stats["misses_late"] == 2
     assert stats["deadline_misses"] == 4
-    assert stats["miss_periods"] == {"periods": 2, "worst": [(2, 2), (3, 2)]}
+    assert stats["miss_periods"] == {"periods": 2, "worst": [(2, 2, 3), (3, 2, 3)]}
     # no summary: counted from the steps, 9 applied, 2 missing among held slots
     assert stats["applied_share_source"] == "steps"
     assert (stats["commands_applied"], stats["commands_missing"]) == (9, 2)

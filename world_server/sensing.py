@@ -14,7 +14,8 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 OCCLUSION_RULES = ("cone", "line_of_sight")
-# Elements per (chunk, K, K) block: 0.5 MB of float64 scratch, so a chunk stays in cache.
+# Elements per block of pair tests ((rows, occluders, j), as _chunks sizes them): 0.5 MB of
+# float64 scratch, so a chunk stays in cache.
 _BLOCK_ELEMENTS = 1 << 16
 
 
@@ -135,6 +136,9 @@ def _chunks(width: np.ndarray, per_row=lambda k: k * k):
 # every j against the _NEAR_OCCLUDERS nearest, then only the still visible against the rest.
 # sense() 1.1-1.2x faster with 127-158 in range (python -m benchmarks.tick, dense table), 4x
 # on a 20 x 20 lattice 2 apart; at the paper's density (69 in range) one stage is faster.
+# The same tests either way, so the same answer, up to how BLAS rounds a 4-term dot product
+# for different block shapes (as chunk shapes already vary in one stage): a cone exactly
+# tangent to another could come out either way. The benchmark's `agree` column checks.
 _TWO_STAGE_MIN_WIDTH = 100
 _NEAR_OCCLUDERS = 32
 
@@ -186,8 +190,7 @@ def _cone_hidden(rel: list[np.ndarray], dist: np.ndarray, width: np.ndarray, r: 
 
 
 def _hidden_by_farther(hidden, wk, wj, first, width, m: int) -> None:
-    """Second stage, in place: each j >= m not yet hidden, against occluders m .. j - 1.
-    Per chunk, a row's open j are gathered first (as columns, padded to the chunk's most)."""
+    """Second stage, in place: each j >= m not yet hidden, against occluders m .. j - 1."""
     slots = np.arange(hidden.shape[1])
     for a, b, k in _chunks(width, lambda k: max(1, k - m) * m):
         if k <= m:
@@ -196,14 +199,28 @@ def _hidden_by_farther(hidden, wk, wj, first, width, m: int) -> None:
         most = int(open_j.sum(axis=1).max())
         if most == 0:
             continue
-        cols = np.argsort(~open_j, axis=1, kind="stable")[:, :most]   # (c, most): open j first
-        real = np.take_along_axis(open_j, cols, axis=1)               # False where padding
-        wj_open = np.take_along_axis(wj[a:b, :, :k], cols[:, None, :], axis=2)  # (c, D, most)
-        overlap = np.matmul(wk[a:b, m:k], wj_open)                    # (c, k - m, most)
-        nearer = slots[None, m:k, None] < np.take_along_axis(first[a:b, :k], cols, axis=1)[:, None, :]
-        hit = ((overlap > 0) & nearer).any(axis=1) & real
-        rows, at = np.nonzero(hit)
-        hidden[a + rows, cols[rows, at]] = True
+        # The chunk was sized for m open j per row; with more, split it to stay within budget.
+        rows = max(1, _BLOCK_ELEMENTS // ((k - m) * most))
+        for c in range(a, b, rows):
+            _open_against_farther(hidden, wk, wj, first, open_j[c - a:c - a + rows], c, k, m)
+
+
+def _open_against_farther(hidden, wk, wj, first, open_j, a: int, k: int, m: int) -> None:
+    """Rows a .. a + len(open_j): their open j (gathered as columns, padded to the block's
+    most) against occluders m .. k - 1, strictly nearer only."""
+    b = a + open_j.shape[0]
+    most = int(open_j.sum(axis=1).max())
+    if most == 0:
+        return
+    cols = np.argsort(~open_j, axis=1, kind="stable")[:, :most]   # (c, most): open j first
+    real = np.take_along_axis(open_j, cols, axis=1)               # False where padding
+    wj_open = np.take_along_axis(wj[a:b, :, :k], cols[:, None, :], axis=2)  # (c, D, most)
+    overlap = np.matmul(wk[a:b, m:k], wj_open)                    # (c, k - m, most)
+    slots = np.arange(m, k)
+    nearer = slots[None, :, None] < np.take_along_axis(first[a:b, :k], cols, axis=1)[:, None, :]
+    hit = ((overlap > 0) & nearer).any(axis=1) & real
+    rows, at = np.nonzero(hit)
+    hidden[a + rows, cols[rows, at]] = True
 
 
 def _los_hidden(rel: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:

@@ -93,7 +93,9 @@ class WorldServer:
         self.session = None
         self.publishers: list = []
         self._published_at = np.full(self.n, np.nan)   # monotonic time each slot's scan left
-        self._held: list = []        # every declared Zenoh entity: dropping one undeclares it
+        # Every declared Zenoh entity, undeclared in close(). Dropping a token or a publisher
+        # would undeclare it; a subscriber or queryable with a callback lives on until then.
+        self._held: list = []
 
     # ------------------------------------------------------------ wiring
     def open(self) -> None:
@@ -329,6 +331,11 @@ class WorldServer:
     def close(self) -> None:
         if self.netfaults is not None:
             self.netfaults.close()
+        for entity in reversed([*self._held, *self.publishers]):
+            try:
+                entity.undeclare()
+            except Exception:   # already gone with a broken session: nothing left to undo
+                pass
         self._held.clear()
         self.publishers = []
         if self.session is not None:
