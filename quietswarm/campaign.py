@@ -3,16 +3,21 @@
 Run i uses seed S + i: the same seed draws the same fault mix and, through the world's seeded
 dice, the same per-message faults, so a failing run is replayed by the command it prints. Each
 run is a real `swarm run` (world + robot processes over Zenoh), and its record is read back and
-checked by `quietswarm.invariants`, the same checker the tests and `swarm check` use.
+checked by `quietswarm.invariants`, the same checker the tests and `swarm check` use. A run
+also fails if any of its processes outlives it (each run has key prefix of its own, which every
+one of its robots carries on its command line).
 """
 
 from __future__ import annotations
 
+import os
 import random
 import shlex
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +25,7 @@ from pathlib import Path
 from quietswarm.invariants import check_record
 from quietswarm.record import RecordError, read_record
 from quietswarm.scenario import load_scenario
+from quietswarm.supervisor import processes_mentioning
 
 INVARIANTS = ("connectivity", "links", "step_bound", "overlap", "wall", "contiguity")
 
@@ -75,8 +81,10 @@ def run_one(scenario: Path, seed: int, steps: int, dt_s: float, record: Path,
             timeout_s: float) -> RunResult:
     n = load_scenario(scenario).robots.count
     flags = random_fault_flags(seed, n, steps, dt_s)
+    prefix = f"faults{os.getpid()}s{seed}"     # this run's keys, and how to find its processes
     cmd = [sys.executable, "-m", "quietswarm.cli", "run", str(scenario), "--seed", str(seed),
-           "--steps", str(steps), "--dt", str(dt_s), "--record", str(record), "--quiet", *flags]
+           "--steps", str(steps), "--dt", str(dt_s), "--record", str(record), "--quiet",
+           "--prefix", prefix, *flags]
     try:
         done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                               stdin=subprocess.DEVNULL, timeout=timeout_s)
@@ -84,6 +92,10 @@ def run_one(scenario: Path, seed: int, steps: int, dt_s: float, record: Path,
     except subprocess.TimeoutExpired:
         return RunResult(seed, flags, -1, problem=f"timed out after {timeout_s:g} s")
     result = RunResult(seed, flags, code)
+    leftover = _leftover_processes(prefix)
+    if leftover:
+        result.problem = f"{leftover} process(es) of the run outlived it (killed now)"
+        return result
     killed = "--kill-world" in flags
     try:
         rec = read_record(record)
@@ -102,6 +114,20 @@ def run_one(scenario: Path, seed: int, steps: int, dt_s: float, record: Path,
     elif code != 0 or rec.summary is None:
         result.problem = f"exit status {code}: {err.strip().splitlines()[-1] if err.strip() else ''}"
     return result
+
+
+def _leftover_processes(prefix: str, grace_s: float = 10.0) -> int:
+    """How many processes of the run with this key prefix are still there after ``grace_s``
+    (robots leave on their own within a second or two); any found are SIGKILLed."""
+    deadline = time.monotonic() + grace_s
+    while (pids := processes_mentioning(prefix)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    return len(pids)
 
 
 def replay_command(scenario: Path, r: RunResult, steps: int, dt_s: float) -> str:

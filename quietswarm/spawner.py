@@ -73,8 +73,13 @@ def main(argv: list[str]) -> int:
     signal.signal(signal.SIGCHLD, lambda *_: None)
 
     def say(line: str) -> None:
-        sys.stdout.write(line + "\n")
-        sys.stdout.flush()
+        # The supervisor may be gone (killed, say by --kill-world): its end of the pipe is then
+        # closed, and the children must still be reaped and ended, not left to a crash here.
+        try:
+            sys.stdout.write(line + "\n")
+            sys.stdout.flush()
+        except (BrokenPipeError, ValueError):
+            sys.stdout = open(os.devnull, "w")
 
     def spawn() -> None:
         sys.stdout.flush()
@@ -100,6 +105,9 @@ def main(argv: list[str]) -> int:
         for pid in list(children):
             try:
                 os.kill(pid, signum)
+                # A robot stopped by a pause fault would hold the signal until continued, and
+                # if the supervisor is what died, nobody else will ever continue it.
+                os.kill(pid, signal.SIGCONT)
             except ProcessLookupError:
                 pass
 

@@ -36,6 +36,21 @@ def end_spawner(spawner: subprocess.Popen, timeout_s: float) -> None:
         spawner.wait()
 
 
+def processes_mentioning(text: str) -> list[int]:
+    """Pids of this machine's processes whose command line contains ``text`` (a run's unique
+    key prefix, say): what a run that ended must not leave behind."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit() and int(entry) != os.getpid():
+            try:
+                with open(f"/proc/{entry}/cmdline", "rb") as f:
+                    if text.encode() in f.read():
+                        found.append(int(entry))
+            except OSError:     # ended while we looked
+                pass
+    return found
+
+
 class RobotFleet:
     def __init__(self, argv: Sequence[str], label_for_pid: Callable[[int], str],
                  out: TextIO | None = None):

@@ -41,11 +41,14 @@ class RobotOptions:
 
 
 def _die_with_parent(parent_pid: int) -> None:
-    """Ask Linux to SIGTERM us if the supervisor dies, so a killed `swarm run` leaves no orphans."""
+    """Ask Linux to SIGKILL us if our parent (the spawner) dies, so a killed `swarm run` leaves
+    no orphans. SIGKILL, not SIGTERM: a robot stopped by a pause fault would hold a SIGTERM
+    until continued, and with its parent gone nobody would continue it. An orderly end comes
+    as the spawner's forwarded SIGTERM (with a SIGCONT), or the world's stop message."""
     try:
         import ctypes
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+        libc.prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
     except OSError:
         pass
     if os.getppid() != parent_pid:      # the parent died before prctl took effect

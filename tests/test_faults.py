@@ -15,6 +15,7 @@ from quietswarm.invariants import check_record, format_report
 from quietswarm.keys import Keys
 from quietswarm.record import read_record
 from quietswarm.specs import SpecError
+from quietswarm.supervisor import processes_mentioning
 from quietswarm.zenoh_config import ZenohArgs, open_session
 from tests.conftest import ROOT, pid_alive, run_swarm, wait_until
 from world_server.netfaults import NetworkFaults
@@ -144,6 +145,17 @@ def test_a_small_campaign_finds_no_violation():
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
     assert "0 failed runs" in done.stdout
     assert "| connectivity | 0 |" in done.stdout
+
+
+def test_a_world_killed_while_a_robot_is_paused_leaves_no_process(tmp_path):
+    # A stopped robot holds a SIGTERM until continued, and the world that would have continued
+    # it is dead: the spawner must continue it, and Linux kill it if the spawner is gone too.
+    prefix = f"orphans{os.getpid()}"
+    done = run_swarm(["run", OPEN_FIELD, "--steps", "60", "--dt", "0.03", "--pause", "1@10-50",
+                      "--kill-world", "20", "--prefix", prefix, "--record", str(tmp_path / "k.qsrec")],
+                     timeout=60)
+    assert done.returncode == -signal.SIGKILL, done.stderr[-2000:]
+    wait_until(lambda: not processes_mentioning(prefix), 10, "every robot process of the killed run to end")
 
 
 @pytest.mark.parametrize("clock", [[], ["--free-running"]], ids=["world_clock", "free_running"])
