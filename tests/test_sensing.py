@@ -127,30 +127,6 @@ def test_degenerate_sizes():
 # ---------------------------------------------------------------- agreement with the oracle
 
 
-@settings(max_examples=40, deadline=None, database=None)
-@given(
-    seed=st.integers(0, 2**32 - 1),
-    n=st.integers(2, 28),
-    spacing=st.floats(2.5, 12.0),
-    dim=st.sampled_from([2, 3]),
-    dmax=st.floats(5.0, 40.0),
-    occ=st.sampled_from(["cone", "line_of_sight"]),
-)
-def test_vectorised_matches_reference(seed, n, spacing, dim, dmax, occ):
-    x = scatter(np.random.default_rng(seed), n, spacing, dim)
-    model = SensorModel(dmax=dmax, range_error=0.0, angle_error_deg=0.0, robot_diameter=D, occlusion=occ)
-    np.testing.assert_array_equal(visible(x, model), ref.visible(x, model))
-    np.testing.assert_array_equal(mutual_links(x, model), ref.mutual_links(x, model))
-
-
-@RULES
-@pytest.mark.parametrize("spacing", [1.0, 4.0, 6.0])  # 1.0 overlaps; 6.0 puts j at exactly 30
-def test_lattice_ties_and_overlaps_match_reference(occ, spacing):
-    # A perfect lattice has many equal distances (equal never hides) and exact dmax hits.
-    x = np.stack(np.meshgrid(np.arange(6.0), np.arange(6.0)), -1).reshape(-1, 2) * spacing
-    np.testing.assert_array_equal(visible(x, EXACT[occ]), ref.visible(x, EXACT[occ]))
-
-
 @contextlib.contextmanager
 def two_stage_cone_test(near: int, block: int | None = None):
     """Force the cone test's two stages (normally only for dense swarms), with `near` nearest
@@ -169,15 +145,28 @@ def two_stage_cone_test(near: int, block: int | None = None):
 @given(
     seed=st.integers(0, 2**32 - 1),
     n=st.integers(2, 28),
-    spacing=st.floats(1.6, 8.0),
+    spacing=st.floats(2.5, 12.0),
     dim=st.sampled_from([2, 3]),
-    near=st.integers(1, 6),
+    dmax=st.floats(5.0, 40.0),
+    occ=st.sampled_from(["cone", "line_of_sight"]),
 )
-def test_two_stage_cone_test_matches_reference(seed, n, spacing, dim, near):
+def test_vectorised_matches_reference(seed, n, spacing, dim, dmax, occ):
     x = scatter(np.random.default_rng(seed), n, spacing, dim)
-    with two_stage_cone_test(near):
-        got = visible(x, EXACT["cone"])
-    np.testing.assert_array_equal(got, ref.visible(x, EXACT["cone"]))
+    model = SensorModel(dmax=dmax, range_error=0.0, angle_error_deg=0.0, robot_diameter=D, occlusion=occ)
+    expected = ref.visible(x, model)
+    np.testing.assert_array_equal(visible(x, model), expected)
+    np.testing.assert_array_equal(mutual_links(x, model), ref.mutual_links(x, model))
+    if occ == "cone":       # and the two-stage test that dense swarms get, forced
+        with two_stage_cone_test(near=1 + seed % 6):
+            np.testing.assert_array_equal(visible(x, model), expected)
+
+
+@RULES
+@pytest.mark.parametrize("spacing", [1.0, 4.0, 6.0])  # 1.0 overlaps; 6.0 puts j at exactly 30
+def test_lattice_ties_and_overlaps_match_reference(occ, spacing):
+    # A perfect lattice has many equal distances (equal never hides) and exact dmax hits.
+    x = np.stack(np.meshgrid(np.arange(6.0), np.arange(6.0)), -1).reshape(-1, 2) * spacing
+    np.testing.assert_array_equal(visible(x, EXACT[occ]), ref.visible(x, EXACT[occ]))
 
 
 @pytest.mark.parametrize("near, block", [(1, None), (2, None), (5, None), (1, 40), (3, 200)])
