@@ -127,6 +127,15 @@ def _keep_thread_state() -> None:
     _threads_with_state.add(threading.get_ident())
 
 
+def close_session(session: zenoh.Session, timeout_s: float) -> bool:
+    """Close a session, waiting at most ``timeout_s``: a session whose link broke can block in
+    close(). Returns whether it closed in time."""
+    closer = threading.Thread(target=session.close, daemon=True)
+    closer.start()
+    closer.join(timeout=timeout_s)
+    return not closer.is_alive()
+
+
 def open_session(args: ZenohArgs) -> zenoh.Session:
     try:
         return zenoh.open(make_config(args))

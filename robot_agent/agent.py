@@ -21,7 +21,8 @@ from dataclasses import dataclass
 from quietswarm.drops import DropCounter
 from quietswarm.keys import Keys
 from quietswarm.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
-from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session, use_one_runtime_thread
+from quietswarm.zenoh_config import (ZenohArgs, close_session, on_network_thread, open_session,
+                                     use_one_runtime_thread)
 from robot_agent.answer import LatestScan, Responder, answer_on_own_clock
 from robot_agent.brain import Brain
 
@@ -229,7 +230,4 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str]) -> int:
             except Exception:   # already gone with a broken session: nothing left to undo
                 pass
         held.clear()
-        # A session whose link broke can block in close(): give it two seconds, not forever.
-        closer = threading.Thread(target=session.close, daemon=True)
-        closer.start()
-        closer.join(timeout=2.0)
+        close_session(session, timeout_s=2.0)

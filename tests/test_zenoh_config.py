@@ -8,7 +8,7 @@ import threading
 import pytest
 
 from quietswarm.launch import free_tcp_port
-from quietswarm.zenoh_config import ZenohArgs, make_config, on_network_thread, open_session
+from quietswarm.zenoh_config import ZenohArgs, close_session, make_config, on_network_thread, open_session
 
 
 def _setting(config, key: str):
@@ -36,12 +36,6 @@ def test_an_unusable_config_file_is_one_clear_error(tmp_path):
     path.write_text("{ mode: ")
     with pytest.raises(ValueError, match="broken.json5: not a usable Zenoh config"):
         make_config(ZenohArgs("client", config_file=str(path)))
-
-
-def _close(session) -> None:
-    closer = threading.Thread(target=session.close, daemon=True)
-    closer.start()
-    closer.join(timeout=5.0)
 
 
 def test_network_thread_callbacks_keep_their_python_thread_state():
@@ -72,8 +66,8 @@ def test_network_thread_callbacks_keep_their_python_thread_state():
     finally:
         for entity in reversed(held):
             entity.undeclare()
-        _close(client)
-        _close(router)
+        close_session(client, timeout_s=5.0)
+        close_session(router, timeout_s=5.0)
     assert all(ident != threading.get_ident() for ident, _ in seen)   # not the test's thread
     by_thread: dict[int, list[int]] = {}
     for ident, count in seen:
