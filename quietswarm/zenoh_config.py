@@ -127,6 +127,17 @@ def _keep_thread_state() -> None:
     _threads_with_state.add(threading.get_ident())
 
 
+def undeclare_all(entities) -> None:
+    """Undeclare Zenoh entities, newest first, before their session closes: a subscriber or
+    queryable with a callback lives on in the background until undeclared, and its callback
+    must not run into a closed session."""
+    for entity in reversed(list(entities)):
+        try:
+            entity.undeclare()
+        except Exception:   # already gone with a broken session: nothing left to undo
+            pass
+
+
 def close_session(session: zenoh.Session, timeout_s: float) -> bool:
     """Close a session, waiting at most ``timeout_s``: a session whose link broke can block in
     close(). Returns whether it closed in time."""

@@ -22,7 +22,7 @@ from quietswarm.drops import DropCounter
 from quietswarm.keys import Keys
 from quietswarm.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
 from quietswarm.zenoh_config import (ZenohArgs, close_session, on_network_thread, open_session,
-                                     use_one_runtime_thread)
+                                     undeclare_all, use_one_runtime_thread)
 from robot_agent.answer import LatestScan, Responder, answer_on_own_clock
 from robot_agent.brain import Brain
 
@@ -222,12 +222,6 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str]) -> int:
         log("interrupted")
         return EXIT_OK
     finally:
-        # Undeclare before closing, newest first: a subscriber with a callback lives on in the
-        # background until undeclared, and its callback must not run into a closed session.
-        for entity in reversed(held):
-            try:
-                entity.undeclare()
-            except Exception:   # already gone with a broken session: nothing left to undo
-                pass
+        undeclare_all(held)
         held.clear()
         close_session(session, timeout_s=2.0)

@@ -31,7 +31,7 @@ from quietswarm.formation import formation_measures
 from quietswarm.record import RecordWriter, read_record
 from quietswarm.scenario import Scenario
 from quietswarm.wire import Stop, encode_stop, pack_scan
-from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session
+from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session, undeclare_all
 from world_server.clock import PeriodClock
 from world_server.core import Observation, WorldCore
 from world_server.header import record_header
@@ -331,11 +331,7 @@ class WorldServer:
     def close(self) -> None:
         if self.netfaults is not None:
             self.netfaults.close()
-        for entity in reversed([*self._held, *self.publishers]):
-            try:
-                entity.undeclare()
-            except Exception:   # already gone with a broken session: nothing left to undo
-                pass
+        undeclare_all([*self._held, *self.publishers])
         self._held.clear()
         self.publishers = []
         if self.session is not None:
