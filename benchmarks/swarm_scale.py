@@ -1,12 +1,14 @@
 """The real swarm at scale: `swarm run scenarios/scale.toml --robots N --dt D` (N robot
 processes, each with its own Zenoh session, the world as router), read back from its record.
 
-Per (N, Δt): share of commands applied in their own period, join time (first to last join),
-scan-to-command latency p50 / p99, world overruns; beside them the bare Zenoh floor
-(benchmarks.bare_floor: same star, same N, no steering) measured just before, at the same N
-and Δt, so every ratio comes from one pair of runs minutes apart.
+Per (N, Δt): share of commands applied in their own period with the default answer window
+(docs/timing.md: a late world stretches the period) and the real-time factor that cost, the
+same share on a strict wall clock (`--answer-window 0`, a second run), join time (first to last
+join), scan-to-command latency p50 / p99, world overruns; beside them the bare Zenoh floor
+(benchmarks.bare_floor: same star, same N, no steering, a strict clock) measured just before,
+at the same N and Δt, so every ratio comes from runs minutes apart.
 
-    python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 100] [--repeat 1] [--no-bare] [--markdown]
+    python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 100] [--repeat 1] [--no-bare] [--no-strict] [--markdown]
 """
 
 from __future__ import annotations
@@ -21,11 +23,12 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "scale.toml"
 
 
-def run_one(n: int, period_ms: int, steps: int, record: Path) -> dict:
+def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str) -> dict:
     from quietswarm.record import read_record
     from quietswarm.timing_report import timing_stats
     cmd = [sys.executable, "-m", "quietswarm.cli", "run", str(SCENARIO), "--robots", str(n),
-           "--dt", str(period_ms / 1000), "--steps", str(steps), "--record", str(record), "--quiet"]
+           "--dt", str(period_ms / 1000), "--steps", str(steps), "--record", str(record), "--quiet",
+           *extra]
     subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                    timeout=300 + steps * period_ms / 1000 * 3)
     rec = read_record(record)
@@ -37,7 +40,15 @@ def run_one(n: int, period_ms: int, steps: int, record: Path) -> dict:
             "start_s": rec.steps[0]["t"] if rec.steps else None,
             "latency_p50_ms": None if lat["p50"] is None else 1000 * lat["p50"],
             "latency_p99_ms": None if lat["p99"] is None else 1000 * lat["p99"],
-            "overruns": stats["overruns"], "periods": stats["periods"]}
+            "overruns": stats["overruns"], "periods": stats["periods"],
+            "real_time_factor": stats["stretch"]["real_time_factor"],
+            "stretched": stats["stretch"]["periods"]}
+
+
+def strict_one(n: int, period_ms: int, steps: int, record: Path) -> dict:
+    """The same run on a strict wall clock: what the answer window saved, in the same minutes."""
+    r = run_one(n, period_ms, steps, record, "--answer-window", "0")
+    return {"strict_share": r["applied_share"]}
 
 
 def bare_one(router, n: int, period_ms: int, steps: int) -> dict:
@@ -50,7 +61,7 @@ def bare_one(router, n: int, period_ms: int, steps: int) -> dict:
 
 
 def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = 100,
-         paired: bool = True, repeat: int = 1) -> list[dict]:
+         paired: bool = True, repeat: int = 1, strict: bool = True) -> list[dict]:
     """One row per (N, period); ``paired``: each preceded by the bare floor at the same N and
     period, so that the two are compared within minutes, not across the whole report (this
     machine's own stalls come and go, benchmarks/noise.py)."""
@@ -66,7 +77,9 @@ def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = 100,
                 for n in sizes:
                     for _ in range(repeat):     # the spread between pairs is itself a figure
                         bare = bare_one(router, n, period, steps) if router is not None else {}
-                        out.append({**run_one(n, period, steps, Path(tmp) / f"s{n}-{period}.qsrec"), **bare})
+                        record = Path(tmp) / f"s{n}-{period}.qsrec"
+                        out.append({**run_one(n, period, steps, record), **bare,
+                                    **(strict_one(n, period, steps, record) if strict else {})})
                         print(format_row(out[-1]), file=sys.stderr, flush=True)
     finally:
         if router is not None:
@@ -74,9 +87,10 @@ def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = 100,
     return out
 
 
-HEADER = ("| N | Δt | applied in own period | bare floor in period | joins (first to last) | "
+HEADER = ("| N | Δt | applied in own period | real-time factor (stretched periods) | "
+          "strict clock: applied | bare floor in period | joins (first to last) | "
           "world start after | bare: all joined after | latency p50 | p99 | bare p99 | p99 / bare | "
-          "overruns |\n| --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: |")
+          "overruns |\n| --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: |")
 
 
 def _ms(x):
@@ -94,7 +108,9 @@ def _s(x):
 def format_row(r: dict) -> str:
     ours, bare = r["latency_p99_ms"], r.get("bare_p99_ms")
     ratio = f"{ours / bare:.2f}" if ours and bare and bare == bare else "-"
-    return (f"| {r['n']} | {r['period_ms']} ms | {_pct(r['applied_share'])} | {_pct(r.get('bare_share'))} | "
+    return (f"| {r['n']} | {r['period_ms']} ms | {_pct(r['applied_share'])} | "
+            f"{r['real_time_factor']:.3f} ({r['stretched']}) | {_pct(r.get('strict_share'))} | "
+            f"{_pct(r.get('bare_share'))} | "
             f"{_s(r['join_s'])} | {_s(r['start_s'])} | {_s(r.get('bare_join_s'))} | "
             f"{_ms(r['latency_p50_ms'])} | {_ms(ours)} | {_ms(bare)} | {ratio} | "
             f"{r['overruns']} of {r['periods']} |")
@@ -108,8 +124,10 @@ def main(argv=None) -> int:
     p.add_argument("--markdown", action="store_true")
     p.add_argument("--no-bare", action="store_true", help="skip the paired bare-floor runs")
     p.add_argument("--repeat", type=int, default=1, help="pairs per (N, period), one row each")
+    p.add_argument("--no-strict", action="store_true", help="skip the strict-clock runs")
     a = p.parse_args(argv)
-    result = rows(a.sizes, a.periods_ms, a.steps, paired=not a.no_bare, repeat=a.repeat)
+    result = rows(a.sizes, a.periods_ms, a.steps, paired=not a.no_bare, repeat=a.repeat,
+                  strict=not a.no_strict)
     print(HEADER)
     for r in result:
         print(format_row(r))

@@ -37,6 +37,9 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
     t.add_argument("--drift", type=float, metavar="F", help="robot periods spread by +-F * dt")
     t.add_argument("--phase", type=float, metavar="F", help="robot phase offsets in [0, F * dt)")
     t.add_argument("--jitter", type=float, metavar="F", help="each robot tick off by up to +-F * dt")
+    t.add_argument("--answer-window", type=float, metavar="F", dest="answer_window",
+                   help="the share of a period owed to the robots after the scans are out; a late "
+                        "world stretches the period instead (0: a strict wall clock)")
     add_fault_args(p)
 
 
@@ -87,7 +90,8 @@ def cmd_faults(args) -> int:
 
 def _timing_overrides(args) -> dict:
     out = {"mode": "free_running"} if args.free_running else {}
-    out.update({k: getattr(args, k) for k in ("drift", "phase", "jitter") if getattr(args, k) is not None})
+    out.update({k: getattr(args, k) for k in ("drift", "phase", "jitter", "answer_window")
+                if getattr(args, k) is not None})
     return out
 
 

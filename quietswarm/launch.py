@@ -64,7 +64,8 @@ def format_summary(summary: dict, record_path: Path) -> str:
         f"run {summary['reason']}: {summary['steps']} steps in {summary['duration_s']:.1f} s",
         f"links: min {summary['links_min']}  max {summary['links_max']}",
         f"commands: applied {summary['commands_applied']}  stale {summary['commands_stale']}  "
-        f"missing {summary['commands_missing']}  (overruns {summary['overruns']})",
+        f"missing {summary['commands_missing']}  (overruns {summary['overruns']}; "
+        f"real-time factor {summary.get('real_time_factor', 1.0):.3f})",
         "leader: reached its last waypoint at step " + str(reached) if reached is not None
         else "leader: did not reach its last waypoint",
     ]

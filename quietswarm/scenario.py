@@ -42,11 +42,17 @@ class RunSpec:
 class TimingSpec:
     """How robots keep time. "world_clock" (the default, the paper's synchrony): the world is the
     clock and refuses stale answers. "free_running": each robot acts on its own clock and the
-    world applies each command when it arrives; the spreads are fractions of dt_s."""
+    world applies each command when it arrives; the spreads are fractions of dt_s.
+
+    answer_window (world clock, real time): the share of a period the robots are owed to
+    answer, from the moment the world's last scan of the period is out; a world that is late
+    itself stretches that period rather than take the time from them (world_server/clock.py).
+    0 keeps a strict wall clock."""
     mode: str = "world_clock"
     drift: float = 0.0      # robot period = dt * (1 + u), u uniform in [-drift, drift]
     phase: float = 1.0      # robot phase offset uniform in [0, phase * dt)
     jitter: float = 0.0     # each robot tick off by up to +-jitter * dt
+    answer_window: float = 0.75
 
     @property
     def free_running(self) -> bool:
@@ -215,13 +221,16 @@ def _run(table: Any) -> RunSpec:
 
 
 def _timing(table: Any) -> TimingSpec:
-    check_keys(table, "timing", set(), {"mode", "drift", "phase", "jitter"})
+    check_keys(table, "timing", set(), {"mode", "drift", "phase", "jitter", "answer_window"})
     d = TimingSpec()
     mode = table.get("mode", d.mode)
     if mode not in ("world_clock", "free_running"):
         raise SpecError(f"timing.mode: must be world_clock or free_running, got {mode!r}")
-    return TimingSpec(mode, *(number(table, k, "timing", 0.0, 10.0) if k in table else getattr(d, k)
-                              for k in ("drift", "phase", "jitter")))
+    spreads = (number(table, k, "timing", 0.0, 10.0) if k in table else getattr(d, k)
+               for k in ("drift", "phase", "jitter"))
+    window = (number(table, "answer_window", "timing", 0.0, 0.95)
+              if "answer_window" in table else d.answer_window)
+    return TimingSpec(mode, *spreads, answer_window=window)
 
 
 def _sensing(table: Any) -> SensingSpec:

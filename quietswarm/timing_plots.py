@@ -182,10 +182,16 @@ def plot_timing_series(record: Record, out: Path, series: dict | None = None) ->
         ax_late.set_title("lockstep: no deadlines, no overruns; the world's wait for the answers"
                           + ("" if w == 1 else f" (max {per})"), fontsize=9, loc="left")
     else:
+        peak_of = ", max" if w > 1 else ""
+        ax_late.plot(x, _binned(s["woke"] * 1e3, index, peak), color=BUSY_COLOUR,
+                     label=f"woke after deadline{peak_of}", **line)
         ax_late.plot(x, late_ms, color=LATE_COLOUR,
-                     label=f"late{', max' if w > 1 else ''} ({overruns} overrun{'' if overruns == 1 else 's'})", **line)
-        ax_late.set_ylabel("late at deadline (ms)", fontsize=8)
-        ax_late.set_title("how late the world was at each period's deadline"
+                     label=f"late{peak_of} ({overruns} overrun{'' if overruns == 1 else 's'})", **line)
+        stretched = int((s["slip"] > 0).sum())
+        ax_late.plot(x, _binned(s["slip"] * 1e3, index, peak), color=MISS_COLOUR,
+                     label=f"period stretched{peak_of} ({stretched})", **line)
+        ax_late.set_ylabel("ms", fontsize=8)
+        ax_late.set_title("the world's lateness at each deadline, and the stretch it cost"
                           + ("" if w == 1 else f" (max {per})"), fontsize=9, loc="left")
     ax_late.set_ylim(bottom=0, top=max(float(ax_late.get_ylim()[1]), 1.0))
     ax_late.set_xlabel("step", fontsize=8)

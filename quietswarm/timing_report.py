@@ -17,11 +17,16 @@ Definitions:
 
 * A **deadline miss** is a slot-period, for a slot held by a process, whose command did not
   arrive within its own period: no command was applied in it (the body stood still; the step
-  entry's ``applied`` is false), or it was applied but took Δt or longer from the scan's
-  publication to its arrival at the world. A slot is held from its ``join`` until its ``leave``
-  (by their ``t`` against the step's ``t``); a record with neither holds every slot throughout.
+  entry's ``applied`` is false), or it was applied but took its period or longer from the
+  scan's publication to its arrival at the world (Δt, plus the scan's period's ``slip_s``). A
+  slot is held from its ``join`` until its ``leave`` (by their ``t`` against the step's ``t``);
+  a record with neither holds every slot throughout.
 * An **overrun** is a period whose deadline had passed before the world was ready
-  (``late_s > 0``, real time only; a lockstep run has none).
+  (``late_s > 0``, real time only; a lockstep run has none). ``woke_s`` is how long after the
+  deadline the tick really began: an overrun, or the machine waking the world late.
+* A **stretched period** is one whose deadline the answer window moved (``slip_s > 0``): the
+  world was late itself, and gave the robots their window anyway. The **real-time factor** is
+  scheduled time over scheduled time plus all the stretch (1.0: real time was kept).
 * The **applied share** is applied / (applied + missing): from the summary's
   ``commands_applied`` and ``commands_missing`` when the record has a summary, otherwise counted
   from the step entries the same way.
@@ -57,8 +62,11 @@ ROWS = (("apply", "world: apply commands"),
         ("busy", "world: busy (sum of above)"),
         ("wait", "world: wait (idle)"),
         ("late", "late at deadline"),
+        ("woke", "woke after deadline"),
         ("latency", "scan -> command latency"),
-        ("compute", "robot compute"))
+        ("compute", "robot compute"),
+        ("refused_late", "refused: late by"),
+        ("refused_compute", "refused: robot compute"))
 
 
 class NoTimingError(ValueError):
@@ -109,6 +117,16 @@ def _held(record: Record, step_t: np.ndarray) -> np.ndarray:
     return held
 
 
+def _refused(timing: list[dict]) -> dict:
+    """The answers refused as stale, pooled: how long after their period closed each came, and
+    the robot's own compute time on it (large: the robot was late; small: the way was)."""
+    rows = [(r[2], r[3]) for e in timing for r in (e.get("refused") or [])
+            if isinstance(r, (list, tuple)) and len(r) == 4
+            and all(type(x) in (int, float) for x in r[2:])]
+    return {"refused_late": np.array([late for late, _ in rows], dtype=float),
+            "refused_compute": np.array([cpu for _, cpu in rows], dtype=float)}
+
+
 def timing_series(record: Record) -> dict:
     """Per timed step (one row per ``timing`` entry, in step order), seconds:
     ``step`` (T,), each phase, ``busy``, ``wait``, ``late`` (T,), ``latency`` and ``compute``
@@ -135,11 +153,17 @@ def timing_series(record: Record) -> dict:
         else:                       # a timing entry without its step: trust the latencies
             applied[row] = np.isfinite(latency[row])
     held = _held(record, step_t) | applied          # a slot that answered was held
-    late_command = applied & (latency >= dt)        # NaN >= dt is False
+    slip = np.array([float(e.get("slip_s") or 0.0) for e in timing])
+    # Row k's commands answer scan k - 1, whose period the answer window may have stretched.
+    own_period = dt + np.concatenate(([0.0], slip[:-1]))
+    late_command = applied & (latency >= own_period[:, None])      # NaN >= x is False
     miss = held & (~applied | late_command)
     return {"step": number, **phase, "busy": sum(phase[p] for p in PHASES),
             "wait": np.array([float(e.get("wait_s") or 0.0) for e in timing]),
             "late": np.array([float(e.get("late_s") or 0.0) for e in timing]),
+            "woke": np.array([float(e.get("woke_s") or 0.0) for e in timing]),
+            "slip": slip,
+            **_refused(timing),
             "latency": latency, "compute": compute, "applied": applied, "held": held,
             "late_command": late_command, "miss": miss}
 
@@ -151,8 +175,9 @@ def timing_stats(record: Record) -> dict:
     s = timing_series(record)
     h = record.header
     dt = float(h["dt"])
-    dists = {key: _distribution(s[key]) for key in (*PHASES, "busy", "wait", "late",
-                                                    "latency", "compute")}
+    dists = {key: _distribution(s[key]) for key in (*PHASES, "busy", "wait", "late", "woke",
+                                                    "latency", "compute", "refused_late",
+                                                    "refused_compute")}
     timed_held = s["held"]
     no_command = int((timed_held & ~s["applied"]).sum())
     late_commands = int((timed_held & s["late_command"]).sum())
@@ -179,6 +204,7 @@ def timing_stats(record: Record) -> dict:
             "distributions": dists,
             "overruns": int((s["late"] > 0).sum()),
             "overruns_summary": (int(summary["overruns"]) if "overruns" in summary else None),
+            "stretch": _stretch(s["slip"], dt, h.get("timing", {}).get("answer_window")),
             "slot_periods": int(timed_held.sum()),
             "deadline_misses": no_command + late_commands,
             "miss_periods": _miss_periods(s),
@@ -192,6 +218,16 @@ def timing_stats(record: Record) -> dict:
             "busy_share": {"mean": float(busy_share.mean()),
                            "p99": float(np.percentile(busy_share, 99)),
                            "max": float(busy_share.max())}}
+
+
+def _stretch(slip: np.ndarray, dt: float, answer_window: float | None) -> dict:
+    """The periods the answer window stretched (world_server/clock.py): how many, by how much in
+    all, and the real-time factor left (scheduled time over scheduled plus stretch)."""
+    scheduled = len(slip) * dt
+    total = float(slip.sum())
+    return {"answer_window": answer_window, "periods": int(np.count_nonzero(slip > 0)),
+            "total_s": total, "max_s": float(slip.max()) if len(slip) else 0.0,
+            "real_time_factor": scheduled / (scheduled + total) if scheduled > 0 else 1.0}
 
 
 def _miss_periods(series: dict, worst: int = 3) -> dict:
@@ -236,10 +272,17 @@ def format_timing(stats: dict) -> str:
     summary_overruns = stats.get("overruns_summary")
     busy = stats["busy_share"]
     applied_share = stats["applied_share"]
+    stretch = stats["stretch"]
+    window = stretch["answer_window"]
     lines += ["",
               f"overruns (late > 0):           {overruns} of {stats['periods']} periods"
               + (f"  (summary: {summary_overruns})" if summary_overruns not in (None, overruns)
                  else ""),
+              f"stretched periods:             {stretch['periods']} of {stats['periods']}, "
+              f"{_ms(stretch['total_s'])} ms in all (max {_ms(stretch['max_s'])}); real-time "
+              f"factor {stretch['real_time_factor']:.3f}"
+              + (f" (answer window {window:g} of dt)" if window else
+                 " (strict wall clock)" if window == 0 else ""),
               f"deadline misses:               {misses} of {held} slot-periods"
               f" ({_pct(misses / held if held else None)}): {stats['misses_no_command']} with no "
               f"command applied, {stats['misses_late']} applied with latency >= dt",

@@ -7,6 +7,7 @@ import os
 import signal
 
 import numpy as np
+import pytest
 
 from quietswarm.invariants import check_record, format_report
 from quietswarm.record import read_record
@@ -56,6 +57,14 @@ def test_realtime_run_keeps_every_invariant(tmp_path):
     # A loaded CI box misses a few; so does this VM when its host stalls a vCPU (a 5 ms sleep
     # here overshoots by 20-50 ms about once a second, benchmarks/noise.py): 0.8, not 1.
     assert s["commands_applied"] >= 0.8 * total, s
+    # The answer window: every stretch is in the record, and the summary adds it up.
+    timing = record.events["timing"]
+    assert [e["step"] for e in timing] == list(range(1, 151))
+    assert all(e["slip_s"] >= 0 and e["woke_s"] >= 0 and isinstance(e["refused"], list)
+               for e in timing)
+    assert s["slipped_s"] == pytest.approx(sum(e["slip_s"] for e in timing))
+    assert s["real_time_factor"] == pytest.approx(6.0 / (6.0 + s["slipped_s"]))
+    assert sum(len(e["refused"]) for e in timing) <= s["commands_stale"]
     # piped, `swarm run` prints the summary and no progress line
     assert "\r" not in done.stderr
 

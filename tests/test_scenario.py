@@ -151,6 +151,8 @@ def test_defaults_and_overrides(tmp_path):
     assert s.sensing.occlusion == "cone" and s.sensing.fix_error == 0.5
     s = load_scenario(path, dt_s=0.02, steps=7, seed=11)
     assert (s.run.dt_s, s.run.steps, s.run.seed) == (0.02, 7, 11)
+    assert s.timing.answer_window == 0.75
+    assert load_scenario(path, timing={"answer_window": 0.0}).timing.answer_window == 0.0
 
 
 # ---------------------------------------------------------------- each mistake, through the CLI
@@ -189,6 +191,8 @@ MISTAKES = {
                             ["costs.line.direction"]),
     "missing_required_table": (edit("[steering]\ngamma = 0.25\n", ""), ["steering.gamma"]),
     "invalid_toml": (BASE + "\n[run\n", ["not valid TOML"]),
+    "answer_window_too_wide": (BASE + "\n[timing]\nanswer_window = 1.0\n", ["timing.answer_window"]),
+    "answer_window_negative": (BASE + "\n[timing]\nanswer_window = -0.1\n", ["timing.answer_window"]),
 }
 
 

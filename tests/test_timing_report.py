@@ -35,10 +35,12 @@ def step_t(k: int) -> float:
 
 def write_record(path: Path, timing: bool = True, summary: dict | None = None,
                  leave: bool = True, mode: str = "realtime", cut: int = 0,
-                 applied=APPLIED, latency=LATENCY, compute=COMPUTE) -> Path:
+                 applied=APPLIED, latency=LATENCY, compute=COMPUTE, slip=None,
+                 answer_window: float | None = None, refused=None) -> Path:
     w = RecordWriter(path)
     w.write({"type": "header", "format": FORMAT, "version": VERSION, "n_robots": N, "dt": DT,
-             "mode": mode, "leader": N - 1, "dim": 2})
+             "mode": mode, "leader": N - 1, "dim": 2,
+             **({} if answer_window is None else {"timing": {"answer_window": answer_window}})})
     for slot in range(N):
         w.write({"type": "join", "slot": slot, "pid": 100 + slot, "host": "h", "zid": str(slot),
                  "t": 0.5})
@@ -54,7 +56,9 @@ def write_record(path: Path, timing: bool = True, summary: dict | None = None,
             w.write({"type": "timing", "step": k, "wait_s": 0.09, "late_s": LATE[k - 1],
                      "apply_s": APPLY[k - 1], "move_s": 2 * MS, "sense_s": 3 * MS,
                      "publish_s": PUBLISH[k - 1], "record_s": 0.5 * MS,
-                     "latency_s": latency[k - 1], "compute_s": compute[k - 1]})
+                     "latency_s": latency[k - 1], "compute_s": compute[k - 1],
+                     **({} if slip is None else {"slip_s": slip[k - 1]}),
+                     **({} if refused is None else {"refused": refused[k - 1]})})
     if summary is not None:
         w.write({"type": "summary", "reason": "completed", "steps": len(applied), **summary})
     w.close()
@@ -109,6 +113,37 @@ def test_overruns_and_deadline_misses(tmp_path):
     assert stats["applied_share_source"] == "steps"
     assert (stats["commands_applied"], stats["commands_missing"]) == (9, 2)
     assert stats["applied_share"] == approx(9 / 11)
+
+
+def test_a_stretched_period_gives_its_commands_the_longer_deadline(tmp_path):
+    # Scan 2's period stretched by 30 ms: slot 0's answer at exactly dt (applied at step 3) was
+    # in its own period; slot 2's 0.12 s answer at step 2 still missed (scan 1 had no stretch).
+    path = write_record(tmp_path / "r.qsrec", slip=[0.0, 0.03, 0.0, 0.0], answer_window=0.75)
+    stats = timing_stats(read_record(path))
+    assert stats["misses_late"] == 1 and stats["deadline_misses"] == 3
+    stretch = stats["stretch"]
+    assert (stretch["periods"], stretch["answer_window"]) == (1, 0.75)
+    assert stretch["total_s"] == approx(0.03) and stretch["max_s"] == approx(0.03)
+    assert stretch["real_time_factor"] == approx(0.4 / 0.43)
+    text = format_timing(stats)
+    assert "stretched periods:             1 of 4, 30.00 ms in all" in text
+    assert "real-time factor 0.930 (answer window 0.75 of dt)" in text
+
+
+def test_refused_answers_are_pooled_with_their_lateness_and_compute(tmp_path):
+    refused = [[], [[1, 0, 0.004, 0.002]], [[1, 1, 0.030, 0.090], [2, 1, 0.010, 0.001]],
+               [["junk"], [0, 3, "late", None]]]    # malformed rows are skipped, not trusted
+    stats = timing_stats(read_record(write_record(tmp_path / "r.qsrec", refused=refused)))
+    late, compute = stats["distributions"]["refused_late"], stats["distributions"]["refused_compute"]
+    assert late["n"] == 3 and late["p50"] == approx(0.010) and late["max"] == approx(0.030)
+    assert compute["max"] == approx(0.090) and compute["p50"] == approx(0.002)
+    assert "refused: late by" in format_timing(stats)
+
+
+def test_a_record_without_stretch_reads_as_real_time(tmp_path):
+    stats = timing_stats(read_record(write_record(tmp_path / "r.qsrec", answer_window=0.0)))
+    assert stats["stretch"]["periods"] == 0 and stats["stretch"]["real_time_factor"] == 1.0
+    assert "real-time factor 1.000 (strict wall clock)" in format_timing(stats)
 
 
 def test_a_slot_that_never_leaves_counts_its_none_as_a_miss(tmp_path):

@@ -152,6 +152,19 @@ def test_command_answering_the_scan_that_just_closed_is_stale(parts):
     assert inbox.stale == 1 and inbox.close_period(next_seq=2) == {}
 
 
+def test_a_refused_answer_says_how_late_it_came_and_what_the_robot_took(parts):
+    table, _, inbox = parts
+    inbox.close_period(next_seq=1)
+    closed = time.monotonic()
+    time.sleep(0.02)
+    inbox.offer(2, encode_command(Command(slot=2, lease=table.lease_of(2), seq=0, step=(0.0, 0.0),
+                                          compute_s=0.004)))
+    [(slot, seq, late_s, compute_s)] = inbox.take_refused()
+    assert (slot, seq, compute_s) == (2, 0, 0.004)
+    assert 0.02 <= late_s <= time.monotonic() - closed + 0.001
+    assert inbox.take_refused() == []                   # taken once
+
+
 def test_future_seq_is_dropped(parts):
     table, drops, inbox = parts
     inbox.offer(0, cmd(table, 0, 5))
@@ -315,6 +328,85 @@ def test_exactly_on_the_deadline_is_not_an_overrun():
     fake.t = 0.5
     assert clock.wait_for_tick(1) == 0.0
     assert clock.overruns == 0 and fake.sleeps == []
+
+
+class OversleepingTime(FakeTime):
+    """A machine that wakes a sleeper `late` seconds after it asked, once."""
+
+    def __init__(self, late: float):
+        super().__init__(0.0)
+        self.late = late
+
+    def sleep(self, s: float) -> None:
+        super().sleep(s + self.late)
+        self.late = 0.0
+
+
+def test_a_late_wake_is_measured_though_it_is_no_overrun():
+    fake = OversleepingTime(0.04)
+    clock = PeriodClock(0.1, fake.now, fake.sleep)
+    assert clock.wait_for_tick(1) == 0.0 and clock.overruns == 0
+    assert clock.woke_after(1) == pytest.approx(0.04)
+    assert clock.wait_for_tick(2) == 0.0 and clock.woke_after(2) == 0.0
+
+
+def test_a_strict_clock_never_moves_its_deadlines():
+    fake = FakeTime(0.0)
+    clock = PeriodClock(0.1, fake.now, fake.sleep, answer_window=0.0)
+    clock.wait_for_tick(1)
+    fake.t += 0.095                                     # scans out 5 ms before the next deadline
+    assert clock.scans_out(1) == 0.0
+    assert clock.deadline(2) == pytest.approx(0.2) and clock.slipped_s == 0.0
+
+
+def test_the_answer_window_stretches_a_late_period_and_the_schedule_stays_moved():
+    fake = FakeTime(0.0)
+    clock = PeriodClock(0.1, fake.now, fake.sleep, answer_window=0.75)
+    clock.wait_for_tick(1)
+    fake.t += 0.02                                      # on time: 80 ms left, 75 owed
+    assert clock.scans_out(1) == 0.0 and clock.deadline(2) == pytest.approx(0.2)
+    clock.wait_for_tick(2)
+    fake.t += 0.05                                      # late: 50 ms left, so 25 ms more
+    assert clock.scans_out(2) == pytest.approx(0.025)
+    assert clock.deadline(3) == pytest.approx(0.325)
+    assert clock.wait_for_tick(3) == 0.0 and fake.t == pytest.approx(0.325)
+    fake.t += 0.01
+    assert clock.scans_out(3) == 0.0
+    assert clock.deadline(4) == pytest.approx(0.425)     # no catch-up: the slip stays
+    assert clock.slipped_s == pytest.approx(0.025) and clock.overruns == 0
+
+
+def test_after_an_overrun_the_robots_still_get_their_window():
+    fake = FakeTime(0.0)
+    clock = PeriodClock(0.1, fake.now, fake.sleep, answer_window=0.5)
+    clock.wait_for_tick(1)
+    fake.t += 0.23                                      # the world held off the CPU for 2 periods
+    assert clock.scans_out(1) == pytest.approx(0.18)    # deadline 2 was 0.2; now 0.33 + 0.05
+    assert clock.deadline(2) == pytest.approx(0.38)
+    assert clock.wait_for_tick(2) == 0.0 and clock.overruns == 0
+
+
+def test_every_period_keeps_its_window_and_none_is_shortened():
+    rng = random.Random(11)
+    for window in (0.0, 0.3, 0.75, 0.9):
+        fake = FakeTime(0.0)
+        clock = PeriodClock(0.1, fake.now, fake.sleep, answer_window=window)
+        for k in range(1, 400):
+            clock.wait_for_tick(k)
+            fake.t += rng.choice([0.0, 0.01, 0.03, 0.06, 0.12, 0.3]) * rng.random()
+            before = clock.deadline(k + 1)
+            clock.scans_out(k)
+            assert clock.deadline(k + 1) >= before                     # only ever later
+            assert clock.deadline(k + 1) - fake.t >= window * 0.1 - 1e-12 or window == 0.0
+            assert clock.deadline(k + 1) - clock.deadline(k) >= 0.1 - 1e-12
+        if window == 0.0:
+            assert clock.slipped_s == 0.0
+
+
+@pytest.mark.parametrize("window", [-0.1, 1.0, math.nan])
+def test_clock_refuses_a_bad_answer_window(window):
+    with pytest.raises(ValueError, match="answer_window"):
+        PeriodClock(0.1, answer_window=window)
 
 
 def test_clock_refuses_a_bad_period():

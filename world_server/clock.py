@@ -1,8 +1,16 @@
 """The world's period clock: absolute deadlines on a monotonic clock, so periods never drift.
 
-Period k ends at t0 + k * dt. If the world's own work for a period is not done by the next
-deadline, that is an overrun: it is counted and the next tick runs at once; deadlines stay
-where they were (no slipping of the whole schedule, no hidden catch-up).
+Period k ends at t0 + k * dt + slip. If the world's own work for a period is not done by the
+next deadline, that is an overrun: it is counted and the next tick runs at once; deadlines are
+never pulled in to catch up (no hidden catch-up, no shortened period).
+
+The answer window. Every period owes the robots ``answer_window * dt`` to answer, counted from
+the moment the world's last scan of the period is out. When the world itself is late (its
+thread woke late, its sensing was held off the CPU, it overran), the deadline is moved out by
+what is missing and the schedule stays moved: the period stretches instead of cutting the
+robots' time, so a command is lost only by the robot's own lateness. ``slipped_s`` is the
+total, and steps * dt / (elapsed) is the run's real-time factor. ``answer_window = 0`` is a
+strict wall clock: the deadlines never move.
 """
 
 from __future__ import annotations
@@ -14,17 +22,21 @@ from typing import Callable
 
 class PeriodClock:
     def __init__(self, dt_s: float, now: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep):
+                 sleep: Callable[[float], None] = time.sleep, answer_window: float = 0.0):
         if not math.isfinite(dt_s) or dt_s <= 0:
             raise ValueError(f"dt_s must be > 0, got {dt_s}")
+        if not 0.0 <= answer_window < 1.0:
+            raise ValueError(f"answer_window must be in [0, 1), got {answer_window}")
         self.dt_s = dt_s
+        self.answer_window_s = answer_window * dt_s
         self._now = now
         self._sleep = sleep
         self.t0 = now()
         self.overruns = 0
+        self.slipped_s = 0.0
 
     def deadline(self, k: int) -> float:
-        return self.t0 + k * self.dt_s
+        return self.t0 + k * self.dt_s + self.slipped_s
 
     def elapsed(self) -> float:
         return self._now() - self.t0
@@ -40,3 +52,16 @@ class PeriodClock:
             if remaining <= 0:
                 return 0.0
             self._sleep(remaining)
+
+    def woke_after(self, k: int) -> float:
+        """How long after period k's deadline it is now (the OS's wake-up delay included)."""
+        return max(0.0, self._now() - self.deadline(k))
+
+    def scans_out(self, k: int) -> float:
+        """Period k's scans are all out: keep the robots' answer window before deadline k + 1.
+        Returns the slip this caused (0 when the window was there)."""
+        short = self.answer_window_s - (self.deadline(k + 1) - self._now())
+        if self.answer_window_s == 0 or short <= 0:     # a strict clock never moves
+            return 0.0
+        self.slipped_s += short
+        return short

@@ -28,6 +28,7 @@ def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int,
         "leader_tolerance": scenario.leader_path.tolerance,
         "initial_positions": positions.tolist(),
         "timing": {"mode": scenario.timing.mode, "drift": scenario.timing.drift,
-                   "phase": scenario.timing.phase, "jitter": scenario.timing.jitter},
+                   "phase": scenario.timing.phase, "jitter": scenario.timing.jitter,
+                   "answer_window": scenario.timing.answer_window},
         "world_pid": world_pid, "started_at": time.time(),
     }

@@ -28,6 +28,8 @@ class CommandInbox:
         self._open_seq = 0                 # the scan sequence whose answers we accept now
         self._pending: dict[int, tuple[Command, float]] = {}   # slot -> (command, arrival time)
         self._excused: set[int] = set()    # lockstep: slots that cannot answer this period
+        self._closed_at: dict[int, float] = {}  # scan seq -> when its answers stopped counting
+        self._refused: list[tuple[int, int, float, float]] = []   # since the last take_refused
         self.stale = 0
         self.duplicates = 0
 
@@ -74,6 +76,9 @@ class CommandInbox:
         with self._cond:
             if cmd.seq < self._open_seq:
                 self.stale += 1
+                closed = self._closed_at.get(cmd.seq)
+                if closed is not None:
+                    self._refused.append((cmd.slot, cmd.seq, arrival - closed, cmd.compute_s))
                 return
             if cmd.seq > self._open_seq:
                 self.drops.drop("future_seq", f"slot {cmd.slot}: seq {cmd.seq} while scan {self._open_seq} is open")
@@ -101,8 +106,17 @@ class CommandInbox:
         with self._cond:
             taken, self._pending = self._pending, {}
             self._excused = set()
+            self._closed_at[self._open_seq] = time.monotonic()
+            self._closed_at.pop(self._open_seq - 100, None)   # later than 100 periods: not kept
             self._open_seq = next_seq
             return taken
+
+    def take_refused(self) -> list[tuple[int, int, float, float]]:
+        """The stale answers refused since the last call, as (slot, seq, how long after their
+        period closed they came, the robot's own compute time): was the robot late, or the way?"""
+        with self._cond:
+            refused, self._refused = self._refused, []
+            return refused
 
     @property
     def open_seq(self) -> int:

@@ -4,7 +4,9 @@ One period, k = 1 .. steps (docs/architecture.md draws it):
     wait for the deadline of period k (real time) or for every live robot's answer (lockstep)
     take the commands that answered scan k-1; stale and missing ones move nobody
     integrate them (capped at dm/2, stopped at contact), sense the new ground truth
-    record step k (and its timing), publish scan k to every held slot
+    publish scan k to every held slot; if that left the robots less than their answer window
+    before deadline k + 1, move the deadline (the world's lateness is not theirs to pay)
+    record step k (and its timing)
 
 Zenoh threads only decode and hand on (joins, liveliness, commands); every record write and every
 change of positions happens on the loop's thread.
@@ -146,7 +148,11 @@ class WorldServer:
     def run(self) -> dict:
         """All periods, then the summary (also written on Ctrl-C and SIGTERM)."""
         steps = self.scenario.run.steps
-        clock = self.clock = PeriodClock(self.scenario.run.dt_s)
+        # The answer window matters only where the world's deadlines decide what is in time.
+        keeps_window = not (self.options.lockstep or self.free_running)
+        clock = self.clock = PeriodClock(
+            self.scenario.run.dt_s,
+            answer_window=self.scenario.timing.answer_window if keeps_window else 0.0)
         reason = "completed"
         try:
             obs = self.core.observe()
@@ -159,11 +165,13 @@ class WorldServer:
                     late_s = 0.0
                 else:
                     late_s = clock.wait_for_tick(k)
-                timing = {"wait_s": time.monotonic() - t_wait, "late_s": late_s}
+                timing = {"wait_s": time.monotonic() - t_wait, "late_s": late_s,
+                          "woke_s": 0.0 if self.options.lockstep else clock.woke_after(k)}
                 obs, applied, moves = self._tick(k, timing)
                 self._before_publish(k, applied, obs, timing, moves)
                 # The scans first: they are what the robots wait for; the record can wait.
                 timing["publish_s"] = self._publish(k, obs) if k < steps else 0.0
+                timing["slip_s"] = clock.scans_out(k) if keeps_window and k < steps else 0.0
                 self._record_step(k, applied, obs, timing, moves)
         except KeyboardInterrupt:
             reason = "interrupted"
@@ -207,6 +215,7 @@ class WorldServer:
             return self._tick_free(k, timing)
         t0 = time.perf_counter()
         answers = self.inbox.close_period(next_seq=k)
+        refused = self.inbox.take_refused()         # late answers to earlier scans
         steps = np.zeros_like(self.core.positions)  # (n, dim): no command, no motion
         applied = np.zeros(self.n, dtype=bool)
         latency = np.full(self.n, np.nan)           # scan publication -> command arrival, s
@@ -228,7 +237,8 @@ class WorldServer:
         obs = self.core.observe()
         t3 = time.perf_counter()
         timing.update(apply_s=t1 - t0, move_s=t2 - t1, sense_s=t3 - t2,
-                      latency_s=latency, compute_s=compute)
+                      latency_s=latency, compute_s=compute,
+                      refused=[[slot, seq, late, cpu] for slot, seq, late, cpu in refused])
         return obs, applied, None
 
     def _publish(self, seq: int, obs: Observation) -> float:
@@ -301,12 +311,20 @@ class WorldServer:
                 "commands_missing": c["missing"], "commands_duplicate": self.inbox.duplicates,
                 "slot_periods_vacant": c["vacant"],
                 "overruns": self.clock.overruns if self.clock is not None else 0,
+                **self._stretch(),
                 "links_min": min(self.links_seen, default=None),
                 "links_max": max(self.links_seen, default=None),
                 "leader_reached_end_step": self.leader_reached_step,
                 "faults_injected": {k[6:]: v for k, v in sorted(c.items()) if k.startswith("fault:")},
                 "command_age_periods": {int(k[4:]): v for k, v in sorted(c.items()) if k.startswith("age:")},
                 "dropped": self.drops.counts(), "duration_s": self.now()}
+
+    def _stretch(self) -> dict:
+        """How far the answer window moved the schedule, and the real-time factor that left."""
+        slipped = self.clock.slipped_s if self.clock is not None else 0.0
+        scheduled = max(self.last_step, 0) * self.scenario.run.dt_s
+        factor = scheduled / (scheduled + slipped) if scheduled > 0 else 1.0
+        return {"slipped_s": slipped, "real_time_factor": factor}
 
     def finish(self, reason: str) -> dict:
         """Tell robots the run is over and close the record with its summary."""
@@ -344,7 +362,9 @@ class WorldServer:
 def _timing_entry(k: int, timing: dict, record_s: float) -> dict:
     nan_to_none = lambda a: [None if np.isnan(x) else float(x) for x in a]
     return {"type": "timing", "step": k, "wait_s": timing["wait_s"], "late_s": timing["late_s"],
+            "woke_s": timing["woke_s"], "slip_s": timing.get("slip_s", 0.0),
             "apply_s": timing["apply_s"], "move_s": timing["move_s"], "sense_s": timing["sense_s"],
             "publish_s": timing["publish_s"], "record_s": record_s,
             "latency_s": nan_to_none(timing["latency_s"]),
+            "refused": timing.get("refused", []),
             "compute_s": nan_to_none(timing["compute_s"])}
