@@ -40,6 +40,7 @@ import numpy as np
 
 from benchmarks.common import (load_note, log, machine_cpu_seconds, median, print_table, time_calls,
                                wait_for_quiet)
+from world_server.heap import keep_freed_memory
 
 SIZES = (10, 30, 100, 300, 1000)
 DMAX, RANGE_ERROR, ANGLE_ERROR_DEG, DIAMETER = 30.0, 0.9, 12.0, 1.5
@@ -238,6 +239,8 @@ def main(argv=None) -> int:
                    help="first wait up to S seconds for the machine to be idle (shared machines)")
     p.add_argument("--markdown", action="store_true")
     a = p.parse_args(argv)
+    allocator = ("glibc keeps freed memory, as in the world process (world_server/heap.py)"
+                 if keep_freed_memory() else "the allocator's defaults (not glibc)")
     if a.wait_quiet > 0:
         wait_for_quiet(a.wait_quiet)
     before = load_note()
@@ -251,6 +254,7 @@ def main(argv=None) -> int:
                        "others cpu: the rest of the machine while this N was measured (% of one "
                        "core; /proc/stat busy minus this process): timings are one thread's, and "
                        "only as good as the machine was quiet.",
+                       f"allocator: {allocator}.",
                        f"before: {before}; after: {load_note()}"])
     print_table("Occlusion rule: sense() with cone vs line_of_sight (median ms)", result,
                 RULE_COLUMNS, a.markdown,

@@ -14,6 +14,7 @@ from quietswarm.process_faults import ProcessFaults
 from quietswarm.scenario import Scenario
 from quietswarm.supervisor import RobotFleet
 from quietswarm.zenoh_config import ZenohArgs
+from world_server.heap import keep_freed_memory
 from world_server.world import Progress, WorldOptions, WorldServer
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -81,6 +82,7 @@ def format_summary(summary: dict, record_path: Path) -> str:
 def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -> int:
     """The world server; with `fleet_size` > 0 it also spawns that many robots on this host."""
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    keep_freed_memory()     # the tick's scratch arrays reuse their pages (world_server/heap.py)
     progress = ProgressLine(sys.stderr.isatty() and not options.quiet)
     world = WorldServer(scenario, WorldOptions(options.record_path, options.zenoh, options.keys,
                                                options.lockstep, scenario.faults),

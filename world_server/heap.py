@@ -1,0 +1,37 @@
+"""Keep the world's freed memory mapped, so a tick does not fault its scratch arrays back in.
+
+A tick allocates and frees the same few megabytes of numpy scratch every period (the padded
+neighbour lists, the cone test's blocks, the (n, n) visibility matrix). glibc hands any freed
+block above its mmap threshold (128 KB at first) straight back to the kernel and trims the top of
+the heap once enough is free, so the next tick takes those pages as fresh minor faults: about
+1,450 per tick at 1,000 robots, 2-3 ms of a 21 ms tick (python -m benchmarks.tick). With big
+blocks served from the heap and the heap never trimmed, the same pages are reused: 0 faults.
+The cost is that the world's heap stays at its peak (tens of MB at 1,000 robots).
+
+Elsewhere than glibc (musl, macOS) this is a no-op: the allocator keeps its own policy.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+# glibc refuses an mmap threshold above 32 MB on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX); blocks
+# larger than that (a 5,000-robot visibility matrix) still come and go by mmap.
+_MMAP_THRESHOLD = 32 * 1024 * 1024
+_TRIM_THRESHOLD = 2**31 - 1     # mallopt takes an int: never trim, in effect
+
+
+def keep_freed_memory() -> bool:
+    """Tell glibc's malloc to reuse freed blocks instead of returning them; True if it took."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"))
+        mallopt = libc.mallopt
+    except (OSError, AttributeError, TypeError):
+        return False
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    mallopt.restype = ctypes.c_int
+    return (bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD))
+            and bool(mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD)))
