@@ -8,9 +8,9 @@ The answer window. Every period owes the robots ``answer_window * dt`` to answer
 the moment the world's last scan of the period is out. When the world itself is late (its
 thread woke late, its sensing was held off the CPU, it overran), the deadline is moved out by
 what is missing and the schedule stays moved: the period stretches instead of cutting the
-robots' time, so a command is lost only by the robot's own lateness. ``slipped_s`` is the
-total, and steps * dt / (elapsed) is the run's real-time factor. ``answer_window = 0`` is a
-strict wall clock: the deadlines never move.
+robots' time, so the world's own lateness never costs a command. ``slipped_s`` is the total;
+steps * dt / (steps * dt + slipped_s) is the run's real-time factor. ``answer_window = 0`` is
+a strict wall clock: the deadlines never move.
 """
 
 from __future__ import annotations
