@@ -81,8 +81,8 @@ def main() -> int:
 
     def on_scan(sample) -> None:
         scan = unpack(sample.payload.to_bytes())
-        put(pack({"v": 1, "type": "cmd", "slot": slot, "lease": 123456789, "seq": scan["seq"],
-                  "step": [0.125, -0.25], "compute_s": 1e-5}))
+        put(pack({"v": 2, "type": "cmd", "slot": slot, "lease": 123456789, "seq": scan["seq"],
+                  "step": [0.125, -0.25], "compute_s": 1e-5, "heard_at": 0.0, "sent_at": 0.0}))
 
     held.append(session.declare_subscriber(f"{a.prefix}/slot/{slot}/scan", on_scan))
     t_ready = time.monotonic()

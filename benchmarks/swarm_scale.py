@@ -29,8 +29,12 @@ def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str) -> di
     cmd = [sys.executable, "-m", "quietswarm.cli", "run", str(SCENARIO), "--robots", str(n),
            "--dt", str(period_ms / 1000), "--steps", str(steps), "--record", str(record), "--quiet",
            *extra]
-    subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   timeout=300 + steps * period_ms / 1000 * 3)
+    record.unlink(missing_ok=True)      # a failed run must not be read from an older record
+    done = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                          text=True, timeout=300 + steps * period_ms / 1000 * 3)
+    if done.returncode != 0:
+        raise RuntimeError(f"swarm run (N = {n}, Δt = {period_ms} ms {' '.join(extra)}) failed "
+                           f"with exit {done.returncode}: {done.stderr.strip()[-500:]}")
     rec = read_record(record)
     stats = timing_stats(rec)
     joins = [j["t"] for j in rec.joins]
@@ -47,7 +51,8 @@ def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str) -> di
 
 def strict_one(n: int, period_ms: int, steps: int, record: Path) -> dict:
     """The same run on a strict wall clock: what the answer window saved, in the same minutes."""
-    r = run_one(n, period_ms, steps, record, "--answer-window", "0")
+    r = run_one(n, period_ms, steps, record.with_name(record.stem + "-strict.qsrec"),
+                "--answer-window", "0")
     return {"strict_share": r["applied_share"]}
 
 

@@ -238,9 +238,15 @@ def main(argv=None) -> int:
     p.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
                    help="first wait up to S seconds for the machine to be idle (shared machines)")
     p.add_argument("--markdown", action="store_true")
+    p.add_argument("--default-allocator", action="store_true",
+                   help="leave malloc as it is instead of as the world sets it (world_server/heap.py)")
     a = p.parse_args(argv)
-    allocator = ("glibc keeps freed memory, as in the world process (world_server/heap.py)"
-                 if keep_freed_memory() else "the allocator's defaults (not glibc)")
+    if a.default_allocator:
+        allocator = "the allocator's defaults (--default-allocator)"
+    elif keep_freed_memory():
+        allocator = "glibc keeps freed memory, as in the world process (world_server/heap.py)"
+    else:
+        allocator = "the allocator's defaults (not glibc)"
     if a.wait_quiet > 0:
         wait_for_quiet(a.wait_quiet)
     before = load_note()

@@ -24,6 +24,11 @@ Definitions:
 * An **overrun** is a period whose deadline had passed before the world was ready
   (``late_s > 0``, real time only; a lockstep run has none). ``woke_s`` is how long after the
   deadline the tick really began: an overrun, or the machine waking the world late.
+* For a robot on the world's own clock (the same kernel: quietswarm/hostclock.py) a command's
+  latency splits into the **scan out** (publication to the robot's callback, ``out_s``), the
+  time **in the robot** (callback to its put, waiting for a tick included when free running)
+  and the **command back** (its put to the world's callback, ``back_s``). A refused answer
+  says the same against the close of its period: when the scan was heard and the answer sent.
 * A **stretched period** is one whose deadline the answer window moved (``slip_s > 0``): the
   world was late itself, and gave the robots their window anyway. The **real-time factor** is
   scheduled time over scheduled time plus all the stretch (1.0: real time was kept).
@@ -47,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from quietswarm.record import Record, RecordError, read_record
+from world_server.clock import real_time_factor
 
 EXIT_NO_TIMING = 2
 PERCENTILES = (50, 90, 99)
@@ -65,8 +71,13 @@ ROWS = (("apply", "world: apply commands"),
         ("woke", "woke after deadline"),
         ("latency", "scan -> command latency"),
         ("compute", "robot compute"),
+        ("out", "  of which: scan out"),
+        ("in_robot", "  in the robot"),
+        ("back", "  command back"),
         ("refused_late", "refused: late by"),
-        ("refused_compute", "refused: robot compute"))
+        ("refused_compute", "refused: robot compute"),
+        ("refused_heard", "refused: scan heard at"),
+        ("refused_sent", "refused: answer sent at"))
 
 
 class NoTimingError(ValueError):
@@ -118,13 +129,24 @@ def _held(record: Record, step_t: np.ndarray) -> np.ndarray:
 
 
 def _refused(timing: list[dict]) -> dict:
-    """The answers refused as stale, pooled: how long after their period closed each came, and
-    the robot's own compute time on it (large: the robot was late; small: the way was)."""
-    rows = [(r[2], r[3]) for e in timing for r in (e.get("refused") or [])
-            if isinstance(r, (list, tuple)) and len(r) == 4
-            and all(type(x) in (int, float) for x in r[2:])]
-    return {"refused_late": np.array([late for late, _ in rows], dtype=float),
-            "refused_compute": np.array([cpu for _, cpu in rows], dtype=float)}
+    """The answers refused as stale, pooled: how long after their period closed each came, the
+    robot's own compute time on it (large: the robot was late; small: the way was), and, for
+    robots on the world's clock, when the robot heard the scan and sent its answer, both
+    against the close (sent before it, < 0: the way back lost the answer)."""
+    def number(x):
+        return float(x) if type(x) in (int, float) else math.nan
+    rows = [[number(x) for x in r[2:6]] + [math.nan] * (6 - len(r))
+            for e in timing for r in _rows(e.get("refused"))
+            if isinstance(r, (list, tuple)) and len(r) in (4, 6)
+            and all(type(x) in (int, float) for x in r[2:4])]
+    table = np.array(rows, dtype=float).reshape(-1, 4)
+    return {"refused_late": table[:, 0], "refused_compute": table[:, 1],
+            "refused_heard": table[:, 2], "refused_sent": table[:, 3]}
+
+
+def _rows(value) -> list:
+    """A record's list of rows, or nothing if it holds anything else (never trusted)."""
+    return value if isinstance(value, list) else []
 
 
 def timing_series(record: Record) -> dict:
@@ -142,6 +164,9 @@ def timing_series(record: Record) -> dict:
     phase = {p: np.array([float(e.get(f"{p}_s") or 0.0) for e in timing]) for p in PHASES}
     latency = np.array([_per_slot(e.get("latency_s"), n) for e in timing]).reshape(-1, n)
     compute = np.array([_per_slot(e.get("compute_s"), n) for e in timing]).reshape(-1, n)
+    # On the world's clock only (quietswarm/hostclock.py): where a command's latency went.
+    out = np.array([_per_slot(e.get("out_s"), n) for e in timing]).reshape(-1, n)
+    back = np.array([_per_slot(e.get("back_s"), n) for e in timing]).reshape(-1, n)
     applied = np.zeros((len(timing), n), dtype=bool)
     step_t = np.full(len(timing), np.inf)
     for row, k in enumerate(number):
@@ -154,8 +179,9 @@ def timing_series(record: Record) -> dict:
             applied[row] = np.isfinite(latency[row])
     held = _held(record, step_t) | applied          # a slot that answered was held
     slip = np.array([float(e.get("slip_s") or 0.0) for e in timing])
-    # Row k's commands answer scan k - 1, whose period the answer window may have stretched.
-    own_period = dt + np.concatenate(([0.0], slip[:-1]))
+    # Step k's commands answer scan k - 1, whose period the answer window may have stretched.
+    slip_of = dict(zip(number.tolist(), slip.tolist()))
+    own_period = dt + np.array([slip_of.get(k - 1, 0.0) for k in number.tolist()])
     late_command = applied & (latency >= own_period[:, None])      # NaN >= x is False
     miss = held & (~applied | late_command)
     return {"step": number, **phase, "busy": sum(phase[p] for p in PHASES),
@@ -165,6 +191,7 @@ def timing_series(record: Record) -> dict:
             "slip": slip,
             **_refused(timing),
             "latency": latency, "compute": compute, "applied": applied, "held": held,
+            "out": out, "back": back, "in_robot": latency - out - back,
             "late_command": late_command, "miss": miss}
 
 
@@ -176,8 +203,9 @@ def timing_stats(record: Record) -> dict:
     h = record.header
     dt = float(h["dt"])
     dists = {key: _distribution(s[key]) for key in (*PHASES, "busy", "wait", "late", "woke",
-                                                    "latency", "compute", "refused_late",
-                                                    "refused_compute")}
+                                                    "latency", "compute", "out", "in_robot",
+                                                    "back", "refused_late", "refused_compute",
+                                                    "refused_heard", "refused_sent")}
     timed_held = s["held"]
     no_command = int((timed_held & ~s["applied"]).sum())
     late_commands = int((timed_held & s["late_command"]).sum())
@@ -205,6 +233,8 @@ def timing_stats(record: Record) -> dict:
             "overruns": int((s["late"] > 0).sum()),
             "overruns_summary": (int(summary["overruns"]) if "overruns" in summary else None),
             "stretch": _stretch(s["slip"], dt, h.get("timing", {}).get("answer_window")),
+            "refused_on_our_clock": int(np.isfinite(s["refused_sent"]).sum()),
+            "refused_sent_in_time": int((s["refused_sent"] < 0).sum()),
             "slot_periods": int(timed_held.sum()),
             "deadline_misses": no_command + late_commands,
             "miss_periods": _miss_periods(s),
@@ -223,11 +253,10 @@ def timing_stats(record: Record) -> dict:
 def _stretch(slip: np.ndarray, dt: float, answer_window: float | None) -> dict:
     """The periods the answer window stretched (world_server/clock.py): how many, by how much in
     all, and the real-time factor left (scheduled time over scheduled plus stretch)."""
-    scheduled = len(slip) * dt
     total = float(slip.sum())
     return {"answer_window": answer_window, "periods": int(np.count_nonzero(slip > 0)),
             "total_s": total, "max_s": float(slip.max()) if len(slip) else 0.0,
-            "real_time_factor": scheduled / (scheduled + total) if scheduled > 0 else 1.0}
+            "real_time_factor": real_time_factor(len(slip) * dt, total)}
 
 
 def _miss_periods(series: dict, worst: int = 3) -> dict:
@@ -285,11 +314,14 @@ def format_timing(stats: dict) -> str:
                  " (strict wall clock)" if window == 0 else ""),
               f"deadline misses:               {misses} of {held} slot-periods"
               f" ({_pct(misses / held if held else None)}): {stats['misses_no_command']} with no "
-              f"command applied, {stats['misses_late']} applied with latency >= dt",
+              f"command applied, {stats['misses_late']} applied with latency >= its period",
               f"periods with a miss:           {stats['miss_periods']['periods']} of {stats['periods']}"
               + ("; worst: " + ", ".join(f"step {k} ({m} of {held} held)"
                                          for k, m, held in stats["miss_periods"]["worst"])
                  if stats["miss_periods"]["worst"] else ""),
+              *([f"refused, on the world's clock: {stats['refused_on_our_clock']}, of which "
+                 f"{stats['refused_sent_in_time']} were sent before their period closed (lost "
+                 "on the way back)"] if stats.get("refused_on_our_clock") else []),
               f"applied in their own period:   {_pct(applied_share)}  ({stats['commands_applied']}"
               f" applied, {stats['commands_missing']} missing"
               + (f", {stats['commands_stale']} refused as stale"

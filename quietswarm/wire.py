@@ -20,7 +20,7 @@ import msgpack
 
 from quietswarm.specs import CostSpec, FreeClockSpec, LeaderPathSpec, SwitchPlanSpec, SpecError
 
-WIRE_VERSION = 1
+WIRE_VERSION = 2     # 2: commands carry the robot's clock readings, joins its boot id
 
 # Hard ceilings, far above any real message: 10,000 neighbours in a scan is already absurd.
 MAX_MESSAGE_BYTES = 1 << 20
@@ -48,6 +48,8 @@ class JoinRequest:
     pid: int
     host: str
     zid: str
+    boot_id: str = ""   # the robot's kernel boot id: the same as the world's means one monotonic
+    #                     clock, so the robot's clock readings in its commands can be compared
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,8 @@ class Command:
     seq: int            # the scan this command answers
     step: Vector        # displacement the robot asks for, its own frame (= world axes)
     compute_s: float = 0.0   # the robot's own time from scan arrival to publish (timing studies)
+    heard_at: float = 0.0    # the robot's monotonic clock when the scan arrived, s
+    sent_at: float = 0.0     # ... and just before it published this command
 
 
 @dataclass(frozen=True)
@@ -105,7 +109,7 @@ def _pack(type_: str, body: dict[str, Any]) -> bytes:
 
 
 def encode_join_request(m: JoinRequest) -> bytes:
-    return _pack("join", {"pid": m.pid, "host": m.host, "zid": m.zid})
+    return _pack("join", {"pid": m.pid, "host": m.host, "zid": m.zid, "boot_id": m.boot_id})
 
 
 def encode_welcome(m: Welcome) -> bytes:
@@ -134,13 +138,14 @@ def pack_scan(slot: int, seq: int, t_s: float, points: list[list[float]], fix: l
 
 
 def encode_command(m: Command) -> bytes:
-    return pack_command(m.slot, m.lease, m.seq, m.step, m.compute_s)
+    return pack_command(m.slot, m.lease, m.seq, m.step, m.compute_s, m.heard_at, m.sent_at)
 
 
-def pack_command(slot: int, lease: int, seq: int, step: Vector, compute_s: float) -> bytes:
+def pack_command(slot: int, lease: int, seq: int, step: Vector, compute_s: float,
+                 heard_at: float, sent_at: float) -> bytes:
     """A command straight from its fields (the robot's hot path: no Command object)."""
     return _pack("cmd", {"slot": slot, "lease": lease, "seq": seq, "step": list(step),
-                         "compute_s": compute_s})
+                         "compute_s": compute_s, "heard_at": heard_at, "sent_at": sent_at})
 
 
 def encode_stop(m: Stop) -> bytes:
@@ -228,8 +233,9 @@ def _points(value: Any, dim: int) -> tuple[Vector, ...]:
 
 
 def decode_join_request(payload: bytes) -> JoinRequest:
-    obj = _unpack(payload, "join", {"pid", "host", "zid"})
-    return JoinRequest(pid=_int(obj, "pid"), host=_str(obj, "host"), zid=_str(obj, "zid"))
+    obj = _unpack(payload, "join", {"pid", "host", "zid", "boot_id"})
+    return JoinRequest(pid=_int(obj, "pid"), host=_str(obj, "host"), zid=_str(obj, "zid"),
+                       boot_id=_str(obj, "boot_id"))
 
 
 def decode_reply(payload: bytes) -> Welcome | Refusal:
@@ -274,9 +280,10 @@ def decode_scan(payload: bytes, dim: int) -> Scan:
 
 
 def decode_command(payload: bytes, dim: int) -> Command:
-    obj = _unpack(payload, "cmd", {"slot", "lease", "seq", "step", "compute_s"})
+    obj = _unpack(payload, "cmd", {"slot", "lease", "seq", "step", "compute_s", "heard_at", "sent_at"})
     return Command(slot=_int(obj, "slot"), lease=_int(obj, "lease"), seq=_int(obj, "seq"),
-                   step=_vector(obj["step"], "'step'", dim), compute_s=_float(obj, "compute_s"))
+                   step=_vector(obj["step"], "'step'", dim), compute_s=_float(obj, "compute_s"),
+                   heard_at=_float(obj, "heard_at"), sent_at=_float(obj, "sent_at"))
 
 
 def decode_stop(payload: bytes) -> Stop:

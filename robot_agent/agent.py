@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 from quietswarm.drops import DropCounter
 from quietswarm.keys import Keys
+from quietswarm.hostclock import boot_id
 from quietswarm.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
 from quietswarm.zenoh_config import (ZenohArgs, close_session, on_network_thread, open_session,
                                      undeclare_all, use_one_runtime_thread)
@@ -61,7 +62,8 @@ def _sigterm_as_interrupt(*_args) -> None:
 
 
 def join_world(session, keys: Keys, zid: str, deadline: float, log) -> Welcome | int:
-    request = encode_join_request(JoinRequest(pid=os.getpid(), host=socket.gethostname(), zid=zid))
+    request = encode_join_request(JoinRequest(pid=os.getpid(), host=socket.gethostname(), zid=zid,
+                                              boot_id=boot_id()))
     delay = 0.05
     said_waiting = False
     while time.monotonic() < deadline:

@@ -22,7 +22,7 @@ class LatestScan:
 
     def __init__(self):
         self._payload: bytes | None = None
-        self._arrived = 0.0
+        self._arrived = 0.0                 # time.monotonic() when it came
         self._ready = threading.Event()
         self._lock = threading.Lock()
         self.overwritten = 0
@@ -32,11 +32,11 @@ class LatestScan:
             if self._payload is not None:
                 self.overwritten += 1
             self._payload = payload
-            self._arrived = time.perf_counter()
+            self._arrived = time.monotonic()
             self._ready.set()
 
     def take(self, timeout_s: float) -> tuple[bytes, float] | None:
-        """(payload, arrival perf_counter) of the newest scan not yet taken, or None."""
+        """(payload, arrival time.monotonic()) of the newest scan not yet taken, or None."""
         if timeout_s > 0 and not self._ready.wait(timeout_s):
             return None
         with self._lock:
@@ -81,18 +81,21 @@ class Responder:
     def on_sample(self, sample) -> None:
         """World clock: one command per scan, as soon as it arrives (on Zenoh's thread)."""
         arrived = time.perf_counter()
-        self._last_heard = time.monotonic()
+        self._last_heard = heard = time.monotonic()
         scan = self.check(sample.payload.to_bytes())
         if scan is not None:
-            self.answer(scan, arrived)
+            self.answer(scan, arrived, heard)
 
-    def answer(self, scan: Scan, since: float) -> None:
-        """Decide and publish; `since` (perf_counter) starts the reported compute time."""
+    def answer(self, scan: Scan, since: float, heard_at: float) -> None:
+        """Decide and publish; `since` (perf_counter) starts the reported compute time,
+        `heard_at` (monotonic) is when the scan arrived: with the send time, the world can
+        tell (on one machine) how long the scan took to come and the command to go back."""
         self.last_seq = scan.seq
         step = self.brain.decide(scan)
         compute_s = time.perf_counter() - since
         try:
-            self.publisher.put(pack_command(self.slot, self.lease, scan.seq, step, compute_s))
+            self.publisher.put(pack_command(self.slot, self.lease, scan.seq, step, compute_s,
+                                            heard_at, time.monotonic()))
         except Exception as exc:    # zenoh.ZError once the session is closing: say so, once
             self.drops.drop("unsent", f"command for scan {scan.seq} not sent ({exc})")
 
@@ -124,4 +127,4 @@ def answer_on_own_clock(responder: Responder, latest: LatestScan, stop: threadin
         if taken is not None and (scan := responder.check(taken[0])) is not None:
             held = (scan, taken[1])
         if held is not None and held[0].seq > responder.last_seq:
-            responder.answer(held[0], time.perf_counter())
+            responder.answer(held[0], time.perf_counter(), held[1])

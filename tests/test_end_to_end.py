@@ -38,6 +38,10 @@ def test_lockstep_runs_repeat_bit_for_bit_and_match_the_reference(tmp_path):
     for record in records:
         _assert_good(record)
         assert record.summary["commands_missing"] == 0
+        # no deadlines, so no window and no stretch
+        assert record.header["timing"]["answer_window"] == 0.0
+        assert all(e["slip_s"] == 0.0 and e["woke_s"] == 0.0 for e in record.events["timing"])
+        assert record.summary["real_time_factor"] == 1.0
     a, b = (r.positions() for r in records)
     assert np.array_equal(a, b)
     reference = simulate(load_scenario(OPEN_FIELD)).positions
@@ -65,6 +69,13 @@ def test_realtime_run_keeps_every_invariant(tmp_path):
     assert s["slipped_s"] == pytest.approx(sum(e["slip_s"] for e in timing))
     assert s["real_time_factor"] == pytest.approx(6.0 / (6.0 + s["slipped_s"]))
     assert sum(len(e["refused"]) for e in timing) <= s["commands_stale"]
+    # Robots on this machine share the world's clock: each latency splits into its parts.
+    assert record.header["timing"]["answer_window"] == 0.75
+    assert all(j["same_clock"] for j in record.joins)
+    parts = [(lat, out, back) for e in timing
+             for lat, out, back in zip(e["latency_s"], e["out_s"], e["back_s"]) if lat is not None]
+    assert parts and all(out is not None and back is not None for _, out, back in parts)
+    assert all(out >= 0 and back >= 0 and out + back <= lat + 1e-9 for lat, out, back in parts)
     # piped, `swarm run` prints the summary and no progress line
     assert "\r" not in done.stderr
 

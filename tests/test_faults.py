@@ -13,6 +13,7 @@ import pytest
 from quietswarm.faults import FaultDice, FaultSpec, Delay, parse_faults
 from quietswarm.invariants import check_record, format_report
 from quietswarm.keys import Keys
+from quietswarm.wire import WIRE_VERSION
 from quietswarm.record import read_record
 from quietswarm.specs import SpecError
 from quietswarm.supervisor import processes_mentioning
@@ -84,7 +85,8 @@ def test_garbage_on_command_keys_is_counted_and_the_run_goes_on(tmp_path, procs)
     session = open_session(ZenohArgs("client", (f"tcp/127.0.0.1:{port}",)))
     try:
         pack = lambda obj: msgpack.packb(obj, use_bin_type=True)
-        good = {"v": 1, "type": "cmd", "slot": 0, "lease": 1, "seq": 1, "step": [0.1, 0.0], "compute_s": 0.0}
+        good = {"v": WIRE_VERSION, "type": "cmd", "slot": 0, "lease": 1, "seq": 1, "step": [0.1, 0.0],
+                "compute_s": 0.0, "heard_at": 0.0, "sent_at": 0.0}
         garbage = [
             b"\xc1\xc1not msgpack", pack([1, 2, 3]), pack({**good, "v": 99}), pack({**good, "type": "scan"}),
             pack({k: v for k, v in good.items() if k != "step"}), pack({**good, "extra": 1}),

@@ -11,7 +11,8 @@ import pytest
 
 from quietswarm.record import FORMAT, VERSION, RecordWriter, read_record
 from quietswarm.timing_report import (EXIT_NO_TIMING, NoTimingError, add_timing_parser,
-                                      cmd_timing, format_timing, plot_timing, timing_stats)
+                                      cmd_timing, format_timing, plot_timing, timing_series,
+                                      timing_stats)
 
 N = 3
 DT = 0.1
@@ -36,7 +37,7 @@ def step_t(k: int) -> float:
 def write_record(path: Path, timing: bool = True, summary: dict | None = None,
                  leave: bool = True, mode: str = "realtime", cut: int = 0,
                  applied=APPLIED, latency=LATENCY, compute=COMPUTE, slip=None,
-                 answer_window: float | None = None, refused=None) -> Path:
+                 answer_window: float | None = None, refused=None, out=None, back=None) -> Path:
     w = RecordWriter(path)
     w.write({"type": "header", "format": FORMAT, "version": VERSION, "n_robots": N, "dt": DT,
              "mode": mode, "leader": N - 1, "dim": 2,
@@ -58,7 +59,8 @@ def write_record(path: Path, timing: bool = True, summary: dict | None = None,
                      "publish_s": PUBLISH[k - 1], "record_s": 0.5 * MS,
                      "latency_s": latency[k - 1], "compute_s": compute[k - 1],
                      **({} if slip is None else {"slip_s": slip[k - 1]}),
-                     **({} if refused is None else {"refused": refused[k - 1]})})
+                     **({} if refused is None else {"refused": refused[k - 1]}),
+                     **({} if out is None else {"out_s": out[k - 1], "back_s": back[k - 1]})})
     if summary is not None:
         w.write({"type": "summary", "reason": "completed", "steps": len(applied), **summary})
     w.close()
@@ -138,6 +140,50 @@ def test_refused_answers_are_pooled_with_their_lateness_and_compute(tmp_path):
     assert late["n"] == 3 and late["p50"] == approx(0.010) and late["max"] == approx(0.030)
     assert compute["max"] == approx(0.090) and compute["p50"] == approx(0.002)
     assert "refused: late by" in format_timing(stats)
+
+
+def test_the_late_threshold_follows_steps_not_rows(tmp_path):
+    # Step 3's timing entry is missing. Step 4's commands answer scan 3, whose stretch the record
+    # does not hold: their period is dt, so slot 0's answer at exactly dt is late there, not
+    # given step 2's 30 ms of stretch.
+    path = write_record(tmp_path / "r.qsrec", slip=[0.0, 0.03, 0.0, 0.0],
+                        latency=[LATENCY[0], LATENCY[1], LATENCY[2], [0.10, None, 0.03]])
+    records = [e for e in read_record(path).events["timing"] if e["step"] != 3]
+    w = RecordWriter(tmp_path / "gap.qsrec")
+    source = read_record(path)
+    w.write(source.header)
+    for j in source.joins:
+        w.write(j)
+    for step in source.steps:
+        w.write(step)
+        w.write(next((e for e in records if e["step"] == step["step"]), {"type": "none"}))
+    w.close()
+    series = timing_series(read_record(tmp_path / "gap.qsrec"))
+    assert list(series["step"]) == [1, 2, 4]
+    assert bool(series["late_command"][2, 0])
+
+
+def test_latency_splits_into_out_robot_and_back_on_one_clock(tmp_path):
+    # slot 2 is not on our clock; slot 1 sent nothing at steps 2 and 4
+    path = write_record(tmp_path / "r.qsrec",
+                        out=[[0.004, 0.010, None], [0.004, None, None]] * 2,
+                        back=[[0.002, 0.005, None], [0.002, None, None]] * 2)
+    stats = timing_stats(read_record(path))
+    d = stats["distributions"]
+    assert d["out"]["n"] == 6 and d["back"]["n"] == 6 and d["in_robot"]["n"] == 6
+    assert d["out"]["max"] == approx(0.010) and d["back"]["p50"] == approx(0.002)
+    # step 1, slot 0: latency 10 ms = 4 out + 4 in the robot + 2 back
+    assert timing_series(read_record(path))["in_robot"][0, 0] == approx(0.004)
+    assert "of which: scan out" in format_timing(stats)
+
+
+def test_refused_answers_sent_in_time_are_told_apart(tmp_path):
+    refused = [[[0, 0, 0.004, 0.001, -0.08, -0.002], [1, 0, 0.02, 0.001, -0.01, 0.015]],
+               [[2, 1, 0.01, 0.001, None, None]], [], []]
+    stats = timing_stats(read_record(write_record(tmp_path / "r.qsrec", refused=refused)))
+    assert (stats["refused_on_our_clock"], stats["refused_sent_in_time"]) == (2, 1)
+    assert stats["distributions"]["refused_late"]["n"] == 3
+    assert "1 were sent before their period closed" in format_timing(stats)
 
 
 def test_a_record_without_stretch_reads_as_real_time(tmp_path):

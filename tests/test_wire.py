@@ -130,7 +130,7 @@ def test_command_round_trip(case):
     assert decode_command(encode_command(cmd), dim) == cmd
 
 
-@given(st.builds(JoinRequest, pid=uint, host=text, zid=text))
+@given(st.builds(JoinRequest, pid=uint, host=text, zid=text, boot_id=text))
 def test_join_request_round_trip(request):
     assert decode_join_request(encode_join_request(request)) == request
 
@@ -161,7 +161,8 @@ def test_empty_scan_and_default_compute_time():
 # ---------------------------------------------------------------- malformed input, by kind
 
 GOOD_SCAN = {"slot": 0, "seq": 4, "t_s": 0.5, "points": [[1.0, 2.0], [3.0, -4.0]], "fix": [0.0, 0.0]}
-GOOD_CMD = {"slot": 0, "lease": 7, "seq": 4, "step": [0.1, 0.2], "compute_s": 0.001}
+GOOD_CMD = {"slot": 0, "lease": 7, "seq": 4, "step": [0.1, 0.2], "compute_s": 0.001,
+            "heard_at": 812.25, "sent_at": 812.2501}
 
 
 def expect(kind: str, fn, *args):
@@ -193,7 +194,7 @@ def test_map_with_non_string_keys_is_undecodable():
     expect("undecodable", decode_stop, pack({1: "x", "v": 1, "type": "stop"}))
 
 
-@pytest.mark.parametrize("version", [0, 2, None, "1", 99])
+@pytest.mark.parametrize("version", [0, 1, 3, None, "2", 99])
 def test_wrong_version(version):
     expect("version", decode_scan, pack({**GOOD_SCAN, "v": version, "type": "scan"}), 2)
 
@@ -243,8 +244,10 @@ def test_wrong_field_type_in_command(field, value):
 
 
 def test_wrong_field_type_in_join_and_stop():
-    expect("field", decode_join_request, msg("join", pid="12", host="h", zid="z"))
-    expect("field", decode_join_request, msg("join", pid=12, host=5, zid="z"))
+    expect("field", decode_join_request, msg("join", pid="12", host="h", zid="z", boot_id=""))
+    expect("field", decode_join_request, msg("join", pid=12, host=5, zid="z", boot_id=""))
+    expect("field", decode_join_request, msg("join", pid=12, host="h", zid="z", boot_id=7))
+    expect("field", decode_join_request, msg("join", pid=12, host="h", zid="z"))   # a v1 robot
     expect("field", decode_stop, msg("stop", reason=3))
     expect("field", decode_reply, msg("refusal", reason=["no"]))
 
@@ -256,6 +259,8 @@ def test_non_finite_values(bad):
     expect("non_finite", decode_scan, msg("scan", **{**GOOD_SCAN, "t_s": bad}), 2)
     expect("non_finite", decode_command, msg("cmd", **{**GOOD_CMD, "step": [bad, 0.0]}), 2)
     expect("non_finite", decode_command, msg("cmd", **{**GOOD_CMD, "compute_s": bad}), 2)
+    expect("non_finite", decode_command, msg("cmd", **{**GOOD_CMD, "heard_at": bad}), 2)
+    expect("non_finite", decode_command, msg("cmd", **{**GOOD_CMD, "sent_at": bad}), 2)
 
 
 def test_huge_array_is_refused_by_the_unpacker():
@@ -360,8 +365,8 @@ def test_fuzz_arbitrary_msgpack_objects(obj):
 
 
 FIELDS = {"scan": ["slot", "seq", "t_s", "points", "fix"],
-          "cmd": ["slot", "lease", "seq", "step", "compute_s"],
-          "join": ["pid", "host", "zid"], "stop": ["reason"], "refusal": ["reason"],
+          "cmd": ["slot", "lease", "seq", "step", "compute_s", "heard_at", "sent_at"],
+          "join": ["pid", "host", "zid", "boot_id"], "stop": ["reason"], "refusal": ["reason"],
           "welcome": ["slot", "lease", "params"]}
 
 

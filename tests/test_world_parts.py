@@ -13,7 +13,7 @@ import msgpack
 import pytest
 
 from quietswarm.drops import DropCounter
-from quietswarm.wire import Command, encode_command
+from quietswarm.wire import WIRE_VERSION, Command, encode_command
 from world_server.clock import PeriodClock
 from world_server.inbox import CommandInbox
 from world_server.slots import SlotTable
@@ -157,12 +157,33 @@ def test_a_refused_answer_says_how_late_it_came_and_what_the_robot_took(parts):
     inbox.close_period(next_seq=1)
     closed = time.monotonic()
     time.sleep(0.02)
+    heard = closed - 0.05                   # heard the scan 50 ms before the close, sent 10 after
     inbox.offer(2, encode_command(Command(slot=2, lease=table.lease_of(2), seq=0, step=(0.0, 0.0),
-                                          compute_s=0.004)))
-    [(slot, seq, late_s, compute_s)] = inbox.take_refused()
+                                          compute_s=0.004, heard_at=heard, sent_at=closed + 0.01)))
+    [(slot, seq, late_s, compute_s, heard_s, sent_s)] = inbox.take_refused()
     assert (slot, seq, compute_s) == (2, 0, 0.004)
     assert 0.02 <= late_s <= time.monotonic() - closed + 0.001
+    # against the inbox's own close time, taken a moment before `closed`
+    assert -0.05 <= heard_s <= -0.049 and 0.01 <= sent_s <= 0.011
     assert inbox.take_refused() == []                   # taken once
+
+
+def test_a_stale_answer_is_one_refused_row_however_often_it_comes(parts):
+    table, _, inbox = parts
+    inbox.close_period(next_seq=1)
+    for _ in range(50):
+        inbox.offer(1, cmd(table, 1, 0))
+    assert inbox.stale == 50 and len(inbox.take_refused()) == 1
+
+
+def test_an_answer_older_than_a_hundred_periods_is_stale_but_not_listed(parts):
+    table, _, inbox = parts
+    for k in range(1, 103):
+        inbox.close_period(next_seq=k)
+    inbox.offer(0, cmd(table, 0, 0))
+    inbox.offer(0, cmd(table, 0, 101))
+    assert inbox.stale == 2
+    assert [row[:2] for row in inbox.take_refused()] == [(0, 101)]
 
 
 def test_future_seq_is_dropped(parts):
@@ -212,8 +233,8 @@ def test_duplicate_is_counted_and_the_first_kept(parts):
     (b"\xc1garbage", "undecodable"),
     (msgpack.packb([1, 2]), "undecodable"),
     (msgpack.packb({"v": 9, "type": "cmd"}), "version"),
-    (msgpack.packb({"v": 1, "type": "scan"}), "type"),
-    (msgpack.packb({"v": 1, "type": "cmd", "slot": 0}), "field"),
+    (msgpack.packb({"v": WIRE_VERSION, "type": "scan"}), "type"),
+    (msgpack.packb({"v": WIRE_VERSION, "type": "cmd", "slot": 0}), "field"),
     (encode_command(Command(0, 1, 0, (1.0, 2.0, 3.0))), "field"),          # 3-D step, 2-D world
     (encode_command(Command(0, 1, 0, (math.nan, 0.0))), "non_finite"),
 ])
@@ -386,7 +407,7 @@ def test_after_an_overrun_the_robots_still_get_their_window():
     assert clock.wait_for_tick(2) == 0.0 and clock.overruns == 0
 
 
-def test_every_period_keeps_its_window_and_none_is_shortened():
+def test_every_period_keeps_its_window_and_deadlines_only_move_later():
     rng = random.Random(11)
     for window in (0.0, 0.3, 0.75, 0.9):
         fake = FakeTime(0.0)

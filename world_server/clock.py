@@ -2,15 +2,16 @@
 
 Period k ends at t0 + k * dt + slip. If the world's own work for a period is not done by the
 next deadline, that is an overrun: it is counted and the next tick runs at once; deadlines are
-never pulled in to catch up (no hidden catch-up, no shortened period).
+never moved earlier to catch up (no hidden catch-up). On a strict clock a late world still
+leaves the robots less of their period; that is what the answer window is for.
 
 The answer window. Every period owes the robots ``answer_window * dt`` to answer, counted from
 the moment the world's last scan of the period is out. When the world itself is late (its
 thread woke late, its sensing was held off the CPU, it overran), the deadline is moved out by
 what is missing and the schedule stays moved: the period stretches instead of cutting the
-robots' time, so the world's own lateness never costs a command. ``slipped_s`` is the total;
-steps * dt / (steps * dt + slipped_s) is the run's real-time factor. ``answer_window = 0`` is
-a strict wall clock: the deadlines never move.
+robots' time, so the world's own lateness never leaves the robots less than their window.
+``slipped_s`` is the total; ``real_time_factor`` says what that did to the run.
+``answer_window = 0`` is a strict wall clock: the deadlines never move.
 """
 
 from __future__ import annotations
@@ -65,3 +66,8 @@ class PeriodClock:
             return 0.0
         self.slipped_s += short
         return short
+
+
+def real_time_factor(scheduled_s: float, slipped_s: float) -> float:
+    """Scheduled time over scheduled time plus the stretch: 1.0 when real time was kept."""
+    return scheduled_s / (scheduled_s + slipped_s) if scheduled_s > 0 else 1.0

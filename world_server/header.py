@@ -12,7 +12,9 @@ from quietswarm.scenario import Scenario
 
 
 def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int,
-                  mode: str = "realtime") -> dict:
+                  mode: str = "realtime", answer_window: float | None = None) -> dict:
+    """`answer_window`: the one the world keeps (0 in lockstep and free running); by default
+    the scenario's."""
     s = scenario.sensing
     return {
         "type": "header", "format": FORMAT, "version": VERSION,
@@ -29,6 +31,7 @@ def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int,
         "initial_positions": positions.tolist(),
         "timing": {"mode": scenario.timing.mode, "drift": scenario.timing.drift,
                    "phase": scenario.timing.phase, "jitter": scenario.timing.jitter,
-                   "answer_window": scenario.timing.answer_window},
+                   "answer_window": (scenario.timing.answer_window if answer_window is None
+                                     else answer_window)},
         "world_pid": world_pid, "started_at": time.time(),
     }

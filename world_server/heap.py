@@ -33,5 +33,6 @@ def keep_freed_memory() -> bool:
         return False
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
     mallopt.restype = ctypes.c_int
-    return (bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD))
-            and bool(mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD)))
+    took = [bool(mallopt(option, value)) for option, value in
+            ((_M_MMAP_THRESHOLD, _MMAP_THRESHOLD), (_M_TRIM_THRESHOLD, _TRIM_THRESHOLD))]
+    return all(took)

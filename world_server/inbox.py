@@ -29,7 +29,9 @@ class CommandInbox:
         self._pending: dict[int, tuple[Command, float]] = {}   # slot -> (command, arrival time)
         self._excused: set[int] = set()    # lockstep: slots that cannot answer this period
         self._closed_at: dict[int, float] = {}  # scan seq -> when its answers stopped counting
-        self._refused: list[tuple[int, int, float, float]] = []   # since the last take_refused
+        # Since the last take_refused, one row per (slot, seq): a robot that sends one stale
+        # answer again and again adds to `stale`, not to the record.
+        self._refused: dict[tuple[int, int], tuple[float, ...]] = {}
         self.stale = 0
         self.duplicates = 0
 
@@ -77,8 +79,11 @@ class CommandInbox:
             if cmd.seq < self._open_seq:
                 self.stale += 1
                 closed = self._closed_at.get(cmd.seq)
-                if closed is not None:
-                    self._refused.append((cmd.slot, cmd.seq, arrival - closed, cmd.compute_s))
+                if closed is not None:      # (an answer stamped just before the close that
+                    #                           lost the race for the lock counts as 0 late)
+                    self._refused.setdefault((cmd.slot, cmd.seq), (
+                        cmd.slot, cmd.seq, max(0.0, arrival - closed), cmd.compute_s,
+                        cmd.heard_at - closed, cmd.sent_at - closed))
                 return
             if cmd.seq > self._open_seq:
                 self.drops.drop("future_seq", f"slot {cmd.slot}: seq {cmd.seq} while scan {self._open_seq} is open")
@@ -111,12 +116,14 @@ class CommandInbox:
             self._open_seq = next_seq
             return taken
 
-    def take_refused(self) -> list[tuple[int, int, float, float]]:
+    def take_refused(self) -> list[tuple[float, ...]]:
         """The stale answers refused since the last call, as (slot, seq, how long after their
-        period closed they came, the robot's own compute time): was the robot late, or the way?"""
+        period closed they came, the robot's own compute time, and when the robot heard the
+        scan and sent the answer, both against the close, on the robot's clock: meaningful only
+        for a robot that shares the world's clock). Was the robot late, or the way?"""
         with self._cond:
-            refused, self._refused = self._refused, []
-            return refused
+            refused, self._refused = self._refused, {}
+            return list(refused.values())
 
     @property
     def open_seq(self) -> int:

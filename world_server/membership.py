@@ -11,6 +11,7 @@ import threading
 from typing import Callable
 
 from quietswarm.drops import DropCounter
+from quietswarm.hostclock import boot_id, same_clock
 from quietswarm.keys import Keys
 from quietswarm.scenario import Scenario
 from quietswarm.wire import (Refusal, Welcome, WireError, decode_join_request, encode_refusal,
@@ -32,6 +33,7 @@ class Membership:
         self.on_leave = on_leave
         self._alive: set[str] = set()
         self._lock = threading.Lock()
+        self._boot_id = boot_id()
 
     def on_liveliness(self, sample) -> None:
         zid = self.keys.zid_of_robot_alive(str(sample.key_expr))
@@ -63,7 +65,8 @@ class Membership:
             alive = request.zid in self._alive
         if not alive:
             return refuse("declare your liveliness token before joining")
-        assigned = self.slots.assign(request.zid, request.pid, request.host)
+        assigned = self.slots.assign(request.zid, request.pid, request.host,
+                                     same_clock(request.boot_id, self._boot_id))
         if assigned is None:
             return refuse(f"all {self.n} slots are held")
         slot, tenant, is_new = assigned
@@ -71,4 +74,5 @@ class Membership:
         query.reply(self.keys.join, encode_welcome(welcome))
         if is_new:
             self.events.put({"type": "join", "slot": slot, "pid": request.pid,
-                             "host": request.host, "zid": request.zid, "t": self.now()})
+                             "host": request.host, "zid": request.zid,
+                             "same_clock": tenant.same_clock, "t": self.now()})

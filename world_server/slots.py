@@ -20,6 +20,7 @@ class Tenant:
     pid: int
     host: str
     lease: int
+    same_clock: bool = False    # its monotonic clock is the world's (quietswarm/hostclock.py)
 
 
 class SlotTable:
@@ -29,7 +30,8 @@ class SlotTable:
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)
 
-    def assign(self, zid: str, pid: int, host: str) -> tuple[int, Tenant, bool] | None:
+    def assign(self, zid: str, pid: int, host: str,
+               same_clock: bool = False) -> tuple[int, Tenant, bool] | None:
         """The lowest free slot for this process (or the one it already holds), or None if full.
 
         Returns (slot, tenant, is_new): a retried join gets the same slot and lease back.
@@ -40,7 +42,7 @@ class SlotTable:
                 return slot, self._tenants[slot], False
             for slot, tenant in enumerate(self._tenants):
                 if tenant is None:
-                    new = Tenant(zid, pid, host, secrets.randbits(62))
+                    new = Tenant(zid, pid, host, secrets.randbits(62), same_clock)
                     self._tenants[slot] = new
                     self._by_zid[zid] = slot
                     self._changed.notify_all()

@@ -34,12 +34,18 @@ from quietswarm.record import RecordWriter, read_record
 from quietswarm.scenario import Scenario
 from quietswarm.wire import Stop, encode_stop, pack_scan
 from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session, undeclare_all
-from world_server.clock import PeriodClock
+from world_server.clock import PeriodClock, real_time_factor
 from world_server.core import Observation, WorldCore
 from world_server.header import record_header
 from world_server.inbox import CommandInbox
 from world_server.membership import Membership
 from world_server.netfaults import NetworkFaults
+
+
+def effective_window(scenario: Scenario, lockstep: bool) -> float:
+    """The answer window the world keeps: only where its deadlines decide what is in time (real
+    time on the world's clock); a lockstep or free-running run has none."""
+    return 0.0 if lockstep or scenario.timing.free_running else scenario.timing.answer_window
 
 
 @dataclass(frozen=True)
@@ -104,7 +110,8 @@ class WorldServer:
         self.record = RecordWriter(self.options.record_path)
         mode = ("free_running" if self.free_running else
                 "lockstep" if self.options.lockstep else "realtime")
-        header = record_header(self.scenario, self.core.positions, os.getpid(), mode)
+        header = record_header(self.scenario, self.core.positions, os.getpid(), mode,
+                               effective_window(self.scenario, self.options.lockstep))
         self.record.write({**header, "faults": self.faults.to_dict()})
         self.session = open_session(self.options.zenoh)
         s, k, m = self.session, self.keys, self.membership
@@ -148,15 +155,13 @@ class WorldServer:
     def run(self) -> dict:
         """All periods, then the summary (also written on Ctrl-C and SIGTERM)."""
         steps = self.scenario.run.steps
-        # The answer window matters only where the world's deadlines decide what is in time.
-        keeps_window = not (self.options.lockstep or self.free_running)
-        clock = self.clock = PeriodClock(
-            self.scenario.run.dt_s,
-            answer_window=self.scenario.timing.answer_window if keeps_window else 0.0)
         reason = "completed"
         try:
             obs = self.core.observe()
             self._publish(0, obs)
+            # The clock starts once scan 0 is out: period 1 is a whole period for the robots.
+            window = effective_window(self.scenario, self.options.lockstep)
+            clock = self.clock = PeriodClock(self.scenario.run.dt_s, answer_window=window)
             self._record_step(0, np.zeros(self.n, bool), obs, {})
             for k in range(1, steps + 1):
                 t_wait = time.monotonic()
@@ -171,7 +176,7 @@ class WorldServer:
                 self._before_publish(k, applied, obs, timing, moves)
                 # The scans first: they are what the robots wait for; the record can wait.
                 timing["publish_s"] = self._publish(k, obs) if k < steps else 0.0
-                timing["slip_s"] = clock.scans_out(k) if keeps_window and k < steps else 0.0
+                timing["slip_s"] = clock.scans_out(k) if k < steps else 0.0    # 0: no window
                 self._record_step(k, applied, obs, timing, moves)
         except KeyboardInterrupt:
             reason = "interrupted"
@@ -220,14 +225,19 @@ class WorldServer:
         applied = np.zeros(self.n, dtype=bool)
         latency = np.full(self.n, np.nan)           # scan publication -> command arrival, s
         compute = np.full(self.n, np.nan)           # the robot's own time on it, s
-        held = self.slots.held()
-        holding = set(held)
+        out = np.full(self.n, np.nan)               # same clock only: publication -> robot heard
+        back = np.full(self.n, np.nan)              # same clock only: robot sent -> arrival
+        tenants = self.slots.tenants()
+        held = sorted(tenants)
         for slot, (cmd, arrival) in answers.items():
-            if slot in holding:
+            if slot in tenants:
                 steps[slot] = cmd.step
                 applied[slot] = True
                 latency[slot] = arrival - self._published_at[slot]
                 compute[slot] = cmd.compute_s
+                if tenants[slot].same_clock:
+                    out[slot] = cmd.heard_at - self._published_at[slot]
+                    back[slot] = arrival - cmd.sent_at
         self.counts["applied"] += int(applied.sum())
         self.counts["missing"] += len(held) - int(applied[held].sum())
         self.counts["vacant"] += self.n - len(held)
@@ -237,8 +247,8 @@ class WorldServer:
         obs = self.core.observe()
         t3 = time.perf_counter()
         timing.update(apply_s=t1 - t0, move_s=t2 - t1, sense_s=t3 - t2,
-                      latency_s=latency, compute_s=compute,
-                      refused=[[slot, seq, late, cpu] for slot, seq, late, cpu in refused])
+                      latency_s=latency, compute_s=compute, out_s=out, back_s=back,
+                      refused=[_refused_row(row, tenants) for row in refused])
         return obs, applied, None
 
     def _publish(self, seq: int, obs: Observation) -> float:
@@ -323,8 +333,7 @@ class WorldServer:
         """How far the answer window moved the schedule, and the real-time factor that left."""
         slipped = self.clock.slipped_s if self.clock is not None else 0.0
         scheduled = max(self.last_step, 0) * self.scenario.run.dt_s
-        factor = scheduled / (scheduled + slipped) if scheduled > 0 else 1.0
-        return {"slipped_s": slipped, "real_time_factor": factor}
+        return {"slipped_s": slipped, "real_time_factor": real_time_factor(scheduled, slipped)}
 
     def finish(self, reason: str) -> dict:
         """Tell robots the run is over and close the record with its summary."""
@@ -366,5 +375,16 @@ def _timing_entry(k: int, timing: dict, record_s: float) -> dict:
             "apply_s": timing["apply_s"], "move_s": timing["move_s"], "sense_s": timing["sense_s"],
             "publish_s": timing["publish_s"], "record_s": record_s,
             "latency_s": nan_to_none(timing["latency_s"]),
+            **{key: nan_to_none(timing[key]) for key in ("out_s", "back_s") if key in timing},
             "refused": timing.get("refused", []),
             "compute_s": nan_to_none(timing["compute_s"])}
+
+
+def _refused_row(row: tuple, tenants: dict) -> list:
+    """[slot, seq, late_s, compute_s, heard_s, sent_s]: the robot's readings against the close
+    only where its clock is the world's (a slot given on since then reads as another clock)."""
+    slot, seq, late, compute, heard, sent = row
+    tenant = tenants.get(slot)
+    if tenant is None or not tenant.same_clock:
+        heard = sent = None
+    return [slot, seq, late, compute, heard, sent]
