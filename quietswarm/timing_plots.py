@@ -44,11 +44,15 @@ def _plain_log_labels(axis) -> None:
     axis.set_tick_params(which="both", labelsize=7)
 
 
-def _hist_panel(ax, values_s: np.ndarray, dt: float, colour: str, title: str) -> None:
+def _hist_panel(ax, values_s: np.ndarray, dt: float, colour: str, title: str,
+                beside: tuple = ()) -> None:
     """A histogram of times on a log axis (so sub-millisecond and Δt-sized times both show),
-    Δt as a vertical line, p50 and p99 as dotted ones."""
+    Δt as a vertical line, p50 and p99 as dotted ones. `beside`: (values_s, colour, label)
+    of more distributions drawn over it, on the same bins, with no percentiles."""
     v = np.asarray(values_s, dtype=float).ravel()
     v = v[np.isfinite(v)] * 1e3
+    extra = [(np.asarray(b, dtype=float).ravel() * 1e3, c, label) for b, c, label in beside]
+    extra = [(b[np.isfinite(b) & (b > 0)], c, label) for b, c, label in extra]
     dt_ms = dt * 1e3
     ax.set_title(title, fontsize=9, loc="left")
     ax.set_xscale("log")
@@ -58,10 +62,14 @@ def _hist_panel(ax, values_s: np.ndarray, dt: float, colour: str, title: str) ->
     ax.set_ylabel("count", fontsize=8)
     positive = v[v > 0]
     if len(positive):
-        lo = max(positive.min() * 0.8, 1e-4)
-        hi = max(positive.max(), dt_ms) * 1.3
+        everything = np.concatenate([positive, *(b for b, _, _ in extra)])
+        lo = max(everything.min() * 0.8, 1e-4)
+        hi = max(everything.max(), dt_ms) * 1.3
         bins = np.logspace(np.log10(lo), np.log10(hi), 60)
-        ax.hist(positive, bins=bins, color=colour, alpha=0.85, zorder=2)
+        ax.hist(positive, bins=bins, color=colour, alpha=0.85, zorder=2,
+                label="total" if beside else None)
+        for b, c, label in extra:
+            ax.hist(b, bins=bins, histtype="step", color=c, lw=1.2, zorder=3, label=label)
         for q, ls, c in ((50, ":", MISS_COLOUR), (99, "--", LATE_COLOUR)):
             x = float(np.percentile(v, q))
             if x > 0:
@@ -86,8 +94,12 @@ def plot_timing_hist(record: Record, out: Path, series: dict | None = None) -> P
     axes = fig.subplots(3, 1)
     n_lat = int(np.isfinite(s["latency"]).sum())
     n_cmp = int(np.isfinite(s["compute"]).sum())
+    # On one machine the latency's parts are known too (robots on the world's own clock).
+    parts = ((s["out"], COMPUTE_COLOUR, "scan out"), (s["back"], LATE_COLOUR, "command back"))
+    split = any(np.isfinite(p).any() for p, _, _ in parts)
     _hist_panel(axes[0], s["latency"], dt, LATENCY_COLOUR,
-                f"scan -> command latency, all slots pooled ({n_lat} commands)")
+                f"scan -> command latency, all slots pooled ({n_lat} commands)"
+                + (", and its parts" if split else ""), beside=parts if split else ())
     _hist_panel(axes[1], s["compute"], dt, COMPUTE_COLOUR,
                 f"robot compute time, scan arrival -> publish ({n_cmp} commands)")
     _hist_panel(axes[2], s["busy"], dt, BUSY_COLOUR,
