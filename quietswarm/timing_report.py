@@ -26,8 +26,8 @@ Definitions:
   deadline the tick really began: an overrun, or the machine waking the world late.
 * For a robot on the world's own clock (the same kernel: quietswarm/hostclock.py) a command's
   latency splits into the **scan out** (publication to the robot's callback, ``out_s``), the
-  time **in the robot** (callback to its put, waiting for a tick included when free running)
-  and the **command back** (its put to the world's callback, ``back_s``). A refused answer
+  **robot compute** (callback to its put, ``compute_s``) and the **command back** (its put to
+  the world's callback, ``back_s``); on the world's clock only (not free running). A refused answer
   says the same against the close of its period: when the scan was heard and the answer sent.
 * A **stretched period** is one whose deadline the answer window moved (``slip_s > 0``): the
   world was late itself, and gave the robots their window anyway. The **real-time factor** is
@@ -70,9 +70,8 @@ ROWS = (("apply", "world: apply commands"),
         ("late", "late at deadline"),
         ("woke", "woke after deadline"),
         ("latency", "scan -> command latency"),
-        ("compute", "robot compute"),
         ("out", "  of which: scan out"),
-        ("in_robot", "  in the robot"),
+        ("compute", "  robot compute"),
         ("back", "  command back"),
         ("refused_late", "refused: late by"),
         ("refused_compute", "refused: robot compute"),
@@ -151,8 +150,10 @@ def _rows(value) -> list:
 
 def timing_series(record: Record) -> dict:
     """Per timed step (one row per ``timing`` entry, in step order), seconds:
-    ``step`` (T,), each phase, ``busy``, ``wait``, ``late`` (T,), ``latency`` and ``compute``
-    (T, n, NaN where no command), ``applied`` and ``held`` (T, n bool), ``miss`` (T, n bool)."""
+    ``step`` (T,), each phase, ``busy``, ``wait``, ``late``, ``woke``, ``slip`` (T,);
+    ``latency``, ``compute``, ``out``, ``back`` (T, n, NaN where no command or no shared clock);
+    ``applied``, ``held``, ``late_command``, ``miss`` (T, n bool); the refused answers pooled,
+    ``refused_late``, ``refused_compute``, ``refused_heard``, ``refused_sent``."""
     timing = sorted(record.events.get("timing", []), key=lambda e: int(e["step"]))
     if not timing:
         raise NoTimingError("the record has no timing entries (written by a world that did not "
@@ -191,7 +192,7 @@ def timing_series(record: Record) -> dict:
             "slip": slip,
             **_refused(timing),
             "latency": latency, "compute": compute, "applied": applied, "held": held,
-            "out": out, "back": back, "in_robot": latency - out - back,
+            "out": out, "back": back,
             "late_command": late_command, "miss": miss}
 
 
@@ -203,8 +204,8 @@ def timing_stats(record: Record) -> dict:
     h = record.header
     dt = float(h["dt"])
     dists = {key: _distribution(s[key]) for key in (*PHASES, "busy", "wait", "late", "woke",
-                                                    "latency", "compute", "out", "in_robot",
-                                                    "back", "refused_late", "refused_compute",
+                                                    "latency", "compute", "out", "back",
+                                                    "refused_late", "refused_compute",
                                                     "refused_heard", "refused_sent")}
     timed_held = s["held"]
     no_command = int((timed_held & ~s["applied"]).sum())
@@ -311,7 +312,8 @@ def format_timing(stats: dict) -> str:
               f"{_ms(stretch['total_s'])} ms in all (max {_ms(stretch['max_s'])}); real-time "
               f"factor {stretch['real_time_factor']:.3f}"
               + (f" (answer window {window:g} of dt)" if window else
-                 " (strict wall clock)" if window == 0 else ""),
+                 " (strict wall clock)" if window == 0 and stats["mode"] == "realtime" else
+                 f" (no answer window in {stats['mode']} runs)" if window == 0 else ""),
               f"deadline misses:               {misses} of {held} slot-periods"
               f" ({_pct(misses / held if held else None)}): {stats['misses_no_command']} with no "
               f"command applied, {stats['misses_late']} applied with latency >= its period",

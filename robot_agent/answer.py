@@ -80,22 +80,22 @@ class Responder:
 
     def on_sample(self, sample) -> None:
         """World clock: one command per scan, as soon as it arrives (on Zenoh's thread)."""
-        arrived = time.perf_counter()
         self._last_heard = heard = time.monotonic()
         scan = self.check(sample.payload.to_bytes())
         if scan is not None:
-            self.answer(scan, arrived, heard)
+            self.answer(scan, heard, heard)
 
     def answer(self, scan: Scan, since: float, heard_at: float) -> None:
-        """Decide and publish; `since` (perf_counter) starts the reported compute time,
-        `heard_at` (monotonic) is when the scan arrived: with the send time, the world can
-        tell (on one machine) how long the scan took to come and the command to go back."""
+        """Decide and publish. All times are time.monotonic(): `since` starts the reported
+        compute time (the scan's arrival, or a free-running robot's tick), `heard_at` is when
+        the scan arrived. With the send time, the world can tell (on one machine) how long
+        the scan took to come and the command to go back."""
         self.last_seq = scan.seq
         step = self.brain.decide(scan)
-        compute_s = time.perf_counter() - since
+        sent_at = time.monotonic()
         try:
-            self.publisher.put(pack_command(self.slot, self.lease, scan.seq, step, compute_s,
-                                            heard_at, time.monotonic()))
+            self.publisher.put(pack_command(self.slot, self.lease, scan.seq, step,
+                                            sent_at - since, heard_at, sent_at))
         except Exception as exc:    # zenoh.ZError once the session is closing: say so, once
             self.drops.drop("unsent", f"command for scan {scan.seq} not sent ({exc})")
 
@@ -127,4 +127,4 @@ def answer_on_own_clock(responder: Responder, latest: LatestScan, stop: threadin
         if taken is not None and (scan := responder.check(taken[0])) is not None:
             held = (scan, taken[1])
         if held is not None and held[0].seq > responder.last_seq:
-            responder.answer(held[0], time.perf_counter(), held[1])
+            responder.answer(held[0], time.monotonic(), held[1])

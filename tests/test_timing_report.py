@@ -170,11 +170,16 @@ def test_latency_splits_into_out_robot_and_back_on_one_clock(tmp_path):
                         back=[[0.002, 0.005, None], [0.002, None, None]] * 2)
     stats = timing_stats(read_record(path))
     d = stats["distributions"]
-    assert d["out"]["n"] == 6 and d["back"]["n"] == 6 and d["in_robot"]["n"] == 6
+    assert d["out"]["n"] == 6 and d["back"]["n"] == 6
     assert d["out"]["max"] == approx(0.010) and d["back"]["p50"] == approx(0.002)
-    # step 1, slot 0: latency 10 ms = 4 out + 4 in the robot + 2 back
-    assert timing_series(read_record(path))["in_robot"][0, 0] == approx(0.004)
-    assert "of which: scan out" in format_timing(stats)
+    text = format_timing(stats)
+    assert text.index("of which: scan out") < text.index("  robot compute") < text.index("  command back")
+
+
+def test_lockstep_has_no_answer_window_to_speak_of(tmp_path):
+    stats = timing_stats(read_record(write_record(tmp_path / "r.qsrec", mode="lockstep",
+                                                  answer_window=0.0)))
+    assert "(no answer window in lockstep runs)" in format_timing(stats)
 
 
 def test_refused_answers_sent_in_time_are_told_apart(tmp_path):
@@ -212,11 +217,12 @@ def test_summary_counts_are_used_when_present(tmp_path):
 def test_table_lists_every_row_in_milliseconds(tmp_path):
     text = format_timing(timing_stats(read_record(write_record(tmp_path / "r.qsrec"))))
     rows = {line[:30].strip(): line[30:].split() for line in text.splitlines()
-            if line.startswith(("world:", "late", "scan", "robot"))}
+            if line.startswith(("world:", "late", "scan", "  robot"))}
     assert set(rows) == {"world: apply commands", "world: move", "world: sense",
                          "world: publish scans", "world: write record",
                          "world: busy (sum of above)", "world: wait (idle)", "late at deadline",
                          "scan -> command latency", "robot compute"}
+    assert rows["robot compute"][:2] == ["9", "5.000"]
     # n, p50, p90, p99, max, mean
     assert rows["world: busy (sum of above)"] == ["4", "9.000", "10.20", "10.47", "10.50", "8.750"]
     assert rows["scan -> command latency"][:3] == ["9", "30.00", "104.0"]

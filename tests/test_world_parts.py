@@ -160,8 +160,8 @@ def test_a_refused_answer_says_how_late_it_came_and_what_the_robot_took(parts):
     heard = closed - 0.05                   # heard the scan 50 ms before the close, sent 10 after
     inbox.offer(2, encode_command(Command(slot=2, lease=table.lease_of(2), seq=0, step=(0.0, 0.0),
                                           compute_s=0.004, heard_at=heard, sent_at=closed + 0.01)))
-    [(slot, seq, late_s, compute_s, heard_s, sent_s)] = inbox.take_refused()
-    assert (slot, seq, compute_s) == (2, 0, 0.004)
+    [(slot, lease, seq, late_s, compute_s, heard_s, sent_s)] = inbox.take_refused()
+    assert (slot, lease, seq, compute_s) == (2, table.lease_of(2), 0, 0.004)
     assert 0.02 <= late_s <= time.monotonic() - closed + 0.001
     # against the inbox's own close time, taken a moment before `closed`
     assert -0.05 <= heard_s <= -0.049 and 0.01 <= sent_s <= 0.011
@@ -183,7 +183,7 @@ def test_an_answer_older_than_a_hundred_periods_is_stale_but_not_listed(parts):
     inbox.offer(0, cmd(table, 0, 0))
     inbox.offer(0, cmd(table, 0, 101))
     assert inbox.stale == 2
-    assert [row[:2] for row in inbox.take_refused()] == [(0, 101)]
+    assert [(row[0], row[2]) for row in inbox.take_refused()] == [(0, 101)]
 
 
 def test_future_seq_is_dropped(parts):

@@ -11,10 +11,9 @@ from quietswarm.record import FORMAT, VERSION
 from quietswarm.scenario import Scenario
 
 
-def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int,
-                  mode: str = "realtime", answer_window: float | None = None) -> dict:
-    """`answer_window`: the one the world keeps (0 in lockstep and free running); by default
-    the scenario's."""
+def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int, mode: str,
+                  answer_window: float) -> dict:
+    """`answer_window`: the one the world keeps (0 in lockstep and free running)."""
     s = scenario.sensing
     return {
         "type": "header", "format": FORMAT, "version": VERSION,
@@ -31,7 +30,6 @@ def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int,
         "initial_positions": positions.tolist(),
         "timing": {"mode": scenario.timing.mode, "drift": scenario.timing.drift,
                    "phase": scenario.timing.phase, "jitter": scenario.timing.jitter,
-                   "answer_window": (scenario.timing.answer_window if answer_window is None
-                                     else answer_window)},
+                   "answer_window": answer_window},
         "world_pid": world_pid, "started_at": time.time(),
     }

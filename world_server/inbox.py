@@ -82,7 +82,7 @@ class CommandInbox:
                 if closed is not None:      # (an answer stamped just before the close that
                     #                           lost the race for the lock counts as 0 late)
                     self._refused.setdefault((cmd.slot, cmd.seq), (
-                        cmd.slot, cmd.seq, max(0.0, arrival - closed), cmd.compute_s,
+                        cmd.slot, cmd.lease, cmd.seq, max(0.0, arrival - closed), cmd.compute_s,
                         cmd.heard_at - closed, cmd.sent_at - closed))
                 return
             if cmd.seq > self._open_seq:
@@ -117,8 +117,8 @@ class CommandInbox:
             return taken
 
     def take_refused(self) -> list[tuple[float, ...]]:
-        """The stale answers refused since the last call, as (slot, seq, how long after their
-        period closed they came, the robot's own compute time, and when the robot heard the
+        """The stale answers refused since the last call, as (slot, lease, seq, how long after
+        their period closed they came, the robot's own compute time, and when the robot heard the
         scan and sent the answer, both against the close, on the robot's clock: meaningful only
         for a robot that shares the world's clock). Was the robot late, or the way?"""
         with self._cond:

@@ -86,6 +86,7 @@ class WorldServer:
         self.netfaults = (NetworkFaults(self.faults, scenario.run.seed, scenario.run.dt_s,
                                         self.events.put) if self.faults.any_network else None)
         self.free_running = scenario.timing.free_running
+        self.answer_window = effective_window(scenario, options.lockstep)
         self._motion_lock = threading.Lock()    # free running: commands move bodies on arrival
         self._moves = np.zeros(self.n, dtype=int)           # free running: moves since last step
         self._arrival_latency = np.full(self.n, np.nan)     # free running: last command's latency
@@ -111,7 +112,7 @@ class WorldServer:
         mode = ("free_running" if self.free_running else
                 "lockstep" if self.options.lockstep else "realtime")
         header = record_header(self.scenario, self.core.positions, os.getpid(), mode,
-                               effective_window(self.scenario, self.options.lockstep))
+                               self.answer_window)
         self.record.write({**header, "faults": self.faults.to_dict()})
         self.session = open_session(self.options.zenoh)
         s, k, m = self.session, self.keys, self.membership
@@ -160,8 +161,7 @@ class WorldServer:
             obs = self.core.observe()
             self._publish(0, obs)
             # The clock starts once scan 0 is out: period 1 is a whole period for the robots.
-            window = effective_window(self.scenario, self.options.lockstep)
-            clock = self.clock = PeriodClock(self.scenario.run.dt_s, answer_window=window)
+            clock = self.clock = PeriodClock(self.scenario.run.dt_s, answer_window=self.answer_window)
             self._record_step(0, np.zeros(self.n, bool), obs, {})
             for k in range(1, steps + 1):
                 t_wait = time.monotonic()
@@ -228,7 +228,7 @@ class WorldServer:
         out = np.full(self.n, np.nan)               # same clock only: publication -> robot heard
         back = np.full(self.n, np.nan)              # same clock only: robot sent -> arrival
         tenants = self.slots.tenants()
-        held = sorted(tenants)
+        held = list(tenants)                        # ascending
         for slot, (cmd, arrival) in answers.items():
             if slot in tenants:
                 steps[slot] = cmd.step
@@ -375,16 +375,19 @@ def _timing_entry(k: int, timing: dict, record_s: float) -> dict:
             "apply_s": timing["apply_s"], "move_s": timing["move_s"], "sense_s": timing["sense_s"],
             "publish_s": timing["publish_s"], "record_s": record_s,
             "latency_s": nan_to_none(timing["latency_s"]),
-            **{key: nan_to_none(timing[key]) for key in ("out_s", "back_s") if key in timing},
+            # only where some robot shares the world's clock (none do across machines)
+            **{key: nan_to_none(timing[key]) for key in ("out_s", "back_s")
+               if key in timing and np.isfinite(timing[key]).any()},
             "refused": timing.get("refused", []),
             "compute_s": nan_to_none(timing["compute_s"])}
 
 
 def _refused_row(row: tuple, tenants: dict) -> list:
     """[slot, seq, late_s, compute_s, heard_s, sent_s]: the robot's readings against the close
-    only where its clock is the world's (a slot given on since then reads as another clock)."""
-    slot, seq, late, compute, heard, sent = row
+    only where its clock is the world's, and only while the robot that sent it (by its lease)
+    still holds the slot: a slot given on since may be on another clock."""
+    slot, lease, seq, late, compute, heard, sent = row
     tenant = tenants.get(slot)
-    if tenant is None or not tenant.same_clock:
+    if tenant is None or tenant.lease != lease or not tenant.same_clock:
         heard = sent = None
     return [slot, seq, late, compute, heard, sent]
