@@ -27,7 +27,8 @@ Definitions:
 * For a robot on the world's own clock (the same kernel: quietswarm/hostclock.py) a command's
   latency splits into the **scan out** (publication to the robot's callback, ``out_s``), the
   **robot compute** (callback to its put, ``compute_s``) and the **command back** (its put to
-  the world's callback, ``back_s``); on the world's clock only (not free running). A refused answer
+  the world's callback, ``back_s``). Free running, a robot also holds the newest scan until its
+  own tick: that wait is the rest of the latency. A refused answer
   says the same against the close of its period: when the scan was heard and the answer sent.
 * A **stretched period** is one whose deadline the answer window moved (``slip_s > 0``): the
   world was late itself, and gave the robots their window anyway. The **real-time factor** is

@@ -72,8 +72,10 @@ def test_realtime_run_keeps_every_invariant(tmp_path):
     # Robots on this machine share the world's clock: each latency splits into its parts.
     assert record.header["timing"]["answer_window"] == 0.75
     assert all(j["same_clock"] for j in record.joins)
-    parts = [(lat, out, back) for e in timing
-             for lat, out, back in zip(e["latency_s"], e["out_s"], e["back_s"]) if lat is not None]
+    nothing = [None] * record.n_robots          # a period in which no command came has no split
+    parts = [(lat, out, back) for e in timing for lat, out, back
+             in zip(e["latency_s"], e.get("out_s", nothing), e.get("back_s", nothing))
+             if lat is not None]
     assert parts and all(out is not None and back is not None for _, out, back in parts)
     assert all(out >= 0 and back >= 0 and out + back <= lat + 1e-9 for lat, out, back in parts)
     # piped, `swarm run` prints the summary and no progress line

@@ -175,5 +175,14 @@ def test_a_robot_paused_past_the_lease_rejoins(tmp_path, clock):
     applied = np.array(record.applied())
     # Free running, a robot's own clock drifts and jitters against the world's periods.
     assert applied[300:, 2].mean() > (0.5 if clock else 0.8), applied[300:, 2].mean()
+    # On one machine every latency splits into the scan's way out, the robot's compute and the
+    # way back; free running, the robot's hold of the scan until its tick is the rest.
+    nothing = [None] * record.n_robots          # a period in which no command came has no split
+    parts = [(lat, out, cpu, back) for e in record.events["timing"] for lat, out, cpu, back
+             in zip(e["latency_s"], e.get("out_s", nothing), e["compute_s"],
+                    e.get("back_s", nothing)) if lat is not None]
+    assert len(parts) > 1000 and all(None not in p for p in parts)
+    assert all(out >= 0 and back >= 0 and cpu >= 0 for _, out, cpu, back in parts)
+    assert all(out + cpu + back <= lat + 1e-6 for lat, out, cpu, back in parts)
     report = check_record(record)
     assert report.ok, format_report(report)

@@ -60,11 +60,13 @@ class SlotTable:
             self._changed.notify_all()
             return slot, tenant
 
-    def lease_of(self, slot: int) -> int | None:
+    def tenant(self, slot: int) -> Tenant | None:
         with self._lock:
-            if not 0 <= slot < len(self._tenants) or self._tenants[slot] is None:
-                return None
-            return self._tenants[slot].lease
+            return self._tenants[slot] if 0 <= slot < len(self._tenants) else None
+
+    def lease_of(self, slot: int) -> int | None:
+        tenant = self.tenant(slot)
+        return None if tenant is None else tenant.lease
 
     def held(self) -> list[int]:
         """Slots that have a live robot now, ascending."""

@@ -42,6 +42,10 @@ from world_server.membership import Membership
 from world_server.netfaults import NetworkFaults
 
 
+# What the world keeps of each command applied on arrival (free running), per slot.
+ARRIVAL_TIMES = ("latency_s", "compute_s", "out_s", "back_s")
+
+
 def effective_window(scenario: Scenario, lockstep: bool) -> float:
     """The answer window the world keeps: only where its deadlines decide what is in time (real
     time on the world's clock); a lockstep or free-running run has none."""
@@ -89,7 +93,8 @@ class WorldServer:
         self.answer_window = effective_window(scenario, options.lockstep)
         self._motion_lock = threading.Lock()    # free running: commands move bodies on arrival
         self._moves = np.zeros(self.n, dtype=int)           # free running: moves since last step
-        self._arrival_latency = np.full(self.n, np.nan)     # free running: last command's latency
+        # Free running, per slot, of the last command applied: latency, compute, out, back.
+        self._last_arrival = np.full((len(ARRIVAL_TIMES), self.n), np.nan)
         self._scan_times: dict[int, float] = {}             # seq -> monotonic publication time
         self.inbox = CommandInbox(scenario.dim, self.slots.lease_of, self.drops, self.netfaults,
                                   on_arrival=self._apply_on_arrival if self.free_running else None)
@@ -187,12 +192,18 @@ class WorldServer:
         steps = np.zeros_like(self.core.positions)
         steps[cmd.slot] = cmd.step
         with self._motion_lock:
-            if self.slots.lease_of(cmd.slot) is None:     # vacated since it was sent
+            tenant = self.slots.tenant(cmd.slot)
+            if tenant is None:                              # vacated since it was sent
                 return
             self.core.move(steps)
             self._moves[cmd.slot] += 1
-            published = self._scan_times.get(cmd.seq)
-            self._arrival_latency[cmd.slot] = np.nan if published is None else arrival - published
+            published = self._scan_times.get(cmd.seq, np.nan)
+            # The robot also held the scan until its own tick: latency = out + that + compute + back.
+            shared = tenant.same_clock
+            self._last_arrival[:, cmd.slot] = (
+                arrival - published, cmd.compute_s,
+                cmd.heard_at - published if shared else np.nan,
+                arrival - cmd.sent_at if shared else np.nan)
             self.counts["applied"] += 1
             self.counts[f"age:{self.inbox.open_seq - cmd.seq}"] += 1
 
@@ -202,15 +213,14 @@ class WorldServer:
         self.inbox.close_period(next_seq=k)
         with self._motion_lock:
             moves, self._moves = self._moves, np.zeros(self.n, dtype=int)
-            latency, self._arrival_latency = self._arrival_latency, np.full(self.n, np.nan)
+            last, self._last_arrival = self._last_arrival, np.full_like(self._last_arrival, np.nan)
             t1 = time.perf_counter()
             obs = self.core.observe()
         t2 = time.perf_counter()
         held = self.slots.held()
         self.counts["missing"] += int(np.sum(moves[held] == 0))
         self.counts["vacant"] += self.n - len(held)
-        timing.update(apply_s=t1 - t0, move_s=0.0, sense_s=t2 - t1, latency_s=latency,
-                      compute_s=np.full(self.n, np.nan))
+        timing.update(apply_s=t1 - t0, move_s=0.0, sense_s=t2 - t1, **dict(zip(ARRIVAL_TIMES, last)))
         return obs, moves > 0, moves
 
     def _tick(self, k: int, timing: dict) -> tuple[Observation, np.ndarray, np.ndarray | None]:
