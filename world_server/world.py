@@ -40,10 +40,7 @@ from world_server.header import record_header
 from world_server.inbox import CommandInbox
 from world_server.membership import Membership
 from world_server.netfaults import NetworkFaults
-
-
-# What the world keeps of each command applied on arrival (free running), per slot.
-ARRIVAL_TIMES = ("latency_s", "compute_s", "out_s", "back_s")
+from world_server.timing_entry import ARRIVAL_TIMES, refused_row, timing_entry
 
 
 def effective_window(scenario: Scenario, lockstep: bool) -> float:
@@ -258,7 +255,7 @@ class WorldServer:
         t3 = time.perf_counter()
         timing.update(apply_s=t1 - t0, move_s=t2 - t1, sense_s=t3 - t2,
                       latency_s=latency, compute_s=compute, out_s=out, back_s=back,
-                      refused=[_refused_row(row, tenants) for row in refused])
+                      refused=[refused_row(row, tenants) for row in refused])
         return obs, applied, None
 
     def _publish(self, seq: int, obs: Observation) -> float:
@@ -309,7 +306,7 @@ class WorldServer:
             entry["moves"] = moves.tolist()     # free running: a body may move 0, 1, 2... times
         self.record.write(entry)
         if timing:
-            self.record.write(_timing_entry(k, timing, time.perf_counter() - started))
+            self.record.write(timing_entry(k, timing, time.perf_counter() - started))
         if self.on_progress:
             self.on_progress(Progress(k, self.scenario.run.steps, len(obs.pairs),
                                       int(applied.sum()), len(self.slots.held())))
@@ -376,28 +373,3 @@ class WorldServer:
             session.close()
         if self.record is not None and not self.record.closed:
             self.record.close()
-
-
-def _timing_entry(k: int, timing: dict, record_s: float) -> dict:
-    nan_to_none = lambda a: [None if np.isnan(x) else float(x) for x in a]
-    return {"type": "timing", "step": k, "wait_s": timing["wait_s"], "late_s": timing["late_s"],
-            "woke_s": timing["woke_s"], "slip_s": timing.get("slip_s", 0.0),
-            "apply_s": timing["apply_s"], "move_s": timing["move_s"], "sense_s": timing["sense_s"],
-            "publish_s": timing["publish_s"], "record_s": record_s,
-            "latency_s": nan_to_none(timing["latency_s"]),
-            # only where some robot shares the world's clock (none do across machines)
-            **{key: nan_to_none(timing[key]) for key in ("out_s", "back_s")
-               if key in timing and np.isfinite(timing[key]).any()},
-            "refused": timing.get("refused", []),
-            "compute_s": nan_to_none(timing["compute_s"])}
-
-
-def _refused_row(row: tuple, tenants: dict) -> list:
-    """[slot, seq, late_s, compute_s, heard_s, sent_s]: the robot's readings against the close
-    only where its clock is the world's, and only while the robot that sent it (by its lease)
-    still holds the slot: a slot given on since may be on another clock."""
-    slot, lease, seq, late, compute, heard, sent = row
-    tenant = tenants.get(slot)
-    if tenant is None or tenant.lease != lease or not tenant.same_clock:
-        heard = sent = None
-    return [slot, seq, late, compute, heard, sent]
