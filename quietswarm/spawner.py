@@ -22,6 +22,7 @@ could hand a child a lock that some other thread held.
 """
 
 import ctypes
+import gc
 import os
 import selectors
 import signal
@@ -65,6 +66,10 @@ def main(argv: list[str]) -> int:
     if os.getppid() != parent:
         return 4
 
+    # The imported code is shared with every child until written. A collection in a child
+    # writes to each object it walks, so the pages of everything imported would be copied into
+    # every robot; frozen here, the children's collections leave them alone.
+    gc.freeze()
     children: set[int] = set()
     wake_r, wake_w = os.pipe()
     os.set_blocking(wake_r, False)

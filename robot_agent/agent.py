@@ -24,7 +24,7 @@ from quietswarm.hostclock import boot_id
 from quietswarm.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
 from quietswarm.zenoh_config import (ZenohArgs, close_session, on_network_thread, open_session,
                                      undeclare_all, use_one_runtime_thread)
-from robot_agent.answer import LatestScan, Responder, answer_on_own_clock
+from robot_agent.answer import LatestScan, Responder, answer_on_own_clock, rehearse
 from robot_agent.brain import Brain
 
 EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD = 0, 3, 4
@@ -141,7 +141,8 @@ def run_robot(options: RobotOptions) -> int:
 
 def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: threading.Event):
     """Take the slot a welcome gives: a brain, the command publisher (matched before the scan
-    subscription, so the first command is not lost), a responder, the scan subscription.
+    subscription, so the first command is not lost), a responder (rehearsed), the scan
+    subscription.
     Returns (responder, the newest-scan holder when free running or None, entities)."""
     brain = Brain(welcome.params)
     prefix[0] = f"robot slot {welcome.slot} (pid {os.getpid()})"
@@ -155,6 +156,7 @@ def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: 
         time.sleep(0.01)
     responder = Responder(brain, publisher, welcome.slot, welcome.lease, welcome.params.dim,
                           DropCounter(prefix[0]))
+    rehearse(welcome.params, welcome.slot, welcome.lease)    # the first real answer as fast as later ones
     latest = None
     if welcome.params.free_clock is None:
         # On the world's clock the answer is computed on Zenoh's receiving thread: no hand-off

@@ -7,14 +7,51 @@ can tell how old the information behind every step was.
 
 from __future__ import annotations
 
+import math
 import random
 import threading
 import time
 
 from quietswarm.drops import DropCounter
 from quietswarm.specs import FreeClockSpec
-from quietswarm.wire import Scan, WireError, decode_scan, pack_command
+from quietswarm.wire import RobotParams, Scan, WireError, decode_scan, pack_command, pack_scan
 from robot_agent.brain import Brain
+
+
+# Passes of the rehearsal: CPython specializes a function's bytecode only after it has run a
+# few times, so one pass would leave the first real answers on the slow, generic path.
+REHEARSALS = 10
+
+
+def rehearse(params: RobotParams, slot: int, lease: int, passes: int = REHEARSALS) -> None:
+    """Answer made-up scans before the first real one, through the same path (decode, check,
+    decide, encode) and throw the commands away: a responder of its own, with a brain of its
+    own, so the robot's switch plan, waypoint and last scan stay where they were.
+
+    Why: a robot's first answer costs about 10x a later one (0.6-0.9 ms against 0.08 ms,
+    forked from the spawner): bytecode not yet specialized, pages still shared with the
+    spawner until written. With hundreds of robots all answering scan 0 at once, that was
+    100-160 ms of CPU in period 1 alone, and up to half of a run's late commands.
+    """
+    dim = params.dim
+    rehearsal = Responder(Brain(params), _Discard(), slot, lease, dim, DropCounter("rehearsal"))
+    # Eight neighbours on a ring at half the constraint radius: every cost has a gradient and
+    # the clamp has links to keep.
+    ring = [(0.5 * params.dm * math.cos(i * math.pi / 4), 0.5 * params.dm * math.sin(i * math.pi / 4))
+            for i in range(8)]
+    points = [[x, y] + [0.0] * (dim - 2) for x, y in ring]
+    for seq in range(passes):
+        scan = rehearsal.check(pack_scan(slot, seq, 0.0, points, [0.0] * dim))
+        if scan is not None:
+            now = time.monotonic()
+            rehearsal.answer(scan, now, now)
+
+
+class _Discard:
+    """A publisher that publishes nothing: the rehearsal's commands go nowhere."""
+
+    def put(self, _payload: bytes) -> None:
+        pass
 
 
 class LatestScan:

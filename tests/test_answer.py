@@ -1,13 +1,20 @@
-"""A robot's answering loop on its own clock, and the newest-scan holder it reads (no bus)."""
+"""A robot's answering loop on its own clock, the newest-scan holder it reads, and the rehearsal
+before its first scan (no bus)."""
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 
+import pytest
+
 from quietswarm.drops import DropCounter
+from quietswarm.scenario import load_scenario
 from quietswarm.specs import FreeClockSpec
-from robot_agent.answer import LatestScan, Responder, answer_on_own_clock
+from quietswarm.wire import pack_scan
+from robot_agent.answer import LatestScan, Responder, answer_on_own_clock, rehearse
+from robot_agent.brain import Brain
 
 CLOCK = FreeClockSpec(period_s=0.05, phase_s=0.0, jitter_s=0.0, seed=1)
 
@@ -43,3 +50,40 @@ def test_own_clock_waits_through_silence_before_the_first_scan_until_stopped():
     started = time.monotonic()
     answer_on_own_clock(_responder(), LatestScan(), stop, CLOCK, silence_s=0.1)
     assert time.monotonic() - started >= 0.45
+
+
+class _Kept:
+    """A publisher that keeps what it is given."""
+
+    def __init__(self):
+        self.payloads: list[bytes] = []
+
+    def put(self, payload: bytes) -> None:
+        self.payloads.append(payload)
+
+
+@pytest.mark.parametrize("scenario, slot", [("scenarios/paper_v.toml", 0), ("scenarios/paper_v.toml", -1),
+                                            ("scenarios/scale.toml", 3)])
+def test_rehearsal_publishes_nothing_and_leaves_the_robot_as_it_was(scenario, slot):
+    spec = load_scenario(scenario)
+    slot = slot % spec.robots.count
+    params = spec.robot_params(slot)
+    publisher = _Kept()
+    responder = Responder(Brain(params), publisher, slot, 7, params.dim, DropCounter("test"))
+    before = (responder.last_seq, responder.brain.next_switch, responder.brain.waypoint,
+              responder.brain.cost_name)
+    rehearse(params, slot, 7)
+    assert publisher.payloads == []
+    assert (responder.last_seq, responder.brain.next_switch, responder.brain.waypoint,
+            responder.brain.cost_name) == before
+    # ... and the robot still answers its first real scan, scan 0.
+    assert responder.check(pack_scan(slot, 0, 0.0, [[3.0, 0.0]], [0.0, 0.0])) is not None
+
+
+def test_rehearsal_runs_every_robot_of_the_shipped_scenarios_and_3d():
+    for scenario in ("scenarios/paper_corridor.toml", "scenarios/paper_v.toml", "scenarios/open_field.toml"):
+        spec = load_scenario(scenario)
+        for slot in range(spec.robots.count):
+            rehearse(spec.robot_params(slot), slot, 1, passes=1)     # raises if any path breaks
+    follower = load_scenario("scenarios/scale.toml").robot_params(0)   # spacing cost, no switches
+    rehearse(dataclasses.replace(follower, dim=3), 0, 1, passes=1)

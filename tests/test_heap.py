@@ -1,5 +1,6 @@
-"""world_server.heap: with freed memory kept, a tick's scratch arrays stop faulting pages in.
-Measured in fresh processes (the setting is process-wide and cannot be undone)."""
+"""world_server.heap: with freed memory kept, a tick's scratch arrays stop faulting pages in; with
+the set-up frozen, collections leave it alone. Measured in fresh processes (both settings are
+process-wide)."""
 
 from __future__ import annotations
 
@@ -41,3 +42,17 @@ def test_kept_memory_is_reused_without_page_faults():
     default, kept = faults_per_tick("default"), faults_per_tick("keep")
     assert default > 300          # ~1,400 pages of 4 KB faulted back in, every tick
     assert kept < 10, (default, kept)
+
+
+def test_freezing_the_setup_leaves_only_the_runs_objects_to_collect():
+    program = """
+import gc
+from world_server.heap import freeze_setup_objects
+setup = [[i] for i in range(50_000)]      # lives as long as the run, like a session's tables
+freeze_setup_objects()
+print(gc.get_freeze_count(), len(gc.get_objects()))
+"""
+    done = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True,
+                          timeout=60, check=True)
+    frozen, left = map(int, done.stdout.split())
+    assert frozen > 50_000 and left < 1_000, (frozen, left)

@@ -1,4 +1,6 @@
-"""Keep the world's freed memory mapped, so a tick does not fault its scratch arrays back in.
+"""Keep the world's heap out of its own periods' way: freed memory stays mapped, so a tick does
+not fault its scratch arrays back in, and the set-up's objects are frozen out of the cyclic
+garbage collector.
 
 A tick allocates and frees the same few megabytes of numpy scratch every period (the padded
 neighbour lists, the cone test's blocks, the (n, n) visibility matrix). glibc hands any freed
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import gc
 
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
@@ -36,3 +39,15 @@ def keep_freed_memory() -> bool:
     took = [bool(mallopt(option, value)) for option, value in
             ((_M_MMAP_THRESHOLD, _MMAP_THRESHOLD), (_M_TRIM_THRESHOLD, _TRIM_THRESHOLD))]
     return all(took)
+
+
+def freeze_setup_objects() -> None:
+    """Collect once, then leave every object alive now out of later collections (gc.freeze).
+
+    Called as a run starts: the modules, sessions and tables of the set-up live as long as the
+    run, yet each full collection walked them all again, 28 ms of one period at 200 robots
+    (measured with gc.callbacks), on the world's thread while robots waited for scans. Frozen,
+    a full collection walks only what the run itself made.
+    """
+    gc.collect()
+    gc.freeze()

@@ -35,6 +35,7 @@ from quietswarm.scenario import Scenario
 from quietswarm.wire import Stop, encode_stop, pack_scan
 from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session, undeclare_all
 from world_server.clock import PeriodClock, real_time_factor
+from world_server.heap import freeze_setup_objects
 from world_server.core import Observation, WorldCore
 from world_server.header import record_header
 from world_server.inbox import CommandInbox
@@ -160,6 +161,7 @@ class WorldServer:
         steps = self.scenario.run.steps
         reason = "completed"
         try:
+            freeze_setup_objects()
             obs = self.core.observe()
             self._publish(0, obs)
             # The clock starts once scan 0 is out: period 1 is a whole period for the robots.
