@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 from pathlib import Path
 
 from quietswarm.keys import DEFAULT_PREFIX, Keys
+from quietswarm.specs import HOST_STALLS
 from quietswarm.fault_flags import add_fault_args, fault_overrides
 from robot_agent.main import add_robot_args, run_from_args
 from quietswarm.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
@@ -40,6 +41,9 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
     t.add_argument("--answer-window", type=float, metavar="F", dest="answer_window",
                    help="the share of a period owed to the robots after the scans are out; a late "
                         "world stretches the period instead (0: a strict wall clock)")
+    t.add_argument("--host-stalls", choices=HOST_STALLS, dest="host_stalls",
+                   help="time the host held a CPU: given back to robots still answering (the "
+                        "default), only recorded, or not watched")
     add_fault_args(p)
 
 
@@ -90,7 +94,7 @@ def cmd_faults(args) -> int:
 
 def _timing_overrides(args) -> dict:
     out = {"mode": "free_running"} if args.free_running else {}
-    out.update({k: getattr(args, k) for k in ("drift", "phase", "jitter", "answer_window")
+    out.update({k: getattr(args, k) for k in ("drift", "phase", "jitter", "answer_window", "host_stalls")
                 if getattr(args, k) is not None})
     return out
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from quietswarm.faults import NO_FAULTS, FaultSpec, parse_faults
 from quietswarm.wire import RobotParams
-from quietswarm.specs import (CostSpec, FreeClockSpec, LeaderPathSpec, SpecError, SwitchPlanSpec, Vector,
+from quietswarm.specs import (HOST_STALLS, CostSpec, FreeClockSpec, LeaderPathSpec, SpecError, SwitchPlanSpec, Vector,
                               check_keys, number, vector)
 
 OCCLUSION_RULES = ("cone", "line_of_sight")
@@ -47,12 +47,17 @@ class TimingSpec:
     answer_window (world clock, real time): the share of a period the robots are owed to
     answer, from the moment the world's last scan of the period is out; a world that is late
     itself stretches that period rather than take the time from them (world_server/clock.py).
-    0 keeps a strict wall clock."""
+    0 keeps a strict wall clock.
+
+    host_stalls (real time): "give-back" (with a window) holds a period open while answers are
+    missing for as long as the host held a CPU since its scans went out; "record" only records
+    the stalls; "off" does not watch (world_server/stallwatch.py)."""
     mode: str = "world_clock"
     drift: float = 0.0      # robot period = dt * (1 + u), u uniform in [-drift, drift]
     phase: float = 1.0      # robot phase offset uniform in [0, phase * dt)
     jitter: float = 0.0     # each robot tick off by up to +-jitter * dt
     answer_window: float = 0.75
+    host_stalls: str = "give-back"
 
     @property
     def free_running(self) -> bool:
@@ -221,7 +226,8 @@ def _run(table: Any) -> RunSpec:
 
 
 def _timing(table: Any) -> TimingSpec:
-    check_keys(table, "timing", set(), {"mode", "drift", "phase", "jitter", "answer_window"})
+    check_keys(table, "timing", set(), {"mode", "drift", "phase", "jitter", "answer_window",
+                                        "host_stalls"})
     d = TimingSpec()
     mode = table.get("mode", d.mode)
     if mode not in ("world_clock", "free_running"):
@@ -230,7 +236,10 @@ def _timing(table: Any) -> TimingSpec:
                for k in ("drift", "phase", "jitter"))
     window = (number(table, "answer_window", "timing", 0.0, 0.95)
               if "answer_window" in table else d.answer_window)
-    return TimingSpec(mode, *spreads, answer_window=window)
+    stalls = table.get("host_stalls", d.host_stalls)
+    if stalls not in HOST_STALLS:
+        raise SpecError(f"timing.host_stalls: must be one of {', '.join(HOST_STALLS)}, got {stalls!r}")
+    return TimingSpec(mode, *spreads, answer_window=window, host_stalls=stalls)
 
 
 def _sensing(table: Any) -> SensingSpec:

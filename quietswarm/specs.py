@@ -12,6 +12,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+# [timing] host_stalls: what the world does with time the host held a CPU (quietswarm.scenario).
+HOST_STALLS = ("give-back", "record", "off")
+
 Vector = tuple[float, ...]
 
 COST_KINDS = {

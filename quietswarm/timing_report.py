@@ -9,16 +9,16 @@ them this module gives:
   scan-to-command latency (all slots pooled) and of the robots' own compute time; and counts:
   periods, overruns, deadline misses (and how many periods had any, the worst ones), the share
   of commands applied in their own period and the busy share of the period.
-* ``format_timing(stats)`` -- that as a table in milliseconds.
-* ``plot_timing(record, ...)`` -- ``<stem>-timing-hist.png`` (distributions, Δt marked) and
-  ``<stem>-timing-series.png`` (the same over the steps of the run).
+* ``format_timing(stats)`` -- that as a table in milliseconds; ``plot_timing(record, ...)`` --
+  ``<stem>-timing-hist.png`` (distributions, Δt marked) and ``<stem>-timing-series.png``.
 
 Definitions:
 
 * A **deadline miss** is a slot-period, for a slot held by a process, whose command did not
   arrive within its own period: no command was applied in it (the body stood still; the step
   entry's ``applied`` is false), or it was applied but took its period or longer from the
-  scan's publication to its arrival at the world (Δt, plus the scan's period's ``slip_s``). A
+  scan's publication to its arrival at the world (Δt, plus the scan's period's ``slip_s`` and
+  the time its close was held for the host, ``held_s``). A
   slot is held from its ``join`` until its ``leave`` (by their ``t`` against the step's ``t``);
   a record with neither holds every slot throughout.
 * An **overrun** is a period whose deadline had passed before the world was ready
@@ -32,7 +32,10 @@ Definitions:
   says the same against the close of its period: when the scan was heard and the answer sent.
 * A **stretched period** is one whose deadline the answer window moved (``slip_s > 0``): the
   world was late itself, and gave the robots their window anyway. The **real-time factor** is
-  scheduled time over scheduled time plus all the stretch (1.0: real time was kept).
+  scheduled time over scheduled time plus all the stretch and holds (1.0: real time was kept).
+* **Host stalls** are the time some CPU was held by the host (``stall_s``,
+  world_server/stallwatch.py); a period **held for the host** was kept open past its deadline
+  for answers the host had delayed (``held_s``, world_server/host_stalls.py).
 * The **applied share** is applied / (applied + missing): from the summary's
   ``commands_applied`` and ``commands_missing`` when the record has a summary, otherwise counted
   from the step entries the same way.
@@ -151,7 +154,8 @@ def _rows(value) -> list:
 
 def timing_series(record: Record) -> dict:
     """Per timed step (one row per ``timing`` entry, in step order), seconds:
-    ``step`` (T,), each phase, ``busy``, ``wait``, ``late``, ``woke``, ``slip`` (T,);
+    ``step`` (T,), each phase, ``busy``, ``wait``, ``late``, ``woke``, ``slip``, ``hold``,
+    ``stall`` (T,);
     ``latency``, ``compute``, ``out``, ``back`` (T, n, NaN where no command or no shared clock);
     ``applied``, ``held``, ``late_command``, ``miss`` (T, n bool); the refused answers pooled,
     ``refused_late``, ``refused_compute``, ``refused_heard``, ``refused_sent``."""
@@ -180,17 +184,19 @@ def timing_series(record: Record) -> dict:
         else:                       # a timing entry without its step: trust the latencies
             applied[row] = np.isfinite(latency[row])
     held = _held(record, step_t) | applied          # a slot that answered was held
-    slip = np.array([float(e.get("slip_s") or 0.0) for e in timing])
-    # Step k's commands answer scan k - 1, whose period the answer window may have stretched.
+    slip, hold, stall = (np.array([float(e.get(key) or 0.0) for e in timing])
+                         for key in ("slip_s", "held_s", "stall_s"))
+    # Step k's commands answer scan k - 1, whose period the answer window may have stretched
+    # and whose close (step k) may have been held for the host.
     slip_of = dict(zip(number.tolist(), slip.tolist()))
-    own_period = dt + np.array([slip_of.get(k - 1, 0.0) for k in number.tolist()])
+    own_period = dt + hold + np.array([slip_of.get(k - 1, 0.0) for k in number.tolist()])
     late_command = applied & (latency >= own_period[:, None])      # NaN >= x is False
     miss = held & (~applied | late_command)
     return {"step": number, **phase, "busy": sum(phase[p] for p in PHASES),
             "wait": np.array([float(e.get("wait_s") or 0.0) for e in timing]),
             "late": np.array([float(e.get("late_s") or 0.0) for e in timing]),
             "woke": np.array([float(e.get("woke_s") or 0.0) for e in timing]),
-            "slip": slip,
+            "slip": slip, "hold": hold, "stall": stall,
             **_refused(timing),
             "latency": latency, "compute": compute, "applied": applied, "held": held,
             "out": out, "back": back,
@@ -234,7 +240,11 @@ def timing_stats(record: Record) -> dict:
             "distributions": dists,
             "overruns": int((s["late"] > 0).sum()),
             "overruns_summary": (int(summary["overruns"]) if "overruns" in summary else None),
-            "stretch": _stretch(s["slip"], dt, h.get("timing", {}).get("answer_window")),
+            "stretch": _stretch(s["slip"], s["hold"], dt, h.get("timing", {}).get("answer_window")),
+            "host": {**{k: h.get("timing", {}).get(k) for k in ("host_stalls", "stall_watch")},
+                     "stalled_s": float(s["stall"].sum()), "periods": int((s["stall"] > 0).sum()),
+                     "max_s": float(s["stall"].max()), "held_s": float(s["hold"].sum()),
+                     "held_periods": int((s["hold"] > 0).sum())},
             "refused_on_our_clock": int(np.isfinite(s["refused_sent"]).sum()),
             "refused_sent_in_time": int((s["refused_sent"] < 0).sum()),
             "slot_periods": int(timed_held.sum()),
@@ -252,13 +262,13 @@ def timing_stats(record: Record) -> dict:
                            "max": float(busy_share.max())}}
 
 
-def _stretch(slip: np.ndarray, dt: float, answer_window: float | None) -> dict:
+def _stretch(slip: np.ndarray, hold: np.ndarray, dt: float, answer_window: float | None) -> dict:
     """The periods the answer window stretched (world_server/clock.py): how many, by how much in
-    all, and the real-time factor left (scheduled time over scheduled plus stretch)."""
+    all, and the real-time factor left (scheduled time over scheduled plus stretch and holds)."""
     total = float(slip.sum())
     return {"answer_window": answer_window, "periods": int(np.count_nonzero(slip > 0)),
             "total_s": total, "max_s": float(slip.max()) if len(slip) else 0.0,
-            "real_time_factor": real_time_factor(len(slip) * dt, total)}
+            "real_time_factor": real_time_factor(len(slip) * dt, total + float(hold.sum()))}
 
 
 def _miss_periods(series: dict, worst: int = 3) -> dict:
@@ -315,6 +325,7 @@ def format_timing(stats: dict) -> str:
               + (f" (answer window {window:g} of dt)" if window else
                  " (strict wall clock)" if window == 0 and stats["mode"] == "realtime" else
                  f" (no answer window in {stats['mode']} runs)" if window == 0 else ""),
+              *_host_lines(stats["host"], stats["periods"]),
               f"deadline misses:               {misses} of {held} slot-periods"
               f" ({_pct(misses / held if held else None)}): {stats['misses_no_command']} with no "
               f"command applied, {stats['misses_late']} applied with latency >= its period",
@@ -333,6 +344,15 @@ def format_timing(stats: dict) -> str:
               f"busy share of the period:      mean {_pct(busy['mean'])}, p99 {_pct(busy['p99'])},"
               f" max {_pct(busy['max'])}"]
     return "\n".join(lines)
+
+
+def _host_lines(host: dict, periods: int) -> list[str]:
+    if host.get("stall_watch") is None:     # not watched (lockstep, "off", an older record)
+        return []
+    given = (f"; held open for the host: {host['held_periods']} periods, {_ms(host['held_s'])} ms"
+             if host.get("host_stalls") == "give-back" else " (recorded only)")
+    return [f"host stalls:                   {_ms(host['stalled_s'])} ms in {host['periods']} of "
+            f"{periods} periods (max {_ms(host['max_s'])}; watch {host['stall_watch']})" + given]
 
 
 # ---- figures --------------------------------------------------------------------------------

@@ -40,6 +40,7 @@ def test_lockstep_runs_repeat_bit_for_bit_and_match_the_reference(tmp_path):
         assert record.summary["commands_missing"] == 0
         # no deadlines, so no window and no stretch
         assert record.header["timing"]["answer_window"] == 0.0
+        assert record.header["timing"]["host_stalls"] == "off"     # lockstep time is not the wall's
         assert all(e["slip_s"] == 0.0 and e["woke_s"] == 0.0 for e in record.events["timing"])
         assert record.summary["real_time_factor"] == 1.0
     a, b = (r.positions() for r in records)
@@ -66,11 +67,16 @@ def test_realtime_run_keeps_every_invariant(tmp_path):
     assert [e["step"] for e in timing] == list(range(1, 151))
     assert all(e["slip_s"] >= 0 and e["woke_s"] >= 0 and isinstance(e["refused"], list)
                for e in timing)
-    assert s["slipped_s"] == pytest.approx(sum(e["slip_s"] for e in timing))
     assert s["real_time_factor"] == pytest.approx(6.0 / (6.0 + s["slipped_s"]))
     assert sum(len(e["refused"]) for e in timing) <= s["commands_stale"]
     # Robots on this machine share the world's clock: each latency splits into its parts.
     assert record.header["timing"]["answer_window"] == 0.75
+    # The host's stalls are watched, and any hold is part of the stretch.
+    assert record.header["timing"]["host_stalls"] in ("give-back", "record")
+    assert record.header["timing"]["stall_watch"] in ("realtime", "normal")
+    assert all(e["held_s"] >= 0 and e["stall_s"] >= 0 for e in timing)
+    assert s["host_held_s"] == pytest.approx(sum(e["held_s"] for e in timing))
+    assert s["slipped_s"] == pytest.approx(sum(e["slip_s"] + e["held_s"] for e in timing))
     assert all(j["same_clock"] for j in record.joins)
     nothing = [None] * record.n_robots          # a period in which no command came has no split
     parts = [(lat, out, back) for e in timing for lat, out, back

@@ -153,6 +153,8 @@ def test_defaults_and_overrides(tmp_path):
     assert (s.run.dt_s, s.run.steps, s.run.seed) == (0.02, 7, 11)
     assert s.timing.answer_window == 0.75
     assert load_scenario(path, timing={"answer_window": 0.0}).timing.answer_window == 0.0
+    assert s.timing.host_stalls == "give-back"
+    assert load_scenario(path, timing={"host_stalls": "record"}).timing.host_stalls == "record"
 
 
 # ---------------------------------------------------------------- each mistake, through the CLI
@@ -193,6 +195,8 @@ MISTAKES = {
     "invalid_toml": (BASE + "\n[run\n", ["not valid TOML"]),
     "answer_window_too_wide": (BASE + "\n[timing]\nanswer_window = 1.0\n", ["timing.answer_window"]),
     "answer_window_negative": (BASE + "\n[timing]\nanswer_window = -0.1\n", ["timing.answer_window"]),
+    "host_stalls_unknown": (BASE + '\n[timing]\nhost_stalls = "forgive"\n',
+                            ["timing.host_stalls", "give-back, record, off", "forgive"]),
 }
 
 

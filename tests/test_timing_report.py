@@ -37,11 +37,16 @@ def step_t(k: int) -> float:
 def write_record(path: Path, timing: bool = True, summary: dict | None = None,
                  leave: bool = True, mode: str = "realtime", cut: int = 0,
                  applied=APPLIED, latency=LATENCY, compute=COMPUTE, slip=None,
-                 answer_window: float | None = None, refused=None, out=None, back=None) -> Path:
+                 answer_window: float | None = None, refused=None, out=None, back=None,
+                 host: dict | None = None) -> Path:
+    """`host`: per-step `held_s` and `stall_s` lists, and the header's `host_stalls` and
+    `stall_watch`."""
     w = RecordWriter(path)
+    host_header = {k: host[k] for k in ("host_stalls", "stall_watch")} if host else {}
+    timing_header = ({} if answer_window is None else {"answer_window": answer_window}) | host_header
     w.write({"type": "header", "format": FORMAT, "version": VERSION, "n_robots": N, "dt": DT,
              "mode": mode, "leader": N - 1, "dim": 2,
-             **({} if answer_window is None else {"timing": {"answer_window": answer_window}})})
+             **({"timing": timing_header} if timing_header else {})})
     for slot in range(N):
         w.write({"type": "join", "slot": slot, "pid": 100 + slot, "host": "h", "zid": str(slot),
                  "t": 0.5})
@@ -59,6 +64,8 @@ def write_record(path: Path, timing: bool = True, summary: dict | None = None,
                      "publish_s": PUBLISH[k - 1], "record_s": 0.5 * MS,
                      "latency_s": latency[k - 1], "compute_s": compute[k - 1],
                      **({} if slip is None else {"slip_s": slip[k - 1]}),
+                     **({} if host is None else {"held_s": host["held_s"][k - 1],
+                                                 "stall_s": host["stall_s"][k - 1]}),
                      **({} if refused is None else {"refused": refused[k - 1]}),
                      **({} if out is None else {"out_s": out[k - 1], "back_s": back[k - 1]})})
     if summary is not None:
@@ -130,6 +137,32 @@ def test_a_stretched_period_gives_its_commands_the_longer_deadline(tmp_path):
     text = format_timing(stats)
     assert "stretched periods:             1 of 4, 30.00 ms in all" in text
     assert "real-time factor 0.930 (answer window 0.75 of dt)" in text
+
+
+def test_a_period_held_for_the_host_gives_its_commands_the_longer_deadline(tmp_path):
+    # Step 2's close was held 25 ms for the host: slot 2's 0.12 s answer came in its (longer)
+    # period; slot 0's answer at exactly dt at step 3 did not. The holds count against real
+    # time like the stretch.
+    host = {"host_stalls": "give-back", "stall_watch": "realtime",
+            "held_s": [0.0, 0.025, 0.0, 0.0], "stall_s": [0.0, 0.04, 0.01, 0.0]}
+    stats = timing_stats(read_record(write_record(tmp_path / "r.qsrec", answer_window=0.75,
+                                                  host=host)))
+    assert stats["misses_late"] == 1 and stats["deadline_misses"] == 3
+    assert stats["stretch"]["real_time_factor"] == approx(0.4 / 0.425)
+    assert stats["host"] == {"host_stalls": "give-back", "stall_watch": "realtime",
+                             "stalled_s": approx(0.05), "periods": 2, "max_s": approx(0.04),
+                             "held_s": approx(0.025), "held_periods": 1}
+    assert ("host stalls:                   50.00 ms in 2 of 4 periods (max 40.00; watch realtime);"
+            " held open for the host: 1 periods, 25.00 ms") in format_timing(stats)
+
+
+def test_stalls_only_recorded_or_not_watched(tmp_path):
+    host = {"host_stalls": "record", "stall_watch": "normal", "held_s": [0.0] * 4,
+            "stall_s": [0.0, 0.0, 0.01, 0.0]}
+    text = format_timing(timing_stats(read_record(write_record(tmp_path / "a.qsrec", host=host))))
+    assert "(max 10.00; watch normal) (recorded only)" in text
+    assert "host stalls" not in format_timing(timing_stats(read_record(
+        write_record(tmp_path / "b.qsrec"))))
 
 
 def test_refused_answers_are_pooled_with_their_lateness_and_compute(tmp_path):

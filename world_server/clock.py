@@ -12,6 +12,10 @@ what is missing and the schedule stays moved: the period stretches instead of cu
 robots' time, so the world's own lateness never leaves the robots less than their window.
 ``slipped_s`` is the total; ``real_time_factor`` says what that did to the run.
 ``answer_window = 0`` is a strict wall clock: the deadlines never move.
+
+Holding for the host. A period may also be held open past its deadline for time the host took
+from the robots (world_server/host_stalls.py); ``hold`` moves the schedule by that much too,
+and ``held_s`` is its part of ``slipped_s``.
 """
 
 from __future__ import annotations
@@ -35,6 +39,8 @@ class PeriodClock:
         self.t0 = now()
         self.overruns = 0
         self.slipped_s = 0.0
+        self.held_s = 0.0
+        self.scans_out_at = self.t0     # when the last period's scans were all out
 
     def deadline(self, k: int) -> float:
         return self.t0 + k * self.dt_s + self.slipped_s
@@ -61,11 +67,18 @@ class PeriodClock:
     def scans_out(self, k: int) -> float:
         """Period k's scans are all out: keep the robots' answer window before deadline k + 1.
         Returns the slip this caused (0 when the window was there)."""
-        short = self.answer_window_s - (self.deadline(k + 1) - self._now())
+        self.scans_out_at = now = self._now()
+        short = self.answer_window_s - (self.deadline(k + 1) - now)
         if self.answer_window_s == 0 or short <= 0:     # a strict clock never moves
             return 0.0
         self.slipped_s += short
         return short
+
+    def hold(self, held_s: float) -> None:
+        """The period was held open `held_s` past its close: later deadlines move as far."""
+        if held_s > 0:
+            self.slipped_s += held_s
+            self.held_s += held_s
 
 
 def real_time_factor(scheduled_s: float, slipped_s: float) -> float:

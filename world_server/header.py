@@ -12,8 +12,9 @@ from quietswarm.scenario import Scenario
 
 
 def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int, mode: str,
-                  answer_window: float) -> dict:
-    """`answer_window`: the one the world keeps (0 in lockstep and free running)."""
+                  answer_window: float, host_stalls: dict | None = None) -> dict:
+    """`answer_window`: the one the world keeps (0 in lockstep and free running);
+    `host_stalls`: what the world does with the host's stalls (HostStalls.header)."""
     s = scenario.sensing
     return {
         "type": "header", "format": FORMAT, "version": VERSION,
@@ -30,6 +31,7 @@ def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int, mod
         "initial_positions": positions.tolist(),
         "timing": {"mode": scenario.timing.mode, "drift": scenario.timing.drift,
                    "phase": scenario.timing.phase, "jitter": scenario.timing.jitter,
-                   "answer_window": answer_window},
+                   "answer_window": answer_window,
+                   **(host_stalls or {"host_stalls": "off", "stall_watch": None})},
         "world_pid": world_pid, "started_at": time.time(),
     }

@@ -18,6 +18,7 @@ def timing_entry(k: int, timing: dict, record_s: float) -> dict:
     nan_to_none = lambda a: [None if np.isnan(x) else float(x) for x in a]
     return {"type": "timing", "step": k, "wait_s": timing["wait_s"], "late_s": timing["late_s"],
             "woke_s": timing["woke_s"], "slip_s": timing.get("slip_s", 0.0),
+            "held_s": timing.get("held_s", 0.0), "stall_s": timing.get("stall_s", 0.0),
             "apply_s": timing["apply_s"], "move_s": timing["move_s"], "sense_s": timing["sense_s"],
             "publish_s": timing["publish_s"], "record_s": record_s,
             "latency_s": nan_to_none(timing["latency_s"]),

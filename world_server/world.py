@@ -36,6 +36,7 @@ from quietswarm.wire import Stop, encode_stop, pack_scan
 from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session, undeclare_all
 from world_server.clock import PeriodClock, real_time_factor
 from world_server.heap import freeze_setup_objects
+from world_server.host_stalls import HostStalls
 from world_server.core import Observation, WorldCore
 from world_server.header import record_header
 from world_server.inbox import CommandInbox
@@ -101,6 +102,7 @@ class WorldServer:
         self.leader_reached_step: int | None = None
         self.record: RecordWriter | None = None
         self.clock: PeriodClock | None = None
+        self.host: HostStalls | None = None         # the watch on the host's stalls, once open
         self.last_step = -1
         self.session = None
         self.publishers: list = []
@@ -111,11 +113,14 @@ class WorldServer:
 
     # ------------------------------------------------------------ wiring
     def open(self) -> None:
+        # The watch first: the record file, once it exists, starts with its header.
+        self.host = HostStalls(self.scenario.timing.host_stalls, watched=not self.options.lockstep,
+                               may_give_back=self.answer_window > 0)
         self.record = RecordWriter(self.options.record_path)
         mode = ("free_running" if self.free_running else
                 "lockstep" if self.options.lockstep else "realtime")
         header = record_header(self.scenario, self.core.positions, os.getpid(), mode,
-                               self.answer_window)
+                               self.answer_window, self.host.header())
         self.record.write({**header, "faults": self.faults.to_dict()})
         self.session = open_session(self.options.zenoh)
         s, k, m = self.session, self.keys, self.membership
@@ -166,6 +171,7 @@ class WorldServer:
             self._publish(0, obs)
             # The clock starts once scan 0 is out: period 1 is a whole period for the robots.
             clock = self.clock = PeriodClock(self.scenario.run.dt_s, answer_window=self.answer_window)
+            self.host.begin(clock.t0)
             self._record_step(0, np.zeros(self.n, bool), obs, {})
             for k in range(1, steps + 1):
                 t_wait = time.monotonic()
@@ -174,8 +180,12 @@ class WorldServer:
                     late_s = 0.0
                 else:
                     late_s = clock.wait_for_tick(k)
-                timing = {"wait_s": time.monotonic() - t_wait, "late_s": late_s,
-                          "woke_s": 0.0 if self.options.lockstep else clock.woke_after(k)}
+                woke_s = 0.0 if self.options.lockstep else clock.woke_after(k)
+                held_s = self.host.hold(clock.deadline(k), clock.scans_out_at, self._all_answered,
+                                        cap_s=self.scenario.run.dt_s)
+                clock.hold(held_s)
+                timing = {"wait_s": time.monotonic() - t_wait, "late_s": late_s, "woke_s": woke_s,
+                          "held_s": held_s, "stall_s": self.host.period(time.monotonic())}
                 obs, applied, moves = self._tick(k, timing)
                 self._before_publish(k, applied, obs, timing, moves)
                 # The scans first: they are what the robots wait for; the record can wait.
@@ -185,6 +195,9 @@ class WorldServer:
         except KeyboardInterrupt:
             reason = "interrupted"
         return self.finish(reason)
+
+    def _all_answered(self, timeout_s: float) -> bool:
+        return self.inbox.wait_for(self.slots.held, timeout_s)
 
     def _apply_on_arrival(self, cmd, arrival: float) -> None:
         """Free running: move this one body now, on whatever scan its command was based on."""
@@ -339,10 +352,13 @@ class WorldServer:
                 "dropped": self.drops.counts(), "duration_s": self.now()}
 
     def _stretch(self) -> dict:
-        """How far the answer window moved the schedule, and the real-time factor that left."""
+        """How far the answer window and the holds for the host moved the schedule, and the
+        real-time factor that left; the host's stalls in all."""
         slipped = self.clock.slipped_s if self.clock is not None else 0.0
         scheduled = max(self.last_step, 0) * self.scenario.run.dt_s
-        return {"slipped_s": slipped, "real_time_factor": real_time_factor(scheduled, slipped)}
+        return {"slipped_s": slipped, "real_time_factor": real_time_factor(scheduled, slipped),
+                "host_held_s": self.clock.held_s if self.clock is not None else 0.0,
+                "host_stalled_s": self.host.stalled_s if self.host is not None else 0.0}
 
     def finish(self, reason: str) -> dict:
         """Tell robots the run is over and close the record with its summary."""
@@ -367,6 +383,8 @@ class WorldServer:
     def close(self) -> None:
         if self.netfaults is not None:
             self.netfaults.close()
+        if self.host is not None:
+            self.host.close()
         undeclare_all([*self._held, *self.publishers])
         self._held.clear()
         self.publishers = []

@@ -1,0 +1,170 @@
+"""world_server.stallwatch and world_server.host_stalls: the union of stalls, the hold that gives
+the robots back the host's time (on a fake clock), the shared log, and real watcher processes."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import time
+
+import pytest
+from hypothesis import given, strategies as st
+
+from world_server.clock import PeriodClock
+from world_server.host_stalls import HostStalls, give_back
+from world_server.stallwatch import RING, STALL_MIN_S, TICK_S, StallLog, StallWatch, union_length
+
+
+# ---------------------------------------------------------------- the union
+
+def test_union_length_by_hand():
+    assert union_length([], 0.0, 1.0) == 0.0
+    assert union_length([(0.1, 0.2)], 0.0, 1.0) == pytest.approx(0.1)
+    # two CPUs held at once count once; a gap between counts nothing
+    assert union_length([(0.1, 0.3), (0.2, 0.4), (0.6, 0.7)], 0.0, 1.0) == pytest.approx(0.4)
+    assert union_length([(0.2, 0.25), (0.1, 0.4)], 0.0, 1.0) == pytest.approx(0.3)   # one inside
+    # clipped to the window asked about
+    assert union_length([(-0.5, 0.1), (0.9, 2.0)], 0.0, 1.0) == pytest.approx(0.2)
+    assert union_length([(1.0, 2.0)], 0.0, 1.0) == 0.0
+
+
+intervals = st.lists(st.tuples(st.floats(0, 10), st.floats(0, 2)).map(lambda p: (p[0], p[0] + p[1])),
+                     max_size=30)
+
+
+@given(intervals, st.floats(0, 10), st.floats(0, 5))
+def test_union_length_is_the_measure_of_covered_time(spans, t0, width):
+    t1 = t0 + width
+    got = union_length(spans, t0, t1)
+    assert 0.0 <= got <= width + 1e-9
+    assert got <= sum(max(0.0, min(b, t1) - max(a, t0)) for a, b in spans) + 1e-9
+    assert got >= max((max(0.0, min(b, t1) - max(a, t0)) for a, b in spans), default=0.0) - 1e-9
+    # against a fine grid
+    grid = [t0 + (i + 0.5) * width / 2000 for i in range(2000)]
+    covered = sum(any(a <= t < b for a, b in spans) for t in grid) * width / 2000
+    assert got == pytest.approx(covered, abs=width / 2000 * 2 * (len(spans) + 1) + 1e-9)
+
+
+# ---------------------------------------------------------------- giving back, on a fake clock
+
+class Period:
+    """A period's end on a fake clock: answers that come at given times, stalls that happen."""
+
+    def __init__(self, now: float, answers_at: float | None, stalled=lambda t: 0.0):
+        self.t, self.answers_at, self._stalled = now, answers_at, stalled
+
+    def now(self) -> float:
+        return self.t
+
+    def stalled(self) -> float:
+        return self._stalled(self.t)
+
+    def answered_within(self, wait: float) -> bool:
+        if self.answers_at is not None and self.answers_at <= self.t + wait:
+            self.t = max(self.t, self.answers_at)
+            return True
+        self.t += wait
+        return False
+
+
+def test_no_hold_when_everyone_answered_or_nothing_stalled():
+    p = Period(1.0, answers_at=0.95, stalled=lambda t: 0.08)
+    assert give_back(p.stalled, p.answered_within, p.now, 1.0, 0.1) == 0.0
+    p = Period(1.0, answers_at=None)
+    assert give_back(p.stalled, p.answered_within, p.now, 1.0, 0.1) == 0.0 and p.t == 1.0
+
+
+def test_held_for_the_stall_and_no_longer():
+    p = Period(1.0, answers_at=None, stalled=lambda t: 0.04)
+    assert give_back(p.stalled, p.answered_within, p.now, 1.0, 0.1) == pytest.approx(0.04)
+
+
+def test_the_hold_ends_as_the_last_answer_comes():
+    p = Period(1.0, answers_at=1.015, stalled=lambda t: 0.04)
+    assert give_back(p.stalled, p.answered_within, p.now, 1.0, 0.1) == pytest.approx(0.015)
+
+
+def test_a_late_wake_counts_as_time_already_given():
+    # The world itself woke 30 ms late from a 40 ms stall: 10 ms more are owed.
+    p = Period(1.03, answers_at=None, stalled=lambda t: 0.04)
+    assert give_back(p.stalled, p.answered_within, p.now, 1.0, 0.1) == pytest.approx(0.01)
+
+
+def test_a_stall_during_the_hold_extends_it():
+    # 20 ms before the close, then 30 ms more from 10 ms into the hold (seen as it goes on)
+    p = Period(1.0, answers_at=None, stalled=lambda t: 0.02 + min(max(0.0, t - 1.01), 0.03))
+    assert give_back(p.stalled, p.answered_within, p.now, 1.0, 0.1) == pytest.approx(0.05)
+
+
+def test_never_held_past_the_cap():
+    p = Period(1.0, answers_at=None, stalled=lambda t: 0.5)
+    assert give_back(p.stalled, p.answered_within, p.now, 1.0, 0.1) == pytest.approx(0.1)
+    p = Period(1.0, answers_at=2.0, stalled=lambda t: 0.5)
+    assert give_back(p.stalled, p.answered_within, p.now, 1.0, 0.1) == pytest.approx(0.1)
+
+
+def test_a_hold_moves_the_schedule():
+    t = [0.0]
+    clock = PeriodClock(0.1, lambda: t[0], lambda s: t.__setitem__(0, t[0] + s), answer_window=0.75)
+    clock.wait_for_tick(1)
+    clock.hold(0.03)
+    clock.hold(0.0)
+    assert clock.deadline(2) == pytest.approx(0.23)
+    assert clock.held_s == pytest.approx(0.03) and clock.slipped_s == pytest.approx(0.03)
+    t[0] += 0.01
+    clock.scans_out(1)
+    assert clock.scans_out_at == pytest.approx(0.11)
+
+
+# ---------------------------------------------------------------- the shared log
+
+def test_the_log_keeps_the_newest_stalls_of_each_cpu_and_an_overdue_stamp(tmp_path):
+    log = StallLog(str(tmp_path / "log"), 2, create=True)
+    for i in range(RING + 10):                  # the oldest ten are overwritten
+        log.add(0, float(i), i + 0.5)
+    log.add(1, 3.0, 3.2)
+    found = log.stalls(0.0, 10_000.0)
+    assert len(found) == RING + 1 and (10.0, 10.5) in found and (9.0, 9.5) not in found
+    assert log.stalls(RING + 9.4, 10_000.0) == [(RING + 9.0, RING + 9.5)]
+    log.close()
+    log = StallLog(str(tmp_path / "log"), 2, create=True)
+    log.set_mode(1, "realtime")
+    log.stamp(1, 100.0)                         # CPU 1 has not woken since t = 100
+    assert log.stalls(99.0, 100.5) == [(100.0 + TICK_S, 100.5)]
+    assert log.stalls(99.0, 100.0 + TICK_S + STALL_MIN_S / 2) == []
+    log.close()
+
+
+# ---------------------------------------------------------------- real watcher processes
+
+def test_watchers_see_a_frozen_cpu_and_leave_nothing_behind():
+    watch = StallWatch.start()
+    assert watch is not None and watch.mode in ("realtime", "normal")
+    try:
+        frozen = watch.procs[0]
+        t0 = time.monotonic()
+        os.kill(frozen.pid, signal.SIGSTOP)     # what a hypervisor does to a vCPU, to one watcher
+        time.sleep(0.15)
+        ongoing = watch.stalled_between(t0)
+        os.kill(frozen.pid, signal.SIGCONT)
+        time.sleep(0.05)
+        assert ongoing >= 0.12
+        assert watch.stalled_between(t0) >= 0.14
+    finally:
+        watch.close()
+    assert all(p.returncode is not None for p in watch.procs)
+
+
+def test_host_stalls_settings():
+    off = HostStalls("off", watched=True, may_give_back=True)
+    assert off.watch is None and off.header() == {"host_stalls": "off", "stall_watch": None}
+    assert off.hold(0.0, 0.0, lambda t: False, 0.1) == 0.0 and off.period(1.0) == 0.0
+    strict = HostStalls("give-back", watched=True, may_give_back=False)    # no window: record only
+    try:
+        assert strict.header()["host_stalls"] == "record" and not strict.giving_back
+        assert strict.hold(0.0, 0.0, lambda t: False, 0.1) == 0.0
+    finally:
+        strict.close()
+    lockstep = HostStalls("give-back", watched=False, may_give_back=True)
+    assert lockstep.watch is None and lockstep.header()["host_stalls"] == "off"
