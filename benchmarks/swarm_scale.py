@@ -46,7 +46,8 @@ def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str) -> di
             "latency_p99_ms": None if lat["p99"] is None else 1000 * lat["p99"],
             "overruns": stats["overruns"], "periods": stats["periods"],
             "real_time_factor": stats["stretch"]["real_time_factor"],
-            "stretched": stats["stretch"]["periods"]}
+            "stretched": stats["stretch"]["periods"],
+            "host_held_s": stats["host"]["held_s"], "host_stalled_s": stats["host"]["stalled_s"]}
 
 
 def strict_one(n: int, period_ms: int, steps: int, record: Path) -> dict:
@@ -93,9 +94,11 @@ def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = 100,
 
 
 HEADER = ("| N | Δt | applied in own period | real-time factor (stretched periods) | "
+          "held for the host / host stalls | "
           "strict clock: applied | bare floor in period | joins (first to last) | "
           "world start after | bare: all joined after | latency p50 | p99 | bare p99 | p99 / bare | "
-          "overruns |\n| --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: |")
+          "overruns |\n| --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: "
+          "| --: |")
 
 
 def _ms(x):
@@ -114,7 +117,9 @@ def format_row(r: dict) -> str:
     ours, bare = r["latency_p99_ms"], r.get("bare_p99_ms")
     ratio = f"{ours / bare:.2f}" if ours and bare and bare == bare else "-"
     return (f"| {r['n']} | {r['period_ms']} ms | {_pct(r['applied_share'])} | "
-            f"{r['real_time_factor']:.3f} ({r['stretched']}) | {_pct(r.get('strict_share'))} | "
+            f"{r['real_time_factor']:.3f} ({r['stretched']}) | "
+            f"{_ms(1e3 * r['host_held_s'])} / {_ms(1e3 * r['host_stalled_s'])} | "
+            f"{_pct(r.get('strict_share'))} | "
             f"{_pct(r.get('bare_share'))} | "
             f"{_s(r['join_s'])} | {_s(r['start_s'])} | {_s(r.get('bare_join_s'))} | "
             f"{_ms(r['latency_p50_ms'])} | {_ms(ours)} | {_ms(bare)} | {ratio} | "
