@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, strategies as st
 
 from world_server.clock import PeriodClock
-from world_server.host_stalls import HostStalls, give_back
+from world_server.host_stalls import HostStalls, give_back, hold_cap
 from world_server.stallwatch import RING, STALL_MIN_S, TICK_S, StallLog, StallWatch, union_length
 
 
@@ -102,6 +102,10 @@ def test_never_held_past_the_cap():
     assert give_back(p.stalled, p.answered_within, p.now, 1.0, 0.1) == pytest.approx(0.1)
     p = Period(1.0, answers_at=2.0, stalled=lambda t: 0.5)
     assert give_back(p.stalled, p.answered_within, p.now, 1.0, 0.1) == pytest.approx(0.1)
+
+
+def test_the_cap_is_three_periods_or_a_quarter_second():
+    assert hold_cap(0.1) == pytest.approx(0.3) and hold_cap(0.02) == 0.25 and hold_cap(1.0) == 3.0
 
 
 def test_a_hold_moves_the_schedule():

@@ -8,7 +8,11 @@ hold, as it does for the answer window (world_server/clock.py). Only then: a per
 every robot answered, or no CPU stalled, closes on time, so a slow robot is still late. Only
 with a real-time watcher (a "normal" one's lateness may be the guest's own load, which is the
 study, not the host) and only on a clock with an answer window (a strict one never moves).
-At most one period more per period, however long the host keeps stalling.
+At most `hold_cap` (three periods, a quarter second at least) past the deadline, however long
+the host keeps stalling: a stall of 200 ms during which the world's own thread was held too
+(with the GIL: the robots' commands waited in Zenoh for the callback thread) made the world
+wake 144 ms late, and a cap of one period left nothing to give back for the 190 commands that
+had reached the world in time.
 """
 
 from __future__ import annotations
@@ -16,6 +20,11 @@ from __future__ import annotations
 import time
 
 from world_server.stallwatch import StallWatch
+
+
+def hold_cap(dt_s: float) -> float:
+    """The longest a period is held open for the host, past its deadline."""
+    return max(3 * dt_s, 0.25)
 
 
 def give_back(stalled_s, answered_within, now, since_s: float, cap_s: float) -> float:

@@ -36,7 +36,7 @@ from quietswarm.wire import Stop, encode_stop, pack_scan
 from quietswarm.zenoh_config import ZenohArgs, on_network_thread, open_session, undeclare_all
 from world_server.clock import PeriodClock, real_time_factor
 from world_server.heap import freeze_setup_objects
-from world_server.host_stalls import HostStalls
+from world_server.host_stalls import HostStalls, hold_cap
 from world_server.core import Observation, WorldCore
 from world_server.header import record_header
 from world_server.inbox import CommandInbox
@@ -182,7 +182,7 @@ class WorldServer:
                     late_s = clock.wait_for_tick(k)
                 woke_s = 0.0 if self.options.lockstep else clock.woke_after(k)
                 held_s = self.host.hold(clock.deadline(k), clock.scans_out_at, self._all_answered,
-                                        cap_s=self.scenario.run.dt_s)
+                                        cap_s=hold_cap(self.scenario.run.dt_s))
                 clock.hold(held_s)
                 timing = {"wait_s": time.monotonic() - t_wait, "late_s": late_s, "woke_s": woke_s,
                           "held_s": held_s, "stall_s": self.host.period(time.monotonic())}
