@@ -27,7 +27,7 @@ import tempfile
 import time
 from collections.abc import Iterable
 
-TICK_S = 0.002
+TICK_S = 0.005     # each watcher's sleep: 200 wake-ups a second, 1-2 % of a core
 STALL_MIN_S = 0.005     # later than this is a stall: above the guest's own wake-up noise
 RING = 512              # stalls kept per CPU: minutes of them on the worst machine seen
 MAX_WATCHED_CPUS = 16   # a big machine is watched on its first CPUs only
