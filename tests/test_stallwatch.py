@@ -123,8 +123,16 @@ def test_a_hold_moves_the_schedule():
 
 # ---------------------------------------------------------------- the shared log
 
+def _log(tmp_path, name: str, n_cpus: int) -> StallLog:
+    fd = os.open(tmp_path / name, os.O_RDWR | os.O_CREAT)
+    try:
+        return StallLog(fd, n_cpus, create=True)
+    finally:
+        os.close(fd)
+
+
 def test_the_log_keeps_the_newest_stalls_of_each_cpu_and_an_overdue_stamp(tmp_path):
-    log = StallLog(str(tmp_path / "log"), 2, create=True)
+    log = _log(tmp_path, "a", 2)
     for i in range(RING + 10):                  # the oldest ten are overwritten
         log.add(0, float(i), i + 0.5)
     log.add(1, 3.0, 3.2)
@@ -132,7 +140,7 @@ def test_the_log_keeps_the_newest_stalls_of_each_cpu_and_an_overdue_stamp(tmp_pa
     assert len(found) == RING + 1 and (10.0, 10.5) in found and (9.0, 9.5) not in found
     assert log.stalls(RING + 9.4, 10_000.0) == [(RING + 9.0, RING + 9.5)]
     log.close()
-    log = StallLog(str(tmp_path / "log"), 2, create=True)
+    log = _log(tmp_path, "b", 2)
     log.set_mode(1, "realtime")
     log.stamp(1, 100.0)                         # CPU 1 has not woken since t = 100
     assert log.stalls(99.0, 100.5) == [(100.0 + TICK_S, 100.5)]
@@ -147,6 +155,7 @@ def test_watchers_see_a_frozen_cpu_and_leave_nothing_behind():
     assert watch is not None and watch.mode in ("realtime", "normal")
     try:
         frozen = watch.procs[0]
+        time.sleep(0.05)                        # its first stamps are in
         t0 = time.monotonic()
         os.kill(frozen.pid, signal.SIGSTOP)     # what a hypervisor does to a vCPU, to one watcher
         time.sleep(0.15)
@@ -158,6 +167,34 @@ def test_watchers_see_a_frozen_cpu_and_leave_nothing_behind():
     finally:
         watch.close()
     assert all(p.returncode is not None for p in watch.procs)
+
+
+def test_a_watcher_that_dies_is_marked_failed_and_nothing_is_given_back():
+    host = HostStalls("give-back", watched=True, may_give_back=True)
+    try:
+        if not host.giving_back:
+            pytest.skip("this machine does not let a watcher run SCHED_FIFO")
+        victim = host.watch.procs[-1]
+        os.kill(victim.pid, signal.SIGKILL)
+        victim.wait(timeout=5)
+        t0 = time.monotonic()
+        time.sleep(0.3)
+        assert host.watch.mode == "failed"
+        # not a stall without end (the live CPU's own stalls stay far below the whole 0.3 s)
+        assert host.watch.stalled_between(t0) < 0.2
+        assert host.hold(time.monotonic(), t0, lambda t: False, 0.25) == 0.0
+    finally:
+        host.close()
+
+
+def test_no_file_is_left_in_dev_shm():
+    before = set(os.listdir("/dev/shm")) if os.path.isdir("/dev/shm") else set()
+    watch = StallWatch.start()
+    try:
+        during = set(os.listdir("/dev/shm")) if os.path.isdir("/dev/shm") else set()
+        assert not [n for n in during - before if n.startswith("quietswarm-stalls-")]
+    finally:
+        watch.close()
 
 
 def test_host_stalls_settings():

@@ -65,7 +65,7 @@ class HostStalls:
 
     def hold(self, since_s: float, scans_out_at: float, answered_within, cap_s: float) -> float:
         """At a deadline (`since_s`): how long the period was held open for the host (0: none)."""
-        if not self.giving_back:
+        if not self.giving_back or self.watch.mode != "realtime":    # a watcher died: no more
             return 0.0
         return give_back(lambda: self.watch.stalled_between(scans_out_at), answered_within,
                          time.monotonic, since_s, cap_s)

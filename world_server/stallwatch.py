@@ -1,9 +1,10 @@
 """Host stalls: time the machine did not give us, measured so the world can give it back.
 
 On a virtual machine the hypervisor can hold a vCPU for tens of milliseconds (this project's
-2-core Firecracker VM: 50-60 holds in 20 s on each CPU, up to 150 ms, with the guest idle);
-a container over its CPU quota is held the same way. Nothing in the guest counts it (steal
-time stays at 0 here), so a robot that was frozen looks just like a late robot.
+2-core Firecracker VM: 50-60 holds in 20 s on each CPU, up to 150 ms, with the guest idle).
+Nothing in the guest counts it (steal time stays at 0 here), so a robot that was frozen looks
+just like a late robot. (A container over its CPU quota is held too, but only its CFS tasks: a
+SCHED_FIFO watcher is not, and never sees it; a normal one does, and only records.)
 
 A watcher process per CPU, pinned to it, asks to wake every TICK_S and notes each wake-up at
 least STALL_MIN_S late as a stall: [when it should have woken, when it did]. It runs SCHED_FIFO
@@ -13,6 +14,10 @@ are recorded but not given back (world_server/host_stalls.py). It also stamps ev
 still going on shows as an overdue stamp.
 
 The watchers write into one small shared file, a ring of stalls per CPU; the world only reads.
+The file is unlinked as soon as it is made, and its descriptor passed to the watchers: nothing
+is left in /dev/shm whatever way the world ends. A watcher that dies is marked "failed": its
+CPU is then not watched, and nothing is given back (an ever older stamp would read as a stall
+without end).
 """
 
 from __future__ import annotations
@@ -27,10 +32,11 @@ import tempfile
 import time
 from collections.abc import Iterable
 
-TICK_S = 0.005     # each watcher's sleep: 200 wake-ups a second, 1-2 % of a core
+TICK_S = 0.005     # each watcher's sleep: 200 wake-ups a second, about 2 % of a core
 STALL_MIN_S = 0.005     # later than this is a stall: above the guest's own wake-up noise
 RING = 512              # stalls kept per CPU: minutes of them on the worst machine seen
-MAX_WATCHED_CPUS = 16   # a big machine is watched on its first CPUs only
+MAX_WATCHED_CPUS = 8    # a big machine is watched on its first CPUs only
+PARENT_CHECK_TICKS = 200    # a watcher whose world has gone ends within a second
 MODES = ("starting", "realtime", "normal", "failed")
 
 # Per CPU: mode, count, last wake-up stamp, then RING (start, end) pairs; all 8-byte words.
@@ -51,13 +57,13 @@ def union_length(intervals: Iterable[tuple[float, float]], t0: float, t1: float)
 class StallLog:
     """The shared file's view: one block of words per CPU."""
 
-    def __init__(self, path: str, n_cpus: int, create: bool = False):
-        self.path, self.n_cpus = path, n_cpus
+    def __init__(self, fd: int, n_cpus: int, create: bool = False):
+        """Map the log on an open file descriptor (which may be closed afterwards)."""
+        self.n_cpus = n_cpus
         size = 8 * _WORDS * n_cpus
-        with open(path, "r+b" if not create else "w+b") as f:
-            if create:
-                f.truncate(size)
-            self._map = mmap.mmap(f.fileno(), size)
+        if create:
+            os.ftruncate(fd, size)
+        self._map = mmap.mmap(fd, size)
         self._floats = memoryview(self._map).cast("d")
         self._ints = memoryview(self._map).cast("q")
 
@@ -82,10 +88,13 @@ class StallLog:
         self._ints[base + 1] = count + 1
 
     def stalls(self, t0: float, now: float) -> list[tuple[float, float]]:
-        """Every stall overlapping [t0, now] on any CPU, an overdue stamp as one still going on."""
+        """Every stall overlapping [t0, now] on any CPU, an overdue stamp as one still going on.
+        The stamp is read before the entries and written after them: a stall that ends while
+        this reads is seen as an entry, as still going on, or both (the union takes both)."""
         found = []
         for cpu in range(self.n_cpus):
             base = self._base(cpu)
+            stamp = self._floats[base + 2]
             count = self._ints[base + 1]
             for i in range(count - 1, max(count - RING, 0) - 1, -1):     # newest first
                 slot = base + 3 + 2 * (i % RING)
@@ -93,7 +102,6 @@ class StallLog:
                 if end <= t0:
                     break
                 found.append((start, end))
-            stamp = self._floats[base + 2]
             if self.mode(cpu) != "failed" and stamp > 0 and now - stamp > TICK_S + STALL_MIN_S:
                 found.append((stamp + TICK_S, now))
         return found
@@ -112,28 +120,44 @@ class StallWatch:
 
     @classmethod
     def start(cls, ready_timeout_s: float = 5.0) -> StallWatch | None:
-        """One watcher per CPU this process may run on; None where CPUs cannot be pinned."""
+        """One watcher per CPU this process may run on (the first MAX_WATCHED_CPUS); None where
+        CPUs cannot be pinned or the watchers cannot be started."""
         if not hasattr(os, "sched_getaffinity"):
             return None
         cpus = sorted(os.sched_getaffinity(0))[:MAX_WATCHED_CPUS]
-        shm = "/dev/shm" if os.path.isdir("/dev/shm") else None
-        fd, path = tempfile.mkstemp(prefix="quietswarm-stalls-", dir=shm)
-        os.close(fd)
-        log = StallLog(path, len(cpus), create=True)
-        procs = [subprocess.Popen([sys.executable, "-m", "world_server.stallwatch", path,
-                                   str(index), str(cpu), str(os.getpid())],
-                                  stdin=subprocess.DEVNULL, start_new_session=True)
-                 for index, cpu in enumerate(cpus)]
-        watch = cls(log, procs, cpus)
-        deadline = time.monotonic() + ready_timeout_s
-        while watch.mode == "starting" and time.monotonic() < deadline:
-            time.sleep(0.01)
-        os.unlink(path)      # both sides have it mapped; nothing is left behind on a crash
+        try:
+            fd, path = tempfile.mkstemp(prefix="quietswarm-stalls-",
+                                        dir="/dev/shm" if os.path.isdir("/dev/shm") else None)
+        except OSError:
+            return None
+        try:
+            os.unlink(path)
+            watch = cls(StallLog(fd, len(cpus), create=True), [], cpus)
+            try:
+                for index, cpu in enumerate(cpus):
+                    watch.procs.append(subprocess.Popen(
+                        [sys.executable, "-m", "world_server.stallwatch", str(fd), str(index),
+                         str(cpu), str(os.getpid())],
+                        stdin=subprocess.DEVNULL, pass_fds=(fd,), start_new_session=True))
+                deadline = time.monotonic() + ready_timeout_s
+                while watch.mode == "starting" and time.monotonic() < deadline:
+                    time.sleep(0.01)
+            except OSError:
+                watch.close()
+                return None
+            except BaseException:       # Ctrl-C while starting: no watcher left behind
+                watch.close()
+                raise
+        finally:
+            os.close(fd)
         return watch
 
     @property
     def mode(self) -> str:
         """"realtime" if every watcher runs SCHED_FIFO, else the weakest of them."""
+        for index, proc in enumerate(self.procs):
+            if proc.poll() is not None and self.log.mode(index) != "failed":
+                self.log.set_mode(index, "failed")      # it died: its stamp says nothing now
         modes = {self.log.mode(i) for i in range(len(self.cpus))}
         for weakest in ("starting", "failed", "normal"):
             if weakest in modes:
@@ -142,6 +166,7 @@ class StallWatch:
 
     def stalled_between(self, t0: float, t1: float | None = None) -> float:
         """Seconds of [t0, t1] (t1: now) in which at least one CPU was held by the host."""
+        self.mode        # marks a dead watcher failed before its stamp is read
         now = time.monotonic()
         t1 = now if t1 is None else t1
         return union_length(self.log.stalls(t0, now), t0, t1)
@@ -159,25 +184,31 @@ class StallWatch:
         self.log.close()
 
 
-def _watch(log: StallLog, index: int) -> None:
-    """The watcher's loop: a stamp per wake-up, a stall per late one."""
+def _watch(log: StallLog, index: int, parent: int) -> None:
+    """The watcher's loop: a stall per late wake-up, then a stamp; ends when its world has gone
+    (PR_SET_PDEATHSIG is Linux's and glibc's, and tied to the thread that started us)."""
+    ticks = 0
     while True:
         asked = time.monotonic() + TICK_S
         time.sleep(TICK_S)
         woke = time.monotonic()
-        log.stamp(index, woke)
         if woke - asked >= STALL_MIN_S:
             log.add(index, asked, woke)
+        log.stamp(index, woke)
+        ticks += 1
+        if ticks % PARENT_CHECK_TICKS == 0 and os.getppid() != parent:
+            return
 
 
 def main(argv: list[str]) -> int:
-    """python -m world_server.stallwatch PATH INDEX CPU PARENT_PID"""
-    path, index, cpu, parent = argv[0], int(argv[1]), int(argv[2]), int(argv[3])
+    """python -m world_server.stallwatch FD INDEX CPU PARENT_PID (FD: the log, inherited)"""
+    fd, index, cpu, parent = (int(a) for a in argv[:4])
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
     except OSError:
         pass
-    log = StallLog(path, index + 1)
+    log = StallLog(fd, index + 1)
+    os.close(fd)
     if os.getppid() != parent:
         return 0
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
@@ -192,7 +223,7 @@ def main(argv: list[str]) -> int:
     except (OSError, AttributeError):
         log.set_mode(index, "normal")
     try:
-        _watch(log, index)
+        _watch(log, index, parent)
     except KeyboardInterrupt:
         pass
     return 0
