@@ -1,5 +1,6 @@
 """world_server.stallwatch and world_server.host_stalls: the union of stalls, the hold that gives
-the robots back the host's time (on a fake clock), the shared log, and real watcher processes."""
+the robots back the host's time (on a fake clock), the shared log, real watcher processes, and
+a whole swarm frozen by hand for 150 ms."""
 
 from __future__ import annotations
 
@@ -11,6 +12,10 @@ import time
 import pytest
 from hypothesis import given, strategies as st
 
+from quietswarm.invariants import check_record
+from quietswarm.record import RecordError, read_record
+from quietswarm.supervisor import processes_mentioning
+from tests.conftest import ROOT, wait_until
 from world_server.clock import PeriodClock
 from world_server.host_stalls import HostStalls, give_back, hold_cap
 from world_server.stallwatch import RING, STALL_MIN_S, TICK_S, StallLog, StallWatch, union_length
@@ -209,3 +214,73 @@ def test_host_stalls_settings():
         strict.close()
     lockstep = HostStalls("give-back", watched=False, may_give_back=True)
     assert lockstep.watch is None and lockstep.header()["host_stalls"] == "off"
+
+
+# ---------------------------------------------------------------- end to end: a frozen machine
+
+OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        found.append(int(entry))
+            except OSError:
+                pass
+    return found
+
+
+def _steps(path) -> int:
+    try:
+        return len(read_record(path).steps)
+    except RecordError:         # not there yet, or its header not yet written
+        return 0
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return f.read()
+    except OSError:
+        return b""
+
+
+@pytest.mark.parametrize("setting", ["give-back", "record"])
+def test_a_machine_frozen_for_150_ms_costs_no_command_when_given_back(tmp_path, procs, setting):
+    # What a hypervisor does to a VM, done by hand: every robot and every watcher stopped for
+    # 150 ms (three periods), the world left running. Given back, the period is held open and
+    # the frozen robots' answers are applied; only recorded, at least a period of them is lost.
+    path = tmp_path / "frozen.qsrec"
+    prefix = f"qs/test-frozen-{os.getpid()}-{setting}"
+    world = procs.start(["run", OPEN_FIELD, "--steps", "100", "--dt", "0.05", "--quiet",
+                         "--host-stalls", setting, "--prefix", prefix, "--record", str(path)])
+    wait_until(lambda: _steps(path) > 30, 60, "30 steps")
+    watchers = [p for p in _children(world.pid) if b"world_server.stallwatch" in _cmdline(p)]
+    robots = [p for p in processes_mentioning(prefix) if p != world.pid]
+    assert len(watchers) >= 1 and len(robots) >= 6
+    for pid in watchers + robots:
+        os.kill(pid, signal.SIGSTOP)
+    time.sleep(0.15)
+    for pid in watchers + robots:
+        os.kill(pid, signal.SIGCONT)
+    _out, err = world.communicate(timeout=60)
+    assert world.returncode == 0, err.decode()[-3000:]
+    record = read_record(path)
+    if record.header["timing"]["host_stalls"] != setting:
+        pytest.skip("this machine does not let a watcher run SCHED_FIFO: nothing is given back")
+    timing = record.events["timing"]
+    assert sum(e["stall_s"] for e in timing) >= 0.12         # the watch saw the freeze
+    missing = {e["step"]: sum(x is None for x in e["latency_s"]) for e in timing}
+    if setting == "give-back":
+        held = max(timing, key=lambda e: e["held_s"])
+        # held from the deadline until the robots, continued, had answered
+        assert held["held_s"] >= 0.03 and missing[held["step"]] == 0
+        assert record.summary["host_held_s"] >= held["held_s"]
+    else:
+        assert record.summary["host_held_s"] == 0.0
+        assert sum(missing.values()) >= record.n_robots         # a whole period, at least
+    assert check_record(record).ok

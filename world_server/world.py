@@ -113,14 +113,14 @@ class WorldServer:
 
     # ------------------------------------------------------------ wiring
     def open(self) -> None:
-        # The watch first: the record file, once it exists, starts with its header.
+        # The watch and the header first: the record file, once it exists, starts with its header.
         self.host = HostStalls(self.scenario.timing.host_stalls, watched=not self.options.lockstep,
                                may_give_back=self.answer_window > 0)
-        self.record = RecordWriter(self.options.record_path)
         mode = ("free_running" if self.free_running else
                 "lockstep" if self.options.lockstep else "realtime")
         header = record_header(self.scenario, self.core.positions, os.getpid(), mode,
                                self.answer_window, self.host.header())
+        self.record = RecordWriter(self.options.record_path)
         self.record.write({**header, "faults": self.faults.to_dict()})
         self.session = open_session(self.options.zenoh)
         s, k, m = self.session, self.keys, self.membership
