@@ -21,7 +21,6 @@ could hand a child a lock that some other thread held.
     python -m quietswarm.spawner PARENT_PID COUNT ROBOT_ARG...
 """
 
-import ctypes
 import gc
 import os
 import selectors
@@ -31,6 +30,7 @@ import traceback
 
 # Imported here, once, for every child: main itself imports the agent only when it runs.
 import robot_agent.agent  # noqa: F401
+from quietswarm.parent_death import die_with_parent
 from robot_agent.main import main as robot_main
 
 
@@ -62,8 +62,7 @@ def _run_child(robot_args: list[str], closing: list[int]) -> None:
 
 def main(argv: list[str]) -> int:
     parent, count, robot_args = int(argv[0]), int(argv[1]), argv[2:]
-    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
-    if os.getppid() != parent:
+    if not die_with_parent(parent, signal.SIGTERM):
         return 4
 
     # The imported code is shared with every child until written. A collection in a child

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from quietswarm.drops import DropCounter
 from quietswarm.keys import Keys
 from quietswarm.hostclock import boot_id
+from quietswarm.parent_death import die_with_parent
 from quietswarm.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
 from quietswarm.zenoh_config import (ZenohArgs, close_session, on_network_thread, open_session,
                                      undeclare_all, use_one_runtime_thread)
@@ -47,13 +48,7 @@ def _die_with_parent(parent_pid: int) -> None:
     no orphans. SIGKILL, not SIGTERM: a robot stopped by a pause fault would hold a SIGTERM
     until continued, and with its parent gone nobody would continue it. An orderly end comes
     as the spawner's forwarded SIGTERM (with a SIGCONT), or the world's stop message."""
-    try:
-        import ctypes
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
-    except OSError:
-        pass
-    if os.getppid() != parent_pid:      # the parent died before prctl took effect
+    if not die_with_parent(parent_pid, signal.SIGKILL):
         raise SystemExit(EXIT_NO_WORLD)
 
 

@@ -22,7 +22,6 @@ without end).
 
 from __future__ import annotations
 
-import ctypes
 import mmap
 import os
 import signal
@@ -31,6 +30,8 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterable
+
+from quietswarm.parent_death import die_with_parent
 
 TICK_S = 0.005     # each watcher's sleep: 200 wake-ups a second, about 2 % of a core
 STALL_MIN_S = 0.005     # later than this is a stall: above the guest's own wake-up noise
@@ -152,12 +153,16 @@ class StallWatch:
             os.close(fd)
         return watch
 
+    def _mark_the_dead(self) -> None:
+        """A watcher that has died is "failed": its stamp, ever older, says nothing now."""
+        for index, proc in enumerate(self.procs):
+            if proc.poll() is not None and self.log.mode(index) != "failed":
+                self.log.set_mode(index, "failed")
+
     @property
     def mode(self) -> str:
         """"realtime" if every watcher runs SCHED_FIFO, else the weakest of them."""
-        for index, proc in enumerate(self.procs):
-            if proc.poll() is not None and self.log.mode(index) != "failed":
-                self.log.set_mode(index, "failed")      # it died: its stamp says nothing now
+        self._mark_the_dead()
         modes = {self.log.mode(i) for i in range(len(self.cpus))}
         for weakest in ("starting", "failed", "normal"):
             if weakest in modes:
@@ -166,7 +171,7 @@ class StallWatch:
 
     def stalled_between(self, t0: float, t1: float | None = None) -> float:
         """Seconds of [t0, t1] (t1: now) in which at least one CPU was held by the host."""
-        self.mode        # marks a dead watcher failed before its stamp is read
+        self._mark_the_dead()       # before any stamp is read
         now = time.monotonic()
         t1 = now if t1 is None else t1
         return union_length(self.log.stalls(t0, now), t0, t1)
@@ -203,14 +208,10 @@ def _watch(log: StallLog, index: int, parent: int) -> None:
 def main(argv: list[str]) -> int:
     """python -m world_server.stallwatch FD INDEX CPU PARENT_PID (FD: the log, inherited)"""
     fd, index, cpu, parent = (int(a) for a in argv[:4])
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
-    except OSError:
-        pass
+    if not die_with_parent(parent, signal.SIGKILL):
+        return 0
     log = StallLog(fd, index + 1)
     os.close(fd)
-    if os.getppid() != parent:
-        return 0
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     try:
         os.sched_setaffinity(0, {cpu})
