@@ -78,9 +78,10 @@ def pid_alive(pid: int) -> bool:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    # a zombie still answers kill(0); read its state
+    # a zombie still answers kill(0); read its state. A process reaped between the kill and
+    # the read fails the open (FileNotFoundError) or the read itself (ProcessLookupError).
     try:
         state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
-    except FileNotFoundError:
+    except OSError:
         return False
     return state != "Z"
