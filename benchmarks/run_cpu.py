@@ -6,7 +6,8 @@ Starts `swarm run scenarios/scale.toml --robots N --dt D`, lets it settle (joins
 periods), then reads utime + stime from /proc over a window: the world's process by thread
 (its main thread, its other Python threads such as zenoh-python's callback thread, Zenoh's
 own runtime threads by name) and every robot process (the spawner's children, found by the
-run's own key prefix on their command lines), beside the whole machine's busy time. Cores =
+run's own key prefix on their command lines) and the world's stall watchers, beside the whole
+machine's busy time. Cores =
 CPU seconds per second of the window. CPU per answer = the robots' CPU / (N / Δt).
 """
 
@@ -67,9 +68,12 @@ def measure(n: int, dt_s: float, settle_s: float, window_s: float) -> dict:
         try:
             time.sleep(settle_s)
             robots = [p for p in processes_mentioning(prefix) if p != run.pid]   # and the spawner
+            watchers = processes_mentioning("world_server.stallwatch")   # the world's, one per CPU
             w0, r0, m0, t0 = _world_threads(run.pid), _robots_cpu(robots), machine_cpu_seconds(), time.monotonic()
+            s0 = _robots_cpu(watchers)
             time.sleep(window_s)
             w1, r1, m1, t1 = _world_threads(run.pid), _robots_cpu(robots), machine_cpu_seconds(), time.monotonic()
+            s1 = _robots_cpu(watchers)
         finally:
             run.wait(timeout=120)
     span = t1 - t0
@@ -77,7 +81,8 @@ def measure(n: int, dt_s: float, settle_s: float, window_s: float) -> dict:
     row = {"n": n, "dt_ms": dt_s * 1e3, "world": sum(world.values()),
            "world_main": world.get("main thread", 0.0), "world_python": world.get("python", 0.0),
            "world_zenoh": sum(v for k, v in world.items() if k not in ("main thread", "python")),
-           "robots": (r1 - r0) / span, "machine": (m1 - m0) / span, "processes": len(robots)}
+           "robots": (r1 - r0) / span, "machine": (m1 - m0) / span, "processes": len(robots),
+           "watchers": (s1 - s0) / span, "watcher_count": len(watchers)}
     row["per_answer_ms"] = 1e3 * row["robots"] / (n / dt_s)
     return row
 
@@ -85,7 +90,8 @@ def measure(n: int, dt_s: float, settle_s: float, window_s: float) -> dict:
 COLUMNS = [("n", "N", "d"), ("dt_ms", "Δt ms", ".0f"), ("world", "world cores", ".2f"),
            ("world_main", "main thread", ".2f"), ("world_python", "other Python threads", ".2f"),
            ("world_zenoh", "Zenoh threads", ".2f"), ("robots", "robots cores", ".2f"),
-           ("per_answer_ms", "robot CPU per answer ms", ".3f"), ("machine", "machine cores", ".2f"),
+           ("per_answer_ms", "robot CPU per answer ms", ".3f"), ("watchers", "stall watchers cores", ".3f"),
+           ("watcher_count", "watchers", "d"), ("machine", "machine cores", ".2f"),
            ("processes", "robot processes", "d")]
 
 
@@ -103,7 +109,9 @@ def main(argv=None) -> int:
     print_table("CPU of a real run (scenarios/scale.toml), cores = CPU seconds per second", rows,
                 COLUMNS, a.markdown,
                 notes=["world = the `swarm run` process (world server and supervisor); robots = "
-                       "the forked robot processes; machine = /proc/stat busy, everything."])
+                       "the forked robot processes and their spawner; stall watchers = the "
+                       "world's host-stall watchers (world_server/stallwatch.py), all together; "
+                       "machine = /proc/stat busy, everything."])
     return 0
 
 

@@ -8,7 +8,7 @@ join), scan-to-command latency p50 / p99, world overruns; beside them the bare Z
 (benchmarks.bare_floor: same star, same N, no steering, a strict clock) measured just before,
 at the same N and Δt, so every ratio comes from runs minutes apart.
 
-    python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 100] [--repeat 1] [--no-bare] [--no-strict] [--markdown]
+    python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 300] [--repeat 1] [--no-bare] [--no-strict] [--markdown]
 """
 
 from __future__ import annotations
@@ -21,6 +21,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "scale.toml"
+# 300 periods, not 100: a p99 of 100 periods at 100 robots is the 100th-worst command, which
+# one period's late round alone can supply; and a single host stall then swings a whole row.
+STEPS = 300
 
 
 def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str) -> dict:
@@ -66,7 +69,7 @@ def bare_one(router, n: int, period_ms: int, steps: int) -> dict:
             "bare_join_s": join.get("join_all_s")}
 
 
-def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = 100,
+def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = STEPS,
          paired: bool = True, repeat: int = 1, strict: bool = True) -> list[dict]:
     """One row per (N, period); ``paired``: each preceded by the bare floor at the same N and
     period, so that the two are compared within minutes, not across the whole report (this
@@ -130,7 +133,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--sizes", type=int, nargs="+", default=[50, 100, 200, 300])
     p.add_argument("--periods-ms", type=int, nargs="+", default=[100, 20])
-    p.add_argument("--steps", type=int, default=100)
+    p.add_argument("--steps", type=int, default=STEPS)
     p.add_argument("--markdown", action="store_true")
     p.add_argument("--no-bare", action="store_true", help="skip the paired bare-floor runs")
     p.add_argument("--repeat", type=int, default=1, help="pairs per (N, period), one row each")

@@ -11,11 +11,15 @@ import time
 from pathlib import Path
 
 import pytest
-from hypothesis import settings
+from hypothesis import HealthCheck, settings
+
+from quietswarm.record import RecordError, read_record
 
 # Property tests draw from a fixed seed (the same examples on every run, so CI cannot be
-# flaky by luck) and have no per-example deadline (this 2-core machine is often loaded).
-settings.register_profile("quietswarm", derandomize=True, deadline=None, database=None)
+# flaky by luck) and have no per-example deadline nor a check that generation is fast (this
+# 2-core machine is often loaded).
+settings.register_profile("quietswarm", derandomize=True, deadline=None, database=None,
+                          suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("quietswarm")
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,13 +38,15 @@ class Procs:
         return proc
 
     def kill_all(self) -> None:
+        # every group killed first, then each waited for: one slow exit must not spare the rest
         for proc in self.procs:
             if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-            proc.wait(timeout=10)
+                _kill_group(proc)
+        for proc in self.procs:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
 
 
 @pytest.fixture
@@ -57,10 +63,26 @@ def run_swarm(args: list[str], timeout: float = 120) -> subprocess.CompletedProc
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
+        _kill_group(proc)
         out, err = proc.communicate()
         raise AssertionError(f"swarm {' '.join(args)} timed out\n{err.decode()[-3000:]}")
     return subprocess.CompletedProcess(proc.args, proc.returncode, out.decode(), err.decode())
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:      # ended on its own just now
+        pass
+
+
+def recorded_steps(path) -> int:
+    """Steps in a record another process is writing: 0 while the file or its header is not
+    there yet (the writer creates the file, then writes the header)."""
+    try:
+        return len(read_record(path).steps)
+    except RecordError:
+        return 0
 
 
 def wait_until(condition, timeout_s: float, what: str, interval_s: float = 0.05):

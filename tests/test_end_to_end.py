@@ -13,7 +13,7 @@ from quietswarm.invariants import check_record, format_report
 from quietswarm.record import read_record
 from quietswarm.scenario import load_scenario
 from quietswarm.simulate import simulate
-from tests.conftest import ROOT, pid_alive, run_swarm, wait_until
+from tests.conftest import ROOT, pid_alive, recorded_steps, run_swarm, wait_until
 
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
 
@@ -51,23 +51,25 @@ def test_lockstep_runs_repeat_bit_for_bit_and_match_the_reference(tmp_path):
 
 def test_realtime_run_keeps_every_invariant(tmp_path):
     path = tmp_path / "rt.qsrec"
-    done = run_swarm(["run", OPEN_FIELD, "--steps", "150", "--dt", "0.04", "--record", str(path)])
+    # 200 periods: the leader needs 117 of its commands applied to reach its end, which leaves
+    # room for a loaded machine's misses
+    done = run_swarm(["run", OPEN_FIELD, "--steps", "200", "--dt", "0.04", "--record", str(path)])
     assert done.returncode == 0, done.stderr[-3000:]
     record = read_record(path)
     _assert_good(record, require_leader_end=True)
     s = record.summary
-    assert s["reason"] == "completed" and s["steps"] == 150
+    assert s["reason"] == "completed" and s["steps"] == 200
     total = s["commands_applied"] + s["commands_missing"]
-    assert total == 150 * record.n_robots
+    assert total == 200 * record.n_robots
     # A loaded CI box misses a few; so does this VM when its host stalls a vCPU (a 5 ms sleep
     # here overshoots by 20-50 ms about once a second, benchmarks/noise.py): 0.8, not 1.
     assert s["commands_applied"] >= 0.8 * total, s
     # The answer window: every stretch is in the record, and the summary adds it up.
     timing = record.events["timing"]
-    assert [e["step"] for e in timing] == list(range(1, 151))
+    assert [e["step"] for e in timing] == list(range(1, 201))
     assert all(e["slip_s"] >= 0 and e["woke_s"] >= 0 and isinstance(e["refused"], list)
                for e in timing)
-    assert s["real_time_factor"] == pytest.approx(6.0 / (6.0 + s["slipped_s"]))
+    assert s["real_time_factor"] == pytest.approx(8.0 / (8.0 + s["slipped_s"]))
     assert sum(len(e["refused"]) for e in timing) <= s["commands_stale"]
     # Robots on this machine share the world's clock: each latency splits into its parts.
     assert record.header["timing"]["answer_window"] == 0.75
@@ -107,7 +109,7 @@ def test_world_and_robots_run_apart(tmp_path, procs):
 def test_ctrl_c_leaves_no_orphans_and_a_closed_record(tmp_path, procs):
     path = tmp_path / "int.qsrec"
     run = procs.start(["run", OPEN_FIELD, "--steps", "100000", "--record", str(path)])
-    wait_until(lambda: path.exists() and len(read_record(path).steps) > 20, 60, "steps in the record")
+    wait_until(lambda: recorded_steps(path) > 20, 60, "steps in the record")
     pids = [j["pid"] for j in read_record(path).joins]
     assert len(pids) == 6
     os.kill(run.pid, signal.SIGINT)

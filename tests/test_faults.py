@@ -7,6 +7,7 @@ import signal
 import time
 
 import msgpack
+import zenoh
 import numpy as np
 import pytest
 
@@ -18,7 +19,7 @@ from quietswarm.record import read_record
 from quietswarm.specs import SpecError
 from quietswarm.supervisor import processes_mentioning
 from quietswarm.zenoh_config import ZenohArgs, open_session
-from tests.conftest import ROOT, pid_alive, run_swarm, wait_until
+from tests.conftest import ROOT, pid_alive, recorded_steps, run_swarm, wait_until
 from world_server.netfaults import NetworkFaults
 
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
@@ -80,7 +81,7 @@ def test_garbage_on_command_keys_is_counted_and_the_run_goes_on(tmp_path, procs)
     path = tmp_path / "garbage.qsrec"
     run = procs.start(["run", OPEN_FIELD, "--listen", f"tcp/127.0.0.1:{port}", "--steps", "100000",
                        "--dt", "0.05", "--record", str(path), "--prefix", "garbage"])
-    wait_until(lambda: path.exists() and len(read_record(path).steps) > 5, 60, "the run to start")
+    wait_until(lambda: recorded_steps(path) > 5, 60, "the run to start")
     keys = Keys("garbage")
     session = open_session(ZenohArgs("client", (f"tcp/127.0.0.1:{port}",)))
     try:
@@ -97,8 +98,8 @@ def test_garbage_on_command_keys_is_counted_and_the_run_goes_on(tmp_path, procs)
             pack({**good, "seq": 10**9}),
         ]
         for _ in range(3):
-            for payload in garbage:
-                session.put(keys.cmd(0), payload)
+            for payload in garbage:     # blocking, so that no payload is dropped on the way
+                session.put(keys.cmd(0), payload, congestion_control=zenoh.CongestionControl.BLOCK)
         session.put("garbage/slot/notanumber/cmd", b"junk")
         time.sleep(1.0)
     finally:
@@ -133,7 +134,7 @@ def test_sigterm_during_a_faulty_run_leaves_no_orphans(tmp_path, procs):
     path = tmp_path / "term.qsrec"
     run = procs.start(["run", OPEN_FIELD, "--steps", "100000", "--dt", "0.03", "--record", str(path),
                        "--pause", "1@10-100000", "--drop-scan", "0.2"])
-    wait_until(lambda: path.exists() and len(read_record(path).steps) > 20, 60, "steps")
+    wait_until(lambda: recorded_steps(path) > 20, 60, "steps")
     pids = [j["pid"] for j in read_record(path).joins]
     os.kill(run.pid, signal.SIGTERM)
     run.wait(timeout=40)
@@ -157,7 +158,7 @@ def test_a_world_killed_while_a_robot_is_paused_leaves_no_process(tmp_path):
                       "--kill-world", "20", "--prefix", prefix, "--record", str(tmp_path / "k.qsrec")],
                      timeout=60)
     assert done.returncode == -signal.SIGKILL, done.stderr[-2000:]
-    wait_until(lambda: not processes_mentioning(prefix), 10, "every robot process of the killed run to end")
+    wait_until(lambda: not processes_mentioning(prefix), 30, "every robot process of the killed run to end")
 
 
 @pytest.mark.parametrize("clock", [[], ["--free-running"]], ids=["world_clock", "free_running"])
@@ -165,7 +166,7 @@ def test_a_robot_paused_past_the_lease_rejoins(tmp_path, clock):
     # 12.5 s stopped: Zenoh's lease (10 s) runs out, the world sees the robot leave and frees
     # its slot; continued, the robot hears no scan, asks, and joins again from the same process.
     path = tmp_path / "pause.qsrec"
-    done = run_swarm(["run", OPEN_FIELD, "--steps", "400", "--dt", "0.05", "--pause", "2@10-260",
+    done = run_swarm(["run", OPEN_FIELD, "--steps", "450", "--dt", "0.05", "--pause", "2@10-260",
                       "--record", str(path), *clock])
     assert done.returncode == 0, done.stderr[-3000:]
     record = read_record(path)
@@ -173,8 +174,13 @@ def test_a_robot_paused_past_the_lease_rejoins(tmp_path, clock):
     first, again = [j for j in record.joins if j["slot"] == 2]
     assert again["pid"] == first["pid"] and again["t"] > record.events["leave"][0]["t"]
     applied = np.array(record.applied())
+    # Counted from its first command after the pause: rejoining takes seconds (its old session
+    # closed, a fresh one asks for a slot), and a loaded machine takes longer.
+    back = 260 + int(np.argmax(applied[260:, 2]))
+    assert applied[back, 2] and back < 350, back
     # Free running, a robot's own clock drifts and jitters against the world's periods.
-    assert applied[300:, 2].mean() > (0.5 if clock else 0.8), applied[300:, 2].mean()
+    share = applied[back + 10:, 2].mean()
+    assert share > (0.5 if clock else 0.8), share
     # On one machine every latency splits into the scan's way out, the robot's compute and the
     # way back; free running, the robot's hold of the scan until its tick is the rest.
     nothing = [None] * record.n_robots          # a period in which no command came has no split

@@ -4,6 +4,7 @@ caught on its own, at the right step, with a message that says what broke."""
 from __future__ import annotations
 
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,6 @@ import pytest
 from quietswarm.invariants import check_record, format_report
 from quietswarm.record import FORMAT, VERSION, RecordWriter, read_record
 
-ROOT = Path(__file__).resolve().parent.parent
 WORLD_PID = 4242
 N, T = 3, 5           # robots, recorded steps (0..4)
 DM, D = 10.0, 1.5     # constraint radius and disk diameter: step bound dm/2 = 5
@@ -234,7 +234,7 @@ def test_many_violations_keep_a_few_examples(tmp_path):
 def test_swarm_check_exit_status(tmp_path):
     good = build(tmp_path, name="good")
     bad = build(tmp_path, numbers=[0, 2, 3, 4, 5], name="bad")
-    swarm = str(ROOT / ".venv" / "bin" / "swarm")
+    swarm = str(Path(sys.executable).parent / "swarm")     # the installed entry point itself
     ok = subprocess.run([swarm, "check", str(good)], capture_output=True, text=True, timeout=60)
     assert ok.returncode == 0 and ok.stdout.startswith("OK"), ok.stdout + ok.stderr
     fail = subprocess.run([swarm, "check", str(bad)], capture_output=True, text=True, timeout=60)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from quietswarm.scenario import ScenarioError, load_scenario
 from world_server.placement import initial_positions, start_problem
 
 ROOT = Path(__file__).resolve().parent.parent
-SWARM = ROOT / ".venv" / "bin" / "swarm"
+SWARM = Path(sys.executable).parent / "swarm"       # the installed entry point, in this venv
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 
 # A valid scenario to break one key at a time (4 robots in a diamond, 10 apart, dmax 30).

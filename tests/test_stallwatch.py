@@ -13,9 +13,9 @@ import pytest
 from hypothesis import given, strategies as st
 
 from quietswarm.invariants import check_record
-from quietswarm.record import RecordError, read_record
+from quietswarm.record import read_record
 from quietswarm.supervisor import processes_mentioning
-from tests.conftest import ROOT, wait_until
+from tests.conftest import ROOT, recorded_steps, wait_until
 from world_server.clock import PeriodClock
 from world_server.host_stalls import HostStalls, give_back, hold_cap
 from world_server.stallwatch import RING, STALL_MIN_S, TICK_S, StallLog, StallWatch, union_length
@@ -160,7 +160,7 @@ def test_watchers_see_a_frozen_cpu_and_leave_nothing_behind():
     assert watch is not None and watch.mode in ("realtime", "normal")
     try:
         frozen = watch.procs[0]
-        time.sleep(0.05)                        # its first stamps are in
+        wait_until(lambda: watch.log.last_stamp(0) > 0, 10, "the watcher's first wake-up")
         t0 = time.monotonic()
         os.kill(frozen.pid, signal.SIGSTOP)     # what a hypervisor does to a vCPU, to one watcher
         time.sleep(0.15)
@@ -234,11 +234,12 @@ def _children(pid: int) -> list[int]:
     return found
 
 
-def _steps(path) -> int:
-    try:
-        return len(read_record(path).steps)
-    except RecordError:         # not there yet, or its header not yet written
-        return 0
+def _signal_all(pids: list[int], signum: int) -> None:
+    for pid in pids:
+        try:
+            os.kill(pid, signum)
+        except ProcessLookupError:
+            pass
 
 
 def _cmdline(pid: int) -> bytes:
@@ -258,20 +259,25 @@ def test_a_machine_frozen_for_150_ms_costs_no_command_when_given_back(tmp_path, 
     prefix = f"qs/test-frozen-{os.getpid()}-{setting}"
     world = procs.start(["run", OPEN_FIELD, "--steps", "100", "--dt", "0.05", "--quiet",
                          "--host-stalls", setting, "--prefix", prefix, "--record", str(path)])
-    wait_until(lambda: _steps(path) > 30, 60, "30 steps")
+    wait_until(lambda: recorded_steps(path) > 30, 60, "30 steps")
     watchers = [p for p in _children(world.pid) if b"world_server.stallwatch" in _cmdline(p)]
     robots = [p for p in processes_mentioning(prefix) if p != world.pid]
     assert len(watchers) >= 1 and len(robots) >= 6
-    for pid in watchers + robots:
-        os.kill(pid, signal.SIGSTOP)
-    time.sleep(0.15)
-    for pid in watchers + robots:
-        os.kill(pid, signal.SIGCONT)
+    frozen = watchers + robots
+    try:
+        t0 = time.monotonic()
+        _signal_all(frozen, signal.SIGSTOP)
+        time.sleep(0.15)
+    finally:                                    # never leave a process stopped
+        _signal_all(frozen, signal.SIGCONT)
+        frozen_s = time.monotonic() - t0
     _out, err = world.communicate(timeout=60)
     assert world.returncode == 0, err.decode()[-3000:]
     record = read_record(path)
     if record.header["timing"]["host_stalls"] != setting:
         pytest.skip("this machine does not let a watcher run SCHED_FIFO: nothing is given back")
+    if setting == "give-back" and frozen_s > 0.2:   # overslept: past what a hold may give back
+        pytest.skip(f"the freeze lasted {frozen_s:.3f} s, not 0.15")
     timing = record.events["timing"]
     assert sum(e["stall_s"] for e in timing) >= 0.12         # the watch saw the freeze
     missing = {e["step"]: sum(x is None for x in e["latency_s"]) for e in timing}

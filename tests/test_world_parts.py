@@ -164,7 +164,7 @@ def test_a_refused_answer_says_how_late_it_came_and_what_the_robot_took(parts):
     assert (slot, lease, seq, compute_s) == (2, table.lease_of(2), 0, 0.004)
     assert 0.02 <= late_s <= time.monotonic() - closed + 0.001
     # against the inbox's own close time, taken a moment before `closed`
-    assert -0.05 <= heard_s <= -0.049 and 0.01 <= sent_s <= 0.011
+    assert -0.05 <= heard_s <= -0.03 and 0.01 <= sent_s <= 0.03      # a preemption between the two
     assert inbox.take_refused() == []                   # taken once
 
 

@@ -80,6 +80,10 @@ class StallLog:
     def stamp(self, cpu: int, t: float) -> None:
         self._floats[self._base(cpu) + 2] = t
 
+    def last_stamp(self, cpu: int) -> float:
+        """When that CPU's watcher last woke (0: not yet)."""
+        return self._floats[self._base(cpu) + 2]
+
     def add(self, cpu: int, start: float, end: float) -> None:
         """The entry first, the count after: a reader never sees a count ahead of its entry."""
         base = self._base(cpu)
@@ -95,7 +99,7 @@ class StallLog:
         found = []
         for cpu in range(self.n_cpus):
             base = self._base(cpu)
-            stamp = self._floats[base + 2]
+            stamp = self.last_stamp(cpu)
             count = self._ints[base + 1]
             for i in range(count - 1, max(count - RING, 0) - 1, -1):     # newest first
                 slot = base + 3 + 2 * (i % RING)
@@ -120,7 +124,7 @@ class StallWatch:
         self.log, self.procs, self.cpus = log, procs, cpus
 
     @classmethod
-    def start(cls, ready_timeout_s: float = 5.0) -> StallWatch | None:
+    def start(cls, ready_timeout_s: float = 15.0) -> StallWatch | None:
         """One watcher per CPU this process may run on (the first MAX_WATCHED_CPUS); None where
         CPUs cannot be pinned or the watchers cannot be started."""
         if not hasattr(os, "sched_getaffinity"):
