@@ -84,6 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def cmd_faults(args) -> int:
     from quietswarm.campaign import format_table, run_campaign
+    if args.report:     # found unwritable now, not after half an hour of runs
+        args.report.open("a").close()
     results = run_campaign(args.scenario, args.runs, args.seed, args.steps, args.dt, args.out)
     table = format_table(results)
     print(table)
@@ -154,6 +156,10 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_timing(args)
     except (ValueError, ConnectionError) as exc:    # ScenarioError, SpecError, RecordError too
         print(f"swarm {args.command}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:      # an output file or folder that cannot be written, say
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"swarm {args.command}: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_USAGE
     return EXIT_USAGE
 

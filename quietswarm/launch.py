@@ -29,6 +29,19 @@ class LaunchOptions:
     quiet: bool = False
 
 
+# Robots this world did not start end on the first of its stop and its own token going. Closed
+# at once, the token's end could overtake a stop still on its way, and such a robot would wait
+# for a world to come back instead of ending: the world waits up to this long for them to go.
+ROBOTS_GO_S = 3.0
+
+
+def wait_for_robots_to_go(world: WorldServer, timeout_s: float) -> None:
+    """After the stop: until every robot's token has gone (its slot is then free), or timeout_s."""
+    deadline = time.monotonic() + timeout_s
+    while world.slots.held() and time.monotonic() < deadline:
+        time.sleep(0.02)
+
+
 def free_tcp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -112,11 +125,14 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     except KeyboardInterrupt:
         summary = world.finish("interrupted") if world.record and not world.record.closed else summary
     finally:
-        if fleet is not None:
-            try:
+        try:
+            if fleet is not None:
                 process_faults.release()
                 fleet.stop()
-            except KeyboardInterrupt:
+            elif summary is not None:
+                wait_for_robots_to_go(world, ROBOTS_GO_S)
+        except KeyboardInterrupt:
+            if fleet is not None:
                 fleet.signal_all(signal.SIGKILL)
         world.close()
     if summary is not None:

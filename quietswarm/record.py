@@ -27,8 +27,11 @@ class RecordWriter:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: BinaryIO | None = open(self.path, "wb")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file: BinaryIO | None = open(self.path, "wb")
+        except OSError as exc:
+            raise RecordError(f"{self.path}: cannot write the record here ({exc.strerror})") from None
         self._packer = msgpack.Packer(use_bin_type=True)
 
     def write(self, entry: dict[str, Any]) -> None:

@@ -75,6 +75,17 @@ def test_bad_fault_flag_is_one_line_and_status_2(tmp_path):
     assert not (tmp_path / "x.qsrec").exists()
 
 
+def test_an_unwritable_record_is_one_line_and_status_2(tmp_path):
+    done = run_swarm(["run", OPEN_FIELD, "--steps", "5", "--record", str(tmp_path)])
+    assert done.returncode == 2
+    assert done.stderr.strip().count("\n") == 0 and "cannot write the record" in done.stderr
+    # a campaign's report is found unwritable before the first run, not after the last
+    done = run_swarm(["faults", OPEN_FIELD, "--runs", "50", "--report", str(tmp_path / "no" / "r.md")],
+                     timeout=30)
+    assert done.returncode == 2 and done.stderr.strip().count("\n") == 0, done.stderr
+    assert "r.md" in done.stderr
+
+
 def test_garbage_on_command_keys_is_counted_and_the_run_goes_on(tmp_path, procs):
     from quietswarm.launch import free_tcp_port
     port = free_tcp_port()

@@ -156,6 +156,15 @@ def test_missing_file_is_a_record_error(tmp_path):
         read_record(tmp_path / "none.qsrec")
 
 
+def test_an_unwritable_record_path_is_a_record_error(tmp_path):
+    blocker = tmp_path / "a file"
+    blocker.write_bytes(b"")
+    with pytest.raises(RecordError, match="cannot write the record here"):
+        RecordWriter(blocker / "run.qsrec")            # its directory would be a file
+    with pytest.raises(RecordError, match="cannot write the record here"):
+        RecordWriter(tmp_path)                         # a directory, not a file
+
+
 def test_numpy_free_reader_agrees(tmp_path):
     """An outside tool with plain msgpack sees the same stream (docs/record-format.md)."""
     path = write(tmp_path / "r.qsrec", [HEADER, step(0), step(1)])

@@ -333,3 +333,17 @@ def test_record_without_timing_is_refused_in_one_line(tmp_path, capsys):
 def test_missing_file_is_refused_in_one_line(tmp_path, capsys):
     assert cmd_timing(parse(["timing", str(tmp_path / "nope.qsrec")])) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_an_unwritable_output_folder_is_one_line_and_status_2(tmp_path):
+    import subprocess
+    import sys
+    record = write_record(tmp_path / "r.qsrec")
+    blocker = tmp_path / "a file"
+    blocker.write_bytes(b"")
+    for args in (["timing", str(record), "--out", str(blocker / "png")],
+                 ["plot", str(record), "--out", str(blocker / "png")]):
+        done = subprocess.run([sys.executable, "-m", "quietswarm.cli", *args], capture_output=True,
+                              text=True, timeout=120)
+        assert done.returncode == 2, (args, done.stderr)
+        assert done.stderr.strip().count("\n") == 0 and str(blocker) in done.stderr, done.stderr

@@ -113,7 +113,10 @@ class WorldServer:
 
     # ------------------------------------------------------------ wiring
     def open(self) -> None:
-        # The watch and the header first: the record file, once it exists, starts with its header.
+        # The session first: `swarm run` chose a free port a moment ago, and starting the stall
+        # watchers takes a while, in which something else could take it.
+        self.session = open_session(self.options.zenoh)
+        # The watch and the header before the record: the file, once it exists, starts with it.
         self.host = HostStalls(self.scenario.timing.host_stalls, watched=not self.options.lockstep,
                                may_give_back=self.answer_window > 0)
         mode = ("free_running" if self.free_running else
@@ -122,7 +125,6 @@ class WorldServer:
                                self.answer_window, self.host.header())
         self.record = RecordWriter(self.options.record_path)
         self.record.write({**header, "faults": self.faults.to_dict()})
-        self.session = open_session(self.options.zenoh)
         s, k, m = self.session, self.keys, self.membership
         self._held.append(s.liveliness().declare_token(k.world_alive))
         # Presence and joins are handled on Zenoh's receiving thread, in the order they arrive:
