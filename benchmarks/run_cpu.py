@@ -68,7 +68,9 @@ def measure(n: int, dt_s: float, settle_s: float, window_s: float) -> dict:
         try:
             time.sleep(settle_s)
             robots = [p for p in processes_mentioning(prefix) if p != run.pid]   # and the spawner
-            watchers = processes_mentioning("world_server.stallwatch")   # the world's, one per CPU
+            # this world's watchers, one per CPU: their last argument is the world's pid
+            watchers = sorted(set(processes_mentioning("world_server.stallwatch"))
+                              & set(processes_mentioning(f"\0{run.pid}\0")))
             w0, r0, m0, t0 = _world_threads(run.pid), _robots_cpu(robots), machine_cpu_seconds(), time.monotonic()
             s0 = _robots_cpu(watchers)
             time.sleep(window_s)

@@ -13,6 +13,7 @@ from quietswarm.record import FORMAT, VERSION, RecordWriter, read_record
 from quietswarm.timing_report import (EXIT_NO_TIMING, NoTimingError, add_timing_parser,
                                       cmd_timing, format_timing, plot_timing, timing_series,
                                       timing_stats)
+from tests.conftest import run_swarm
 
 N = 3
 DT = 0.1
@@ -336,14 +337,11 @@ def test_missing_file_is_refused_in_one_line(tmp_path, capsys):
 
 
 def test_an_unwritable_output_folder_is_one_line_and_status_2(tmp_path):
-    import subprocess
-    import sys
     record = write_record(tmp_path / "r.qsrec")
     blocker = tmp_path / "a file"
     blocker.write_bytes(b"")
     for args in (["timing", str(record), "--out", str(blocker / "png")],
                  ["plot", str(record), "--out", str(blocker / "png")]):
-        done = subprocess.run([sys.executable, "-m", "quietswarm.cli", *args], capture_output=True,
-                              text=True, timeout=120)
+        done = run_swarm(args)
         assert done.returncode == 2, (args, done.stderr)
         assert done.stderr.strip().count("\n") == 0 and str(blocker) in done.stderr, done.stderr
