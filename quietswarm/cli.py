@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import errno
+import os
 import sys
 from typing import TYPE_CHECKING
 from pathlib import Path
@@ -82,10 +84,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def must_be_writable(path: Path) -> None:
+    """A file this command will write at its end: refused now if it cannot be, creating nothing."""
+    folder = path.parent
+    if path.is_dir() or not folder.is_dir() or not os.access(folder, os.W_OK) or (
+            path.exists() and not os.access(path, os.W_OK)):
+        raise OSError(errno.EACCES, "cannot be written (its folder must exist and be writable)",
+                      str(path))
+
+
 def cmd_faults(args) -> int:
     from quietswarm.campaign import format_table, run_campaign
     if args.report:     # found unwritable now, not after half an hour of runs
-        args.report.open("a").close()
+        must_be_writable(args.report)
     results = run_campaign(args.scenario, args.runs, args.seed, args.steps, args.dt, args.out)
     table = format_table(results)
     print(table)
@@ -157,9 +168,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ConnectionError) as exc:    # ScenarioError, SpecError, RecordError too
         print(f"swarm {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except OSError as exc:      # an output file or folder that cannot be written, say
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"swarm {args.command}: {where}{exc.strerror or exc}", file=sys.stderr)
+    except OSError as exc:      # an output file or folder that cannot be written
+        if exc.filename is None:        # not about a path the user gave: a bug to see whole
+            raise
+        print(f"swarm {args.command}: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_USAGE
     return EXIT_USAGE
 

@@ -35,13 +35,6 @@ class LaunchOptions:
 ROBOTS_GO_S = 3.0
 
 
-def wait_for_robots_to_go(world: WorldServer, timeout_s: float) -> None:
-    """After the stop: until every robot's token has gone (its slot is then free), or timeout_s."""
-    deadline = time.monotonic() + timeout_s
-    while world.slots.held() and time.monotonic() < deadline:
-        time.sleep(0.02)
-
-
 def free_tcp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -130,7 +123,7 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
                 process_faults.release()
                 fleet.stop()
             elif summary is not None:
-                wait_for_robots_to_go(world, ROBOTS_GO_S)
+                world.slots.wait_empty(ROBOTS_GO_S)   # a slot is freed when its token goes
         except KeyboardInterrupt:
             if fleet is not None:
                 fleet.signal_all(signal.SIGKILL)

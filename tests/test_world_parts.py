@@ -106,6 +106,18 @@ def test_wait_full_times_out():
     assert 0.09 <= time.monotonic() - t0 < 2.0
 
 
+def test_wait_empty_returns_when_the_last_robot_leaves_and_times_out_otherwise():
+    table = SlotTable(3)
+    table.assign("a", 1, "h")
+    table.assign("b", 2, "h")
+    table.release("a")
+    assert table.wait_empty(0.1) is False
+    timer = threading.Timer(0.05, table.release, args=("b",))
+    timer.start()
+    assert table.wait_empty(5.0) is True and table.held() == []
+    timer.join()
+
+
 # ---------------------------------------------------------------- CommandInbox
 
 

@@ -81,3 +81,8 @@ class SlotTable:
         """Block until every slot is held or the timeout passes; True if full."""
         with self._changed:
             return self._changed.wait_for(lambda: None not in self._tenants, timeout=timeout_s)
+
+    def wait_empty(self, timeout_s: float) -> bool:
+        """Block until no slot is held or the timeout passes; True if empty."""
+        with self._changed:
+            return self._changed.wait_for(lambda: not self._by_zid, timeout=timeout_s)
