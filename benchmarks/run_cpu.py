@@ -47,12 +47,13 @@ def _world_threads(pid: int) -> Counter:
     return out
 
 
-def _robots_cpu(pids: list[int]) -> float:
+def _cpu_of(pids: list[int]) -> float:
+    """CPU seconds so far of these processes (the robots and their spawner, or the watchers)."""
     total = 0.0
     for pid in pids:
         try:
             total += _cpu_s(f"/proc/{pid}/stat")
-        except OSError:     # a robot that ended in the window counts up to its last reading
+        except OSError:     # one that ended in the window counts up to its last reading
             pass
     return total
 
@@ -71,11 +72,11 @@ def measure(n: int, dt_s: float, settle_s: float, window_s: float) -> dict:
             # this world's watchers, one per CPU: their last argument is the world's pid
             watchers = sorted(set(processes_mentioning("world_server.stallwatch"))
                               & set(processes_mentioning(f"\0{run.pid}\0")))
-            w0, r0, m0, t0 = _world_threads(run.pid), _robots_cpu(robots), machine_cpu_seconds(), time.monotonic()
-            s0 = _robots_cpu(watchers)
+            w0, r0, m0, t0 = _world_threads(run.pid), _cpu_of(robots), machine_cpu_seconds(), time.monotonic()
+            s0 = _cpu_of(watchers)
             time.sleep(window_s)
-            w1, r1, m1, t1 = _world_threads(run.pid), _robots_cpu(robots), machine_cpu_seconds(), time.monotonic()
-            s1 = _robots_cpu(watchers)
+            w1, r1, m1, t1 = _world_threads(run.pid), _cpu_of(robots), machine_cpu_seconds(), time.monotonic()
+            s1 = _cpu_of(watchers)
         finally:
             run.wait(timeout=120)
     span = t1 - t0
