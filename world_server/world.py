@@ -364,12 +364,14 @@ class WorldServer:
 
     def finish(self, reason: str) -> dict:
         """Tell robots the run is over and close the record with its summary."""
+        # The run's events up to now, and none after: robots leaving because of the stop below
+        # are the run's end, not an event in it (and a late drain would record some of them).
+        self._drain_events()
         if self.session is not None:
             try:
                 self.session.put(self.keys.stop, encode_stop(Stop(reason)))
             except Exception:     # a session already broken must not keep the summary out
                 pass
-        self._drain_events()
         summary = self._summary(reason)
         summary["formation"] = self._formation()
         self.record.write(summary)
