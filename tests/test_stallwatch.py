@@ -185,8 +185,10 @@ def test_a_watcher_that_dies_is_marked_failed_and_nothing_is_given_back():
         t0 = time.monotonic()
         time.sleep(0.3)
         assert host.watch.mode == "failed"
-        # not a stall without end (the live CPU's own stalls stay far below the whole 0.3 s)
-        assert host.watch.stalled_between(t0) < 0.2
+        # The dead watcher's stamp, ever older, is not read as a stall without end. (The live
+        # CPU may stall meanwhile, as this host's do, so the total alone would prove nothing.)
+        endless_from = host.watch.log.last_stamp(len(host.watch.procs) - 1) + TICK_S
+        assert all(start != endless_from for start, _ in host.watch.log.stalls(t0, time.monotonic()))
         assert host.hold(time.monotonic(), t0, lambda t: False, 0.25) == 0.0
     finally:
         host.close()

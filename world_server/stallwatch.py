@@ -197,13 +197,16 @@ def _watch(log: StallLog, index: int, parent: int) -> None:
     """The watcher's loop: a stall per late wake-up, then a stamp; ends when its world has gone
     (PR_SET_PDEATHSIG is Linux's and glibc's, and tied to the thread that started us)."""
     ticks = 0
+    last = time.monotonic()
     while True:
-        asked = time.monotonic() + TICK_S
         time.sleep(TICK_S)
         woke = time.monotonic()
-        if woke - asked >= STALL_MIN_S:
-            log.add(index, asked, woke)
+        # Late against the last wake-up, not against when this sleep began: a stall that lands
+        # between the two (after the stamp, before the sleep) is a stall all the same.
+        if woke - last >= TICK_S + STALL_MIN_S:
+            log.add(index, last + TICK_S, woke)
         log.stamp(index, woke)
+        last = woke
         ticks += 1
         if ticks % PARENT_CHECK_TICKS == 0 and os.getppid() != parent:
             return
