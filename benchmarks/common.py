@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import os
-import socket
 import statistics
 import sys
 import time
@@ -207,12 +206,6 @@ def self_cpu_seconds() -> float:
 
 
 # ---------------------------------------------------------------- network
-
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 def zenoh_config(mode: str, *, listen: Sequence[str] = (), connect: Sequence[str] = ()):
     """The bare floor's config: Zenoh's defaults with multicast scouting off (a star), nothing

@@ -41,9 +41,9 @@ import time
 from pathlib import Path
 
 from benchmarks.procs import ProcessGroup, exit_on_sigterm
-from benchmarks.common import (PYTHON, cpu_seconds, free_tcp_port,
-                               load_note, log, median, memory_mb, print_table, thread_count,
-                               zenoh_config)
+from benchmarks.common import (PYTHON, cpu_seconds, load_note, log, median, memory_mb,
+                               print_table, thread_count, zenoh_config)
+from quietswarm.ports import free_tcp_port
 
 PREFIX = "benchmem"
 _SLEEP_AFTER_READY = "import sys, time; open(sys.argv[1], 'w').close(); time.sleep(1e6)"

@@ -78,7 +78,7 @@ def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = STEPS,
     router = None
     if paired:
         from benchmarks.bare_star import Router
-        from benchmarks.common import free_tcp_port
+        from quietswarm.ports import free_tcp_port
         router = Router(free_tcp_port(), False, "callback")
     try:
         with tempfile.TemporaryDirectory() as tmp:

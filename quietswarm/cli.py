@@ -123,7 +123,8 @@ def _load(args) -> "Scenario":
 
 
 def cmd_world(args, spawn_robots: bool) -> int:
-    from quietswarm.launch import LaunchOptions, free_tcp_port, run_world
+    from quietswarm.launch import LaunchOptions, run_world
+    from quietswarm.ports import free_tcp_port
     scenario = _load(args)
     zargs = zenoh_args_from(args)
     if not zargs.listen:

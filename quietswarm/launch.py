@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import signal
-import socket
 import sys
 import time
 from dataclasses import dataclass
@@ -33,12 +32,6 @@ class LaunchOptions:
 # at once, the token's end could overtake a stop still on its way, and such a robot would wait
 # for a world to come back instead of ending: the world waits up to this long for them to go.
 ROBOTS_GO_S = 3.0
-
-
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class ProgressLine:

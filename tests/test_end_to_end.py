@@ -91,7 +91,7 @@ def test_realtime_run_keeps_every_invariant(tmp_path):
 
 
 def test_world_and_robots_run_apart(tmp_path, procs):
-    from quietswarm.launch import free_tcp_port
+    from quietswarm.ports import free_tcp_port
     port = free_tcp_port()
     path = tmp_path / "apart.qsrec"
     world = procs.start(["world", OPEN_FIELD, "--listen", f"tcp/127.0.0.1:{port}", "--lockstep",

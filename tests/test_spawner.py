@@ -12,7 +12,7 @@ import subprocess
 import sys
 
 from quietswarm.keys import DEFAULT_PREFIX
-from quietswarm.launch import free_tcp_port
+from quietswarm.ports import free_tcp_port
 from robot_agent.agent import EXIT_NO_WORLD
 from tests.conftest import ROOT
 

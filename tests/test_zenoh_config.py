@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from quietswarm.launch import free_tcp_port
+from quietswarm.ports import free_tcp_port
 from quietswarm.zenoh_config import ZenohArgs, close_session, make_config, on_network_thread, open_session
 
 
