@@ -125,7 +125,7 @@ def run_robot(options: RobotOptions) -> int:
         session = connect(options, deadline, log)
         if session is None:
             return EXIT_NO_WORLD
-        outcome = _serve(session, options.keys, deadline, log, prefix)
+        outcome = _serve(session, options.keys, deadline, log, prefix, options.join_timeout_s)
         if outcome != LOST_WORLD:
             return outcome
         # Our link to the world broke (say we were paused past Zenoh's lease) or the world went
@@ -167,8 +167,10 @@ def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: 
     return responder, latest, [publisher, scans]
 
 
-def _serve(session, keys: Keys, deadline: float, log, prefix: list[str]) -> int:
-    """One session's life: join, answer scans until the run ends; an exit status or LOST_WORLD."""
+def _serve(session, keys: Keys, deadline: float, log, prefix: list[str], join_timeout_s: float) -> int:
+    """One session's life: join, answer scans until the run ends; an exit status or LOST_WORLD.
+    A world that is gone without a word (killed: its token's end reaches no one) leaves only
+    silence, so a silence that no world answers for `join_timeout_s` ends the robot too."""
     held = []    # every declared entity, undeclared on the way out (callbacks live on until then)
     why: list[str] = []     # the first of "stop" (the run is over) and "lost" (the world went)
     ended = threading.Event()
@@ -192,6 +194,7 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str]) -> int:
         held.extend(entities)
         # Scans come at the world's period whichever clock the robot acts on.
         silence_s = max(SILENCE_MIN_S, SILENCE_PERIODS * welcome.params.dt_s)
+        unanswered_since: float | None = None     # the start of a silence no world has answered
         while True:
             if clock is None:
                 while not ended.wait(0.5) and responder.silent_for() < silence_s:
@@ -203,7 +206,15 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str]) -> int:
             # No scan for a while: has the world given our slot away (we were paused past
             # Zenoh's lease and it saw us leave)? Asking is harmless: while we hold the slot,
             # a join gives the same slot and lease back.
+            quiet_since = time.monotonic() - responder.silent_for()
             again = join_world(session, keys, zid, time.monotonic() + 5.0, log)
+            if again == EXIT_NO_WORLD:
+                unanswered_since = quiet_since if unanswered_since is None else unanswered_since
+                if time.monotonic() - unanswered_since >= join_timeout_s:
+                    log(f"no scan and no world for {join_timeout_s:g} s; giving up")
+                    return EXIT_NO_WORLD
+            else:
+                unanswered_since = None
             if isinstance(again, int) or (again.slot, again.lease) == (responder.slot, responder.lease):
                 responder.heard_now()
                 continue

@@ -87,7 +87,7 @@ def test_an_unwritable_record_is_one_line_and_status_2(tmp_path):
 
 
 def test_garbage_on_command_keys_is_counted_and_the_run_goes_on(tmp_path, procs):
-    from quietswarm.launch import free_tcp_port
+    from quietswarm.ports import free_tcp_port
     port = free_tcp_port()
     path = tmp_path / "garbage.qsrec"
     run = procs.start(["run", OPEN_FIELD, "--listen", f"tcp/127.0.0.1:{port}", "--steps", "100000",
@@ -139,6 +139,38 @@ def test_a_killed_world_leaves_a_record_that_reads_to_its_last_step(tmp_path):
     assert check_record(record).ok
     pids = [j["pid"] for j in record.joins]
     wait_until(lambda: not any(pid_alive(p) for p in pids), 20, "robots of the killed world to exit")
+
+
+def test_robots_started_by_hand_give_up_on_a_world_killed_under_them(tmp_path, procs):
+    # Robots that came to a world already up never saw its liveliness token arrive, and Zenoh
+    # tells them nothing when a router dies with a token they never saw: killed, the world
+    # leaves them only silence. Each ends once no world has answered it for its join timeout,
+    # as a robot that never found a world would.
+    from quietswarm.ports import free_tcp_port
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    path = tmp_path / "gone.qsrec"
+    world = procs.start(["world", OPEN_FIELD, "--listen", endpoint, "--steps", "100000", "--dt", "0.05",
+                         "--record", str(path), "--prefix", "gone"])
+    wait_until(lambda: _token_is_up(endpoint, Keys("gone").world_alive), 30, "the world's token")
+    robots = [procs.start(["robot", "--connect", endpoint, "--prefix", "gone", "--join-timeout", "10"])
+              for _ in range(6)]
+    wait_until(lambda: recorded_steps(path) > 10, 60, "the run to start")
+    os.kill(world.pid, signal.SIGKILL)
+    for robot in robots:
+        assert robot.wait(timeout=45) == 4, robot.stderr.read().decode()[-2000:]   # EXIT_NO_WORLD
+    said = robots[0].stderr.read().decode()
+    assert "no scan and no world for 10 s; giving up" in said, said[-2000:]
+
+
+def _token_is_up(endpoint: str, key: str) -> bool:
+    try:
+        session = open_session(ZenohArgs("client", (endpoint,)))
+    except ConnectionError:
+        return False
+    try:
+        return any(reply.ok is not None for reply in session.liveliness().get(key, timeout=2.0))
+    finally:
+        session.close()
 
 
 def test_sigterm_during_a_faulty_run_leaves_no_orphans(tmp_path, procs):
