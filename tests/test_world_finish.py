@@ -6,10 +6,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from quietswarm.keys import Keys
-from quietswarm.launch import free_tcp_port
+from quietswarm.ports import free_tcp_port
 from quietswarm.record import read_record
 from quietswarm.scenario import load_scenario
-from quietswarm.zenoh_config import ZenohArgs
+from quietswarm.zenoh_config import ZenohArgs, on_network_thread
 from world_server.world import WorldOptions, WorldServer
 
 OPEN_FIELD = Path(__file__).resolve().parents[1] / "scenarios" / "open_field.toml"
@@ -28,10 +28,11 @@ def test_robots_leaving_on_the_stop_are_not_events_of_the_run(tmp_path):
     try:
         world.events.put(leave(1))          # a robot that went during the run
         # A robot that goes as soon as it hears the stop, at its fastest: a subscriber in the
-        # world's own session, which Zenoh calls from inside the stop's put.
+        # world's own session, run on the network thread, which Zenoh calls from inside the
+        # stop's put (on the world's own thread, so before put returns, every time).
         heard = []
-        gone_on_stop = world.session.declare_subscriber(
-            world.keys.stop, lambda _sample: (heard.append(1), world.events.put(leave(2))))
+        gone_on_stop = world.session.declare_subscriber(world.keys.stop, on_network_thread(
+            lambda _sample: (heard.append(1), world.events.put(leave(2)))))
         summary = world.finish("completed")
         gone_on_stop.undeclare()
     finally:

@@ -166,6 +166,7 @@ def test_command_answering_the_scan_that_just_closed_is_stale(parts):
 
 def test_a_refused_answer_says_how_late_it_came_and_what_the_robot_took(parts):
     table, _, inbox = parts
+    before_close = time.monotonic()
     inbox.close_period(next_seq=1)
     closed = time.monotonic()
     time.sleep(0.02)
@@ -174,7 +175,7 @@ def test_a_refused_answer_says_how_late_it_came_and_what_the_robot_took(parts):
                                           compute_s=0.004, heard_at=heard, sent_at=closed + 0.01)))
     [(slot, lease, seq, late_s, compute_s, heard_s, sent_s)] = inbox.take_refused()
     assert (slot, lease, seq, compute_s) == (2, table.lease_of(2), 0, 0.004)
-    assert 0.02 <= late_s <= time.monotonic() - closed + 0.001
+    assert 0.02 <= late_s <= time.monotonic() - before_close
     # against the inbox's own close time, taken a moment before `closed`
     assert -0.05 <= heard_s <= -0.03 and 0.01 <= sent_s <= 0.03      # a preemption between the two
     assert inbox.take_refused() == []                   # taken once
