@@ -56,7 +56,9 @@ def _sigterm_as_interrupt(*_args) -> None:
     raise KeyboardInterrupt
 
 
-def join_world(session, keys: Keys, zid: str, deadline: float, log) -> Welcome | int:
+def join_world(session, keys: Keys, zid: str, deadline: float, log, quiet: bool = False) -> Welcome | int:
+    """Ask the world for a slot until the deadline: a welcome, EXIT_NO_SLOT or EXIT_NO_WORLD.
+    `quiet`: say nothing of waiting (the caller says it once for a series of asks)."""
     request = encode_join_request(JoinRequest(pid=os.getpid(), host=socket.gethostname(), zid=zid,
                                               boot_id=boot_id()))
     delay = 0.05
@@ -75,12 +77,13 @@ def join_world(session, keys: Keys, zid: str, deadline: float, log) -> Welcome |
         if isinstance(reply, Refusal) and "slots are held" in reply.reason:
             log(f"the world refused: {reply.reason}")
             return EXIT_NO_SLOT
-        if reply is None and not said_waiting:
+        if reply is None and not said_waiting and not quiet:
             log(f"waiting for a world on {keys.join} ...")
             said_waiting = True
         time.sleep(delay)
         delay = min(delay * 2, 1.0)
-    log("no world answered before the join deadline")
+    if not quiet:
+        log("no world answered before the join deadline")
     return EXIT_NO_WORLD
 
 
@@ -207,9 +210,11 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str], join_ti
             # Zenoh's lease and it saw us leave)? Asking is harmless: while we hold the slot,
             # a join gives the same slot and lease back.
             quiet_since = time.monotonic() - responder.silent_for()
-            again = join_world(session, keys, zid, time.monotonic() + 5.0, log)
+            again = join_world(session, keys, zid, time.monotonic() + 5.0, log, quiet=True)
             if again == EXIT_NO_WORLD:
-                unanswered_since = quiet_since if unanswered_since is None else unanswered_since
+                if unanswered_since is None:
+                    unanswered_since = quiet_since
+                    log(f"no scan and no world answering; asking until {join_timeout_s:g} s have passed")
                 if time.monotonic() - unanswered_since >= join_timeout_s:
                     log(f"no scan and no world for {join_timeout_s:g} s; giving up")
                     return EXIT_NO_WORLD
