@@ -137,10 +137,11 @@ def run_robot(options: RobotOptions) -> int:
         prefix[0] = f"robot pid {os.getpid()}"
 
 
-def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: threading.Event):
+def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: threading.Event,
+          first_scan_grace_s: float):
     """Take the slot a welcome gives: a brain, the command publisher (matched before the scan
     subscription, so the first command is not lost), a responder (rehearsed), the scan
-    subscription.
+    subscription. A first scan not come within `first_scan_grace_s` is a silence to ask about.
     Returns (responder, the newest-scan holder when free running or None, entities)."""
     brain = Brain(welcome.params)
     prefix[0] = f"robot slot {welcome.slot} (pid {os.getpid()})"
@@ -153,7 +154,7 @@ def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: 
     while not publisher.matching_status.matching and time.monotonic() < matched_by and not ended.is_set():
         time.sleep(0.01)
     responder = Responder(brain, publisher, welcome.slot, welcome.lease, welcome.params.dim,
-                          DropCounter(prefix[0]))
+                          DropCounter(prefix[0]), first_scan_grace_s)
     rehearse(welcome.params, welcome.slot, welcome.lease)    # the first real answer as fast as later ones
     latest = None
     if welcome.params.free_clock is None:
@@ -172,8 +173,10 @@ def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: 
 
 def _serve(session, keys: Keys, deadline: float, log, prefix: list[str], join_timeout_s: float) -> int:
     """One session's life: join, answer scans until the run ends; an exit status or LOST_WORLD.
-    A world that is gone without a word (killed: its token's end reaches no one) leaves only
-    silence, so a silence that no world answers for `join_timeout_s` ends the robot too."""
+    A world that is gone without a word (killed: Zenoh tells no robot that came after its token
+    of that token's end) leaves only silence, so a silence that no world answers for
+    `join_timeout_s` ends the robot too; before the first scan, a silence counts only once it
+    has lasted that long (robot_agent/silence.py)."""
     held = []    # every declared entity, undeclared on the way out (callbacks live on until then)
     why: list[str] = []     # the first of "stop" (the run is over) and "lost" (the world went)
     ended = threading.Event()
@@ -193,7 +196,7 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str], join_ti
         if isinstance(welcome, int):
             return welcome
         clock = welcome.params.free_clock
-        responder, latest, entities = _seat(session, keys, welcome, log, prefix, ended)
+        responder, latest, entities = _seat(session, keys, welcome, log, prefix, ended, join_timeout_s)
         held.extend(entities)
         # Scans come at the world's period whichever clock the robot acts on.
         silence_s = max(SILENCE_MIN_S, SILENCE_PERIODS * welcome.params.dt_s)
@@ -209,25 +212,29 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str], join_ti
             # No scan for a while: has the world given our slot away (we were paused past
             # Zenoh's lease and it saw us leave)? Asking is harmless: while we hold the slot,
             # a join gives the same slot and lease back.
-            quiet_since = time.monotonic() - responder.silent_for()
-            again = join_world(session, keys, zid, time.monotonic() + 5.0, log, quiet=True)
+            asked_at = time.monotonic()
+            again = join_world(session, keys, zid, asked_at + 5.0, log, quiet=True)
+            if ended.is_set():
+                break               # the stop, or the world's end, came while we asked
+            # (A refusal other than a full table, as for a token the world has not seen, is
+            # counted as no answer: no slot comes of it.)
             if again == EXIT_NO_WORLD:
                 if unanswered_since is None:
-                    unanswered_since = quiet_since
-                    log(f"no scan and no world answering; asking until {join_timeout_s:g} s have passed")
+                    unanswered_since = asked_at
+                    log(f"no scan and no world answering; asking for {join_timeout_s:g} s")
                 if time.monotonic() - unanswered_since >= join_timeout_s:
-                    log(f"no scan and no world for {join_timeout_s:g} s; giving up")
+                    log(f"no world has answered for {join_timeout_s:g} s; giving up")
                     return EXIT_NO_WORLD
             else:
                 unanswered_since = None
             if isinstance(again, int) or (again.slot, again.lease) == (responder.slot, responder.lease):
-                responder.heard_now()
+                responder.silence.restart()
                 continue
             log(f"slot {responder.slot} was vacated while we heard nothing; now slot {again.slot}")
             for entity in entities:
                 entity.undeclare()
                 held.remove(entity)
-            responder, latest, entities = _seat(session, keys, again, log, prefix, ended)
+            responder, latest, entities = _seat(session, keys, again, log, prefix, ended, join_timeout_s)
             held.extend(entities)
         if why[0] == "lost":
             return LOST_WORLD

@@ -16,6 +16,7 @@ from quietswarm.drops import DropCounter
 from quietswarm.specs import FreeClockSpec
 from quietswarm.wire import RobotParams, Scan, WireError, decode_scan, pack_command, pack_scan
 from robot_agent.brain import Brain
+from robot_agent.silence import Silence
 
 
 # Passes of the rehearsal: CPython specializes a function's bytecode only after it has run a
@@ -85,20 +86,20 @@ class LatestScan:
 
 
 class Responder:
-    def __init__(self, brain: Brain, publisher, slot: int, lease: int, dim: int, drops: DropCounter):
+    def __init__(self, brain: Brain, publisher, slot: int, lease: int, dim: int, drops: DropCounter,
+                 first_scan_grace_s: float = math.inf):
         self.brain, self.publisher = brain, publisher
         self.slot, self.lease, self.dim = slot, lease, dim
         self.drops = drops
         self.last_seq = -1
-        self._last_heard: float | None = None
+        self.silence = Silence(first_scan_grace_s)
 
     def silent_for(self) -> float:
-        """Seconds since the last scan arrived; 0 before the first (a world still waiting for
-        robots to join is quiet, and rightly so)."""
-        return 0.0 if self._last_heard is None else time.monotonic() - self._last_heard
+        """Seconds of silence from the world that count (robot_agent/silence.py)."""
+        return self.silence.length()
 
     def heard_now(self) -> None:
-        self._last_heard = time.monotonic()
+        self.silence.heard()
 
     def check(self, payload: bytes) -> Scan | None:
         """The scan, if it is well formed, ours, and newer than the last one acted on."""
@@ -117,7 +118,8 @@ class Responder:
 
     def on_sample(self, sample) -> None:
         """World clock: one command per scan, as soon as it arrives (on Zenoh's thread)."""
-        self._last_heard = heard = time.monotonic()
+        heard = time.monotonic()
+        self.silence.heard(heard)
         scan = self.check(sample.payload.to_bytes())
         if scan is not None:
             self.answer(scan, heard, heard)

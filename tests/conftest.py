@@ -79,8 +79,17 @@ def _kill_group(proc: subprocess.Popen) -> None:
 def recorded_steps(path) -> int:
     """Steps in a record another process is writing: 0 while the file or its header is not
     there yet (the writer creates the file, then writes the header)."""
+    return _recorded(path, lambda record: len(record.steps))
+
+
+def recorded_joins(path) -> int:
+    """Join events in a record another process is writing (0 before its header, likewise)."""
+    return _recorded(path, lambda record: len(record.joins))
+
+
+def _recorded(path, count) -> int:
     try:
-        return len(read_record(path).steps)
+        return count(read_record(path))
     except RecordError:
         return 0
 

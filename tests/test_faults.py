@@ -19,7 +19,7 @@ from quietswarm.record import read_record
 from quietswarm.specs import SpecError
 from quietswarm.supervisor import processes_mentioning
 from quietswarm.zenoh_config import ZenohArgs, open_session
-from tests.conftest import ROOT, pid_alive, recorded_steps, run_swarm, wait_until
+from tests.conftest import ROOT, pid_alive, recorded_joins, recorded_steps, run_swarm, wait_until
 from world_server.netfaults import NetworkFaults
 
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
@@ -159,7 +159,25 @@ def test_robots_started_by_hand_give_up_on_a_world_killed_under_them(tmp_path, p
     for robot in robots:
         assert robot.wait(timeout=45) == 4, robot.stderr.read().decode()[-2000:]   # EXIT_NO_WORLD
     said = robots[0].stderr.read().decode()
-    assert "no scan and no world for 10 s; giving up" in said, said[-2000:]
+    assert "no world has answered for 10 s; giving up" in said, said[-2000:]
+
+
+def test_robots_that_joined_a_world_killed_before_its_first_scan_give_up_too(tmp_path, procs):
+    # Three of the six robots the world waits for: it is killed before scan 0, and its robots
+    # have had nothing but their welcome. That quiet counts once it has lasted their join
+    # timeout; then they ask, no world answers, and they end.
+    from quietswarm.ports import free_tcp_port
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    path = tmp_path / "unstarted.qsrec"
+    world = procs.start(["world", OPEN_FIELD, "--listen", endpoint, "--record", str(path),
+                         "--prefix", "unstarted"])
+    wait_until(lambda: _token_is_up(endpoint, Keys("unstarted").world_alive), 30, "the world's token")
+    robots = [procs.start(["robot", "--connect", endpoint, "--prefix", "unstarted", "--join-timeout", "5"])
+              for _ in range(3)]
+    wait_until(lambda: recorded_joins(path) == 3, 30, "three robots to join")
+    os.kill(world.pid, signal.SIGKILL)
+    for robot in robots:
+        assert robot.wait(timeout=45) == 4, robot.stderr.read().decode()[-2000:]   # EXIT_NO_WORLD
 
 
 def _token_is_up(endpoint: str, key: str) -> bool:
