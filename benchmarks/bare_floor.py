@@ -62,11 +62,10 @@ import sys
 import time
 
 from benchmarks.bare_star import Fleet, Router, _payloads
-from benchmarks.common import (load_note, log, machine_cpu_seconds, median, memory_mb,
-                               percentiles, print_table, self_cpu_seconds, sleep_until,
-                               wait_for_quiet)
+from benchmarks.common import (load_note, log, machine_cpu_seconds, median, memory_mb, percentiles,
+                               print_table, self_cpu_seconds, sleep_until, wait_for_quiet)
 from benchmarks.procs import ProcessGroup, exit_on_sigterm
-from quietswarm.ports import free_tcp_port
+from quietswarm.processes.ports import free_tcp_port
 
 SIZES = (50, 100, 200, 300)
 PERIODS_MS = (100.0, 20.0)

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from quietswarm.linkstats import link_stats_of
-from quietswarm.scenario import parse_scenario
-from quietswarm.simulate import simulate
+from quietswarm.analysis.linkstats import link_stats_of
+from quietswarm.reference import simulate
+from swarm_contract.scenario import parse_scenario
 from world_server.motion import overlapping_pairs, wall_clearance
 from world_server.placement import walls_array
 

@@ -209,7 +209,7 @@ def self_cpu_seconds() -> float:
 
 def zenoh_config(mode: str, *, listen: Sequence[str] = (), connect: Sequence[str] = ()):
     """The bare floor's config: Zenoh's defaults with multicast scouting off (a star), nothing
-    else tuned (quietswarm.zenoh_config.STAR_DEFAULTS also turns shared memory off)."""
+    else tuned (swarm_contract.zenoh_config.STAR_DEFAULTS also turns shared memory off)."""
     import json
 
     import zenoh

@@ -35,8 +35,8 @@ CONFIGS = [
 
 
 def run_config(flags: list[str], seed: int, steps: int, record: Path) -> dict:
-    from quietswarm.linkstats import link_stats
-    from quietswarm.record import read_record
+    from quietswarm.analysis.linkstats import link_stats
+    from swarm_contract.record import read_record
     cmd = [sys.executable, "-m", "quietswarm.cli", "run", str(SCENARIO), "--seed", str(seed),
            "--steps", str(steps), "--record", str(record), "--quiet", *flags]
     subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,

@@ -20,7 +20,7 @@ Kinds:
   import robot_agent     python + robot_agent.main and robot_agent.agent (the robot's imports)
   robot (idle)           ``python -m robot_agent --connect ...`` (a robot started by hand,
                          or in a container): session, liveliness token, join loop
-  robot (forked)         the same robot forked by ``quietswarm.spawner`` (what `swarm run`
+  robot (forked)         the same robot forked by ``quietswarm.processes.spawner`` (what `swarm run`
                          starts): it shares the spawner's imported pages until it writes them
   robot + numpy          the same robot with ``import numpy`` first (what numpy would add)
   robot via swarm CLI    ``python -m quietswarm.cli robot ...`` (= ``swarm robot``): the same
@@ -40,10 +40,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.common import (PYTHON, cpu_seconds, load_note, log, median, memory_mb, print_table,
+                               thread_count, zenoh_config)
 from benchmarks.procs import ProcessGroup, exit_on_sigterm
-from benchmarks.common import (PYTHON, cpu_seconds, load_note, log, median, memory_mb,
-                               print_table, thread_count, zenoh_config)
-from quietswarm.ports import free_tcp_port
+from quietswarm.processes.ports import free_tcp_port
 
 PREFIX = "benchmem"
 _SLEEP_AFTER_READY = "import sys, time; open(sys.argv[1], 'w').close(); time.sleep(1e6)"
@@ -54,7 +54,7 @@ def _import_only(modules: str) -> list[str]:
 
 
 def _forked_child(pid: int) -> int:
-    """The robot a quietswarm.spawner (started with count 1) forked: what is measured."""
+    """The robot a quietswarm.processes.spawner (started with count 1) forked: what is measured."""
     deadline = time.monotonic() + 30.0
     while time.monotonic() < deadline:
         with open(f"/proc/{pid}/task/{pid}/children") as f:
@@ -82,7 +82,7 @@ def kinds(endpoint: str) -> list[tuple[str, str, object]]:
          lambda i, f, parent: [*_import_only("import robot_agent.main, robot_agent.agent"), f]),
         ("robot (idle)", "token", lambda i, f, parent: [PYTHON, "-m", "robot_agent", *robot]),
         ("robot (forked)", "token",
-         lambda i, f, parent: [PYTHON, "-m", "quietswarm.spawner", str(parent), "1", *robot]),
+         lambda i, f, parent: [PYTHON, "-m", "quietswarm.processes.spawner", str(parent), "1", *robot]),
         ("robot + numpy", "token", lambda i, f, parent: [PYTHON, "-c", robot_np]),
         ("robot via swarm CLI", "token", lambda i, f, parent: [PYTHON, "-m", "quietswarm.cli", "robot", *robot]),
     ]

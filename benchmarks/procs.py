@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Sequence
 
 from benchmarks.common import PYTHON, ROOT, wait_until
-from quietswarm.supervisor import end_spawner
+from quietswarm.processes.supervisor import end_spawner
 
 # A process that only waits: the leader that holds a process group open. It asks Linux to
 # SIGKILL it when its parent dies, so even a SIGKILLed benchmark leaves nothing behind.

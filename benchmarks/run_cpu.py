@@ -23,7 +23,7 @@ from collections import Counter
 from pathlib import Path
 
 from benchmarks.common import PYTHON, ROOT, machine_cpu_seconds, print_table
-from quietswarm.supervisor import processes_mentioning
+from quietswarm.processes.supervisor import processes_mentioning
 
 HZ = os.sysconf("SC_CLK_TCK")
 

@@ -5,7 +5,7 @@
     .venv/bin/python benchmarks/scenario_sweep.py scenarios/paper_corridor.toml --seeds 0-19 --drop 0.05
     .venv/bin/python benchmarks/scenario_sweep.py scenarios/paper_v.toml --seeds 0-9
 
-The loop is ``quietswarm.simulate.simulate`` written out (WorldCore for ground truth, one Brain
+The loop is ``quietswarm.reference.simulate`` written out (WorldCore for ground truth, one Brain
 per slot, the same wire encoding), so with ``--drop 0`` it reproduces simulate() bit for bit
 (``--self-check`` asserts that). ``--drop F`` emulates the asynchronous run, where some
 commands miss their period: each period each robot independently, with probability F, does not
@@ -29,7 +29,7 @@ Columns (per seed):
              whichever version of leader_at_end is installed.
   margin     1 - reached / steps: the fraction of the run left after the leader arrived
   links_min  fewest mutual links over the run (Fig. 4; >= n - 1 is needed to be connected)
-  conn       connected at every step (quietswarm.graph.is_connected)
+  conn       connected at every step (world_server.graph.is_connected)
   stuck      robots that were held by a wall for >= STUCK_PERIODS consecutive periods while
              their cost asked them to move (a disk stopped at wall contact does not slide)
   stuck_max  the longest such run, periods
@@ -59,11 +59,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from quietswarm.graph import is_connected  # noqa: E402
-from quietswarm.scenario import Scenario, load_scenario  # noqa: E402
-from quietswarm.wire import Command, Scan, decode_command, decode_scan, encode_command, encode_scan  # noqa: E402
 from robot_agent.brain import Brain  # noqa: E402
+from swarm_contract.scenario import Scenario, load_scenario  # noqa: E402
+from swarm_contract.wire import (Command, Scan, decode_command, decode_scan, encode_command,  # noqa: E402
+                                 encode_scan)
 from world_server.core import WorldCore  # noqa: E402
+from world_server.graph import is_connected  # noqa: E402
 from world_server.motion import wall_clearance  # noqa: E402
 
 STUCK_PERIODS = 25          # 1 s at dt_s = 0.04
@@ -91,7 +92,7 @@ def v_angle_deg(positions_of_arm_a, positions_of_arm_b, vertex) -> float:
     segment vertex -> robot instead), oriented to point from the vertex toward the arm's
     centroid; the angle is the one between the two oriented directions. The vertex (the leader)
     is used only to orient the axes, not in the fits, so an arm that is straight but does not
-    quite meet the vertex still measures as straight. (quietswarm/formation.py has a variant
+    quite meet the vertex still measures as straight. (quietswarm/analysis/formation.py has a variant
     that includes the vertex in each fit; on the shipped V runs the two agree within ~1 deg.)
     """
     v = np.asarray(vertex, dtype=float)
@@ -324,7 +325,7 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.scenario, seed=seed, steps=steps)
         stats = run(scenario, args.drop, args.drop_mode)
         if args.self_check and args.drop == 0:
-            from quietswarm.simulate import simulate
+            from quietswarm.reference import simulate
             ref = simulate(scenario)
             assert np.array_equal(ref.positions, stats.positions), f"seed {seed}: loop differs from simulate()"
             assert ref.leader_reached_step == stats.reached

@@ -27,8 +27,8 @@ STEPS = 300
 
 
 def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str) -> dict:
-    from quietswarm.record import read_record
-    from quietswarm.timing_report import timing_stats
+    from quietswarm.analysis.timing_stats import timing_stats
+    from swarm_contract.record import read_record
     cmd = [sys.executable, "-m", "quietswarm.cli", "run", str(SCENARIO), "--robots", str(n),
            "--dt", str(period_ms / 1000), "--steps", str(steps), "--record", str(record), "--quiet",
            *extra]
@@ -78,7 +78,7 @@ def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = STEPS,
     router = None
     if paired:
         from benchmarks.bare_star import Router
-        from quietswarm.ports import free_tcp_port
+        from quietswarm.processes.ports import free_tcp_port
         router = Router(free_tcp_port(), False, "callback")
     try:
         with tempfile.TemporaryDirectory() as tmp:

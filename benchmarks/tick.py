@@ -94,7 +94,8 @@ def _reference_mutual_pass(seen: np.ndarray) -> np.ndarray:
 
 def _time_loop(x, model, vec_links, loop_full_max: int, loop_rows: int, rng) -> dict:
     """Time the reference links: in full, or on a sample of viewer rows, extrapolated."""
-    from world_server import sensing, sensing_reference as ref
+    from world_server import sensing
+    from world_server import sensing_reference as ref
     n = len(x)
     if n <= loop_full_max:
         reps = 5 if n <= 30 else (3 if n <= 100 else 1)
@@ -119,7 +120,7 @@ def _time_loop(x, model, vec_links, loop_full_max: int, loop_rows: int, rng) -> 
 
 def measure_size(n: int, *, seed: int = 0, budget_s: float = 1.0, loop_full_max: int = 300,
                  loop_rows: int = 50, loop: bool = True) -> dict:
-    from quietswarm.wire import Scan, encode_scan
+    from swarm_contract.wire import Scan, encode_scan
     from world_server.motion import apply_steps
     from world_server.sensing import SensorModel, localization_fixes, mutual_links, sense
 

@@ -3,7 +3,7 @@
 Run i uses seed S + i: the same seed draws the same fault mix and, through the world's seeded
 dice, the same per-message faults, so a failing run is replayed by the command it prints. Each
 run is a real `swarm run` (world + robot processes over Zenoh), and its record is read back and
-checked by `quietswarm.invariants`, the same checker the tests and `swarm check` use. A run
+checked by `quietswarm.analysis.invariants`, the same checker the tests and `swarm check` use. A run
 also fails if any of its processes outlives it (each run has key prefix of its own, which every
 one of its robots carries on its command line).
 """
@@ -22,10 +22,10 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quietswarm.invariants import check_record
-from quietswarm.record import RecordError, read_record
-from quietswarm.scenario import load_scenario
-from quietswarm.supervisor import processes_mentioning
+from quietswarm.analysis.invariants import check_record
+from quietswarm.processes.supervisor import processes_mentioning
+from swarm_contract.record import RecordError, read_record
+from swarm_contract.scenario import load_scenario
 
 INVARIANTS = ("connectivity", "links", "step_bound", "overlap", "wall", "contiguity")
 

@@ -18,15 +18,15 @@ import threading
 import time
 from dataclasses import dataclass
 
-from quietswarm.drops import DropCounter
-from quietswarm.keys import Keys
-from quietswarm.hostclock import boot_id
-from quietswarm.parent_death import die_with_parent
-from quietswarm.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
-from quietswarm.zenoh_config import (ZenohArgs, close_session, on_network_thread, open_session,
-                                     undeclare_all, use_one_runtime_thread)
 from robot_agent.answer import LatestScan, Responder, answer_on_own_clock, rehearse
 from robot_agent.brain import Brain
+from swarm_contract.drops import DropCounter
+from swarm_contract.hostclock import boot_id
+from swarm_contract.keys import Keys
+from swarm_contract.parent_death import die_with_parent
+from swarm_contract.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
+from swarm_contract.zenoh_config import (ZenohArgs, close_session, on_network_thread, open_session,
+                                         undeclare_all, use_one_runtime_thread)
 
 EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD = 0, 3, 4
 LOST_WORLD = -1     # _serve's outcome when the world's token went before its stop message

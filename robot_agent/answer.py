@@ -12,12 +12,11 @@ import random
 import threading
 import time
 
-from quietswarm.drops import DropCounter
-from quietswarm.specs import FreeClockSpec
-from quietswarm.wire import RobotParams, Scan, WireError, decode_scan, pack_command, pack_scan
 from robot_agent.brain import Brain
 from robot_agent.silence import Silence
-
+from swarm_contract.drops import DropCounter
+from swarm_contract.specs import FreeClockSpec
+from swarm_contract.wire import RobotParams, Scan, WireError, decode_scan, pack_command, pack_scan
 
 # Passes of the rehearsal: CPython specializes a function's bytecode only after it has run a
 # few times, so one pass would leave the first real answers on the slow, generic path.

@@ -8,11 +8,11 @@ follows its waypoints under the same clamp. Nobody else can tell it is the leade
 
 from __future__ import annotations
 
-from quietswarm.specs import CostSpec, TriggerSpec
-from quietswarm.wire import RobotParams, Scan
 from robot_agent.costs import LineCost, MaxDistanceCost, SpacingCost
 from robot_agent.steering import LeaderPath, follower_step, leader_step
 from robot_agent.switching import Disk, HalfPlane, SwitchPlan, advance
+from swarm_contract.specs import CostSpec, TriggerSpec
+from swarm_contract.wire import RobotParams, Scan
 
 
 def build_cost(spec: CostSpec, dim: int):

@@ -7,8 +7,8 @@ import os
 import sys
 from typing import NoReturn
 
-from quietswarm.keys import DEFAULT_PREFIX, Keys
-from quietswarm.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
+from swarm_contract.keys import DEFAULT_PREFIX, Keys
+from swarm_contract.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
@@ -36,7 +36,7 @@ def run_from_args(args: argparse.Namespace) -> int:
 
 def exit_process(code: int) -> NoReturn:
     """End a robot process at once, skipping interpreter finalization: Zenoh's threads keep
-    Python thread states (quietswarm.zenoh_config.on_network_thread), and a session whose
+    Python thread states (swarm_contract.zenoh_config.on_network_thread), and a session whose
     close timed out could still call back into an interpreter being torn down."""
     sys.stdout.flush()
     sys.stderr.flush()

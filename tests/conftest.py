@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
-from quietswarm.record import RecordError, read_record
+from swarm_contract.record import RecordError, read_record
 
 # Property tests draw from a fixed seed (the same examples on every run, so CI cannot be
 # flaky by luck) and have no per-example deadline nor a check that generation is fast (this

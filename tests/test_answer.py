@@ -9,12 +9,12 @@ import time
 
 import pytest
 
-from quietswarm.drops import DropCounter
-from quietswarm.scenario import load_scenario
-from quietswarm.specs import FreeClockSpec
-from quietswarm.wire import pack_scan
 from robot_agent.answer import LatestScan, Responder, answer_on_own_clock, rehearse
 from robot_agent.brain import Brain
+from swarm_contract.drops import DropCounter
+from swarm_contract.scenario import load_scenario
+from swarm_contract.specs import FreeClockSpec
+from swarm_contract.wire import pack_scan
 
 CLOCK = FreeClockSpec(period_s=0.05, phase_s=0.0, jitter_s=0.0, seed=1)
 

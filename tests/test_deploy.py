@@ -8,8 +8,8 @@ import subprocess
 
 import pytest
 
-from quietswarm.invariants import check_record, format_report
-from quietswarm.record import read_record
+from quietswarm.analysis.invariants import check_record, format_report
+from swarm_contract.record import read_record
 from tests.conftest import ROOT
 
 pytestmark = pytest.mark.slow

@@ -9,10 +9,10 @@ import signal
 import numpy as np
 import pytest
 
-from quietswarm.invariants import check_record, format_report
-from quietswarm.record import read_record
-from quietswarm.scenario import load_scenario
-from quietswarm.simulate import simulate
+from quietswarm.analysis.invariants import check_record, format_report
+from quietswarm.reference import simulate
+from swarm_contract.record import read_record
+from swarm_contract.scenario import load_scenario
 from tests.conftest import ROOT, pid_alive, recorded_steps, run_swarm, wait_until
 
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
@@ -91,7 +91,7 @@ def test_realtime_run_keeps_every_invariant(tmp_path):
 
 
 def test_world_and_robots_run_apart(tmp_path, procs):
-    from quietswarm.ports import free_tcp_port
+    from quietswarm.processes.ports import free_tcp_port
     port = free_tcp_port()
     path = tmp_path / "apart.qsrec"
     world = procs.start(["world", OPEN_FIELD, "--listen", f"tcp/127.0.0.1:{port}", "--lockstep",

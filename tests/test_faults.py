@@ -7,18 +7,18 @@ import signal
 import time
 
 import msgpack
-import zenoh
 import numpy as np
 import pytest
+import zenoh
 
-from quietswarm.faults import FaultDice, FaultSpec, Delay, parse_faults
-from quietswarm.invariants import check_record, format_report
-from quietswarm.keys import Keys
-from quietswarm.wire import WIRE_VERSION
-from quietswarm.record import read_record
-from quietswarm.specs import SpecError
-from quietswarm.supervisor import processes_mentioning
-from quietswarm.zenoh_config import ZenohArgs, open_session
+from quietswarm.analysis.invariants import check_record, format_report
+from quietswarm.processes.supervisor import processes_mentioning
+from swarm_contract.faults import Delay, FaultDice, FaultSpec, parse_faults
+from swarm_contract.keys import Keys
+from swarm_contract.record import read_record
+from swarm_contract.specs import SpecError
+from swarm_contract.wire import WIRE_VERSION
+from swarm_contract.zenoh_config import ZenohArgs, open_session
 from tests.conftest import ROOT, pid_alive, recorded_joins, recorded_steps, run_swarm, wait_until
 from world_server.netfaults import NetworkFaults
 
@@ -87,7 +87,7 @@ def test_an_unwritable_record_is_one_line_and_status_2(tmp_path):
 
 
 def test_garbage_on_command_keys_is_counted_and_the_run_goes_on(tmp_path, procs):
-    from quietswarm.ports import free_tcp_port
+    from quietswarm.processes.ports import free_tcp_port
     port = free_tcp_port()
     path = tmp_path / "garbage.qsrec"
     run = procs.start(["run", OPEN_FIELD, "--listen", f"tcp/127.0.0.1:{port}", "--steps", "100000",
@@ -146,7 +146,7 @@ def test_robots_started_by_hand_give_up_on_a_world_killed_under_them(tmp_path, p
     # tells them nothing when a router dies with a token they never saw: killed, the world
     # leaves them only silence. Each ends once no world has answered it for its join timeout,
     # as a robot that never found a world would.
-    from quietswarm.ports import free_tcp_port
+    from quietswarm.processes.ports import free_tcp_port
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     path = tmp_path / "gone.qsrec"
     world = procs.start(["world", OPEN_FIELD, "--listen", endpoint, "--steps", "100000", "--dt", "0.05",
@@ -166,7 +166,7 @@ def test_robots_that_joined_a_world_killed_before_its_first_scan_give_up_too(tmp
     # Three of the six robots the world waits for: it is killed before scan 0, and its robots
     # have had nothing but their welcome. That quiet counts once it has lasted their join
     # timeout; then they ask, no world answers, and they end.
-    from quietswarm.ports import free_tcp_port
+    from quietswarm.processes.ports import free_tcp_port
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     path = tmp_path / "unstarted.qsrec"
     world = procs.start(["world", OPEN_FIELD, "--listen", endpoint, "--record", str(path),

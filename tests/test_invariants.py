@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quietswarm.invariants import check_record, format_report
-from quietswarm.record import FORMAT, VERSION, RecordWriter, read_record
+from quietswarm.analysis.invariants import check_record, format_report
+from swarm_contract.record import FORMAT, VERSION, RecordWriter, read_record
 
 WORLD_PID = 4242
 N, T = 3, 5           # robots, recorded steps (0..4)

@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quietswarm.plots import add_plot_parser, cmd_plot, plot_record, snapshot_indices
-from quietswarm.record import FORMAT, VERSION, RecordWriter, read_record
+from quietswarm.analysis.plots import plot_record, snapshot_indices
+from quietswarm.commands.plot import add_plot_parser, cmd_plot
+from swarm_contract.record import FORMAT, VERSION, RecordWriter, read_record
 
 N = 4
 ARENA = [[[-20.0, -10.0], [20.0, -10.0]], [[20.0, -10.0], [20.0, 10.0]],

@@ -6,7 +6,7 @@ from __future__ import annotations
 import random
 import socket
 
-from quietswarm.ports import LOWEST, TRIES, candidate_ports, ephemeral_range, free_tcp_port
+from quietswarm.processes.ports import LOWEST, TRIES, candidate_ports, ephemeral_range, free_tcp_port
 
 
 def test_candidates_lie_below_the_ephemeral_range_where_there_is_room():

@@ -9,7 +9,7 @@ import msgpack
 import numpy as np
 import pytest
 
-from quietswarm.record import FORMAT, VERSION, RecordError, RecordWriter, read_record
+from swarm_contract.record import FORMAT, VERSION, RecordError, RecordWriter, read_record
 
 HEADER = {"type": "header", "format": FORMAT, "version": VERSION, "n_robots": 2, "dim": 2,
           "leader": 1}

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quietswarm.scenario import ScenarioError, load_scenario
+from swarm_contract.scenario import ScenarioError, load_scenario
 from world_server.placement import initial_positions, start_problem
 
 ROOT = Path(__file__).resolve().parent.parent

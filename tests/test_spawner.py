@@ -1,4 +1,4 @@
-"""The robot spawner (quietswarm/spawner.py), as real processes: its line protocol, the exit
+"""The robot spawner (quietswarm/processes/spawner.py), as real processes: its line protocol, the exit
 codes of the robots it forks, and its behaviour with a closed or unusable stdin.
 
 No world runs here: each forked robot tries to reach a port nobody listens on and gives up
@@ -11,9 +11,9 @@ import os
 import subprocess
 import sys
 
-from quietswarm.keys import DEFAULT_PREFIX
-from quietswarm.ports import free_tcp_port
+from quietswarm.processes.ports import free_tcp_port
 from robot_agent.agent import EXIT_NO_WORLD
+from swarm_contract.keys import DEFAULT_PREFIX
 from tests.conftest import ROOT
 
 
@@ -25,7 +25,7 @@ def _robot_args() -> list[str]:
 def _spawner(count: int, stdin) -> subprocess.Popen:
     # The spawner checks that its parent is who the first argument says: a shell in between
     # would fail that check, so it is started directly, with our pid.
-    return subprocess.Popen([sys.executable, "-m", "quietswarm.spawner", str(os.getpid()), str(count),
+    return subprocess.Popen([sys.executable, "-m", "quietswarm.processes.spawner", str(os.getpid()), str(count),
                              *_robot_args()], cwd=ROOT, stdin=stdin, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
@@ -63,6 +63,6 @@ def test_spawner_with_dev_null_stdin_still_waits_for_its_robots():
 
 
 def test_spawner_refuses_a_wrong_parent():
-    proc = subprocess.run([sys.executable, "-m", "quietswarm.spawner", "1", "1", *_robot_args()],
+    proc = subprocess.run([sys.executable, "-m", "quietswarm.processes.spawner", "1", "1", *_robot_args()],
                           cwd=ROOT, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 4 and "pid" not in proc.stdout

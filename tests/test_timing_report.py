@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from quietswarm.record import FORMAT, VERSION, RecordWriter, read_record
-from quietswarm.timing_report import (EXIT_NO_TIMING, NoTimingError, add_timing_parser,
-                                      cmd_timing, format_timing, plot_timing, timing_series,
-                                      timing_stats)
+from quietswarm.analysis.timing_plots import plot_timing
+from quietswarm.analysis.timing_stats import NoTimingError, format_timing, timing_series, timing_stats
+from quietswarm.commands.timing import EXIT_NO_TIMING, add_timing_parser, cmd_timing
+from swarm_contract.record import FORMAT, VERSION, RecordWriter, read_record
 from tests.conftest import run_swarm
 
 N = 3

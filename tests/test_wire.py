@@ -10,33 +10,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quietswarm import wire
-from quietswarm.keys import Keys
-from quietswarm.specs import CostSpec, LeaderPathSpec, SwitchPlanSpec, TriggerSpec
-from quietswarm.wire import (
-    MAX_ARRAY_LEN,
-    MAX_MESSAGE_BYTES,
-    WIRE_VERSION,
-    Command,
-    JoinRequest,
-    Refusal,
-    RobotParams,
-    Scan,
-    Stop,
-    Welcome,
-    WireError,
-    decode_command,
-    decode_join_request,
-    decode_reply,
-    decode_scan,
-    decode_stop,
-    encode_command,
-    encode_join_request,
-    encode_refusal,
-    encode_scan,
-    encode_stop,
-    encode_welcome,
-)
+from swarm_contract import wire
+from swarm_contract.keys import Keys
+from swarm_contract.specs import CostSpec, LeaderPathSpec, SwitchPlanSpec, TriggerSpec
+from swarm_contract.wire import (MAX_ARRAY_LEN, MAX_MESSAGE_BYTES, WIRE_VERSION, Command, JoinRequest,
+                                 Refusal, RobotParams, Scan, Stop, Welcome, WireError, decode_command,
+                                 decode_join_request, decode_reply, decode_scan, decode_stop, encode_command,
+                                 encode_join_request, encode_refusal, encode_scan, encode_stop,
+                                 encode_welcome)
 
 FUZZ = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

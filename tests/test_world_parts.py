@@ -12,8 +12,8 @@ import time
 import msgpack
 import pytest
 
-from quietswarm.drops import DropCounter
-from quietswarm.wire import WIRE_VERSION, Command, encode_command
+from swarm_contract.drops import DropCounter
+from swarm_contract.wire import WIRE_VERSION, Command, encode_command
 from world_server.clock import PeriodClock
 from world_server.inbox import CommandInbox
 from world_server.slots import SlotTable

@@ -7,8 +7,8 @@ import threading
 
 import pytest
 
-from quietswarm.ports import free_tcp_port
-from quietswarm.zenoh_config import ZenohArgs, close_session, make_config, on_network_thread, open_session
+from quietswarm.processes.ports import free_tcp_port
+from swarm_contract.zenoh_config import ZenohArgs, close_session, make_config, on_network_thread, open_session
 
 
 def _setting(config, key: str):

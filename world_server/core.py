@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quietswarm.scenario import Scenario
+from swarm_contract.scenario import Scenario
 from world_server.motion import MotionResult, apply_steps
 from world_server.placement import initial_positions, sensor_model, walls_array
 from world_server.sensing import localization_fixes, sense

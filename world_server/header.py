@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 
-from quietswarm.record import FORMAT, VERSION
-from quietswarm.scenario import Scenario
+from swarm_contract.record import FORMAT, VERSION
+from swarm_contract.scenario import Scenario
 
 
 def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int, mode: str,

@@ -11,8 +11,8 @@ from __future__ import annotations
 import threading
 import time
 
-from quietswarm.drops import DropCounter
-from quietswarm.wire import Command, WireError, decode_command
+from swarm_contract.drops import DropCounter
+from swarm_contract.wire import Command, WireError, decode_command
 
 
 class CommandInbox:

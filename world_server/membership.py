@@ -10,12 +10,12 @@ import queue
 import threading
 from typing import Callable
 
-from quietswarm.drops import DropCounter
-from quietswarm.hostclock import boot_id, same_clock
-from quietswarm.keys import Keys
-from quietswarm.scenario import Scenario
-from quietswarm.wire import (Refusal, Welcome, WireError, decode_join_request, encode_refusal,
-                             encode_welcome)
+from swarm_contract.drops import DropCounter
+from swarm_contract.hostclock import boot_id, same_clock
+from swarm_contract.keys import Keys
+from swarm_contract.scenario import Scenario
+from swarm_contract.wire import (Refusal, Welcome, WireError, decode_join_request, encode_refusal,
+                                 encode_welcome)
 from world_server.slots import SlotTable
 
 

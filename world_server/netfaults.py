@@ -16,7 +16,7 @@ import threading
 import time
 from typing import Callable
 
-from quietswarm.faults import Delay, FaultDice, FaultSpec
+from swarm_contract.faults import Delay, FaultDice, FaultSpec
 
 
 class DelayedDelivery:

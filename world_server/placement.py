@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from quietswarm.graph import components
-from quietswarm.scenario import Scenario, ScenarioError
+from swarm_contract.scenario import Scenario, ScenarioError
+from world_server.graph import components
 from world_server.motion import overlapping_pairs, wall_clearance
 from world_server.sensing import SensorModel, link_pairs, mutual_links
 

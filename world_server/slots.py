@@ -20,7 +20,7 @@ class Tenant:
     pid: int
     host: str
     lease: int
-    same_clock: bool = False    # its monotonic clock is the world's (quietswarm/hostclock.py)
+    same_clock: bool = False    # its monotonic clock is the world's (swarm_contract/hostclock.py)
 
 
 class SlotTable:

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import zenoh
 
-
 # What the default config changes from Zenoh's own defaults (a config file replaces all of it).
 STAR_DEFAULTS = {
     # A star: the world is a router that robots connect to, no multicast discovery.

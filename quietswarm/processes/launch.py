@@ -8,11 +8,12 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from quietswarm.keys import Keys
-from quietswarm.process_faults import ProcessFaults
-from quietswarm.scenario import Scenario
-from quietswarm.supervisor import RobotFleet
-from quietswarm.zenoh_config import ZenohArgs
+from quietswarm.analysis.formation import summary_formation
+from quietswarm.processes.process_faults import ProcessFaults
+from quietswarm.processes.supervisor import RobotFleet
+from swarm_contract.keys import Keys
+from swarm_contract.scenario import Scenario
+from swarm_contract.zenoh_config import ZenohArgs
 from world_server.heap import keep_freed_memory
 from world_server.world import Progress, WorldOptions, WorldServer
 
@@ -72,7 +73,7 @@ def format_summary(summary: dict, record_path: Path) -> str:
     dropped = summary.get("dropped") or {}
     if dropped:
         lines.append("dropped messages: " + ", ".join(f"{k} {v}" for k, v in sorted(dropped.items())))
-    from quietswarm.invariants import format_formation
+    from quietswarm.analysis.invariants import format_formation
     lines += format_formation(summary.get("formation") or {})
     lines.append(f"record: {record_path}")
     return "\n".join(lines)
@@ -84,7 +85,8 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     keep_freed_memory()     # the tick's scratch arrays reuse their pages (world_server/heap.py)
     progress = ProgressLine(sys.stderr.isatty() and not options.quiet)
     world = WorldServer(scenario, WorldOptions(options.record_path, options.zenoh, options.keys,
-                                               options.lockstep, scenario.faults),
+                                               options.lockstep, scenario.faults,
+                                               formation=summary_formation),
                         on_progress=progress)
     fleet = None
     process_faults = None

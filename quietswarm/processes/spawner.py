@@ -18,7 +18,7 @@ more) and, at end of input, waits for its children. The robots' output goes to t
 stderr, each line starting with `[pid]`. One thread only: forking from a threaded process
 could hand a child a lock that some other thread held.
 
-    python -m quietswarm.spawner PARENT_PID COUNT ROBOT_ARG...
+    python -m quietswarm.processes.spawner PARENT_PID COUNT ROBOT_ARG...
 """
 
 import gc
@@ -30,8 +30,8 @@ import traceback
 
 # Imported here, once, for every child: main itself imports the agent only when it runs.
 import robot_agent.agent  # noqa: F401
-from quietswarm.parent_death import die_with_parent
 from robot_agent.main import main as robot_main
+from swarm_contract.parent_death import die_with_parent
 
 
 def _run_child(robot_args: list[str], closing: list[int]) -> None:

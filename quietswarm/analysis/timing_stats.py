@@ -1,4 +1,4 @@
-"""`swarm timing RECORD`: where a period's time goes, read from a record's ``timing`` entries.
+"""Where a period's time goes, read from a record's ``timing`` entries (`swarm timing RECORD`).
 
 The world writes one ``timing`` entry after every step k >= 1 (docs/record-format.md). From
 them this module gives:
@@ -9,8 +9,8 @@ them this module gives:
   scan-to-command latency (all slots pooled) and of the robots' own compute time; and counts:
   periods, overruns, deadline misses (and how many periods had any, the worst ones), the share
   of commands applied in their own period and the busy share of the period.
-* ``format_timing(stats)`` -- that as a table in milliseconds; ``plot_timing(record, ...)`` --
-  ``<stem>-timing-hist.png`` (distributions, Δt marked) and ``<stem>-timing-series.png``.
+* ``format_timing(stats)`` -- that as a table in milliseconds. The figures of the same
+  series are ``quietswarm.analysis.timing_plots``.
 
 Definitions:
 
@@ -24,7 +24,7 @@ Definitions:
 * An **overrun** is a period whose deadline had passed before the world was ready
   (``late_s > 0``, real time only; a lockstep run has none). ``woke_s`` is how long after the
   deadline the tick really began: an overrun, or the machine waking the world late.
-* For a robot on the world's own clock (the same kernel: quietswarm/hostclock.py) a command's
+* For a robot on the world's own clock (the same kernel: swarm_contract/hostclock.py) a command's
   latency splits into the **scan out** (publication to the robot's callback, ``out_s``), the
   **robot compute** (callback to its put, ``compute_s``) and the **command back** (its put to
   the world's callback, ``back_s``). Free running, a robot also holds the newest scan until its
@@ -43,22 +43,18 @@ Definitions:
 
 Percentiles are numpy's default (linear interpolation between order statistics). Reads only
 the record. Figures use matplotlib's object API on the Agg canvas, imported lazily, like
-``quietswarm.plots``.
+``quietswarm.analysis.plots``.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 
-from quietswarm.record import Record, RecordError, read_record
+from swarm_contract.record import Record
 from world_server.clock import real_time_factor
 
-EXIT_NO_TIMING = 2
 PERCENTILES = (50, 90, 99)
 STAT_KEYS = ("p50", "p90", "p99", "max", "mean")
 PHASES = ("apply", "move", "sense", "publish", "record")
@@ -170,7 +166,7 @@ def timing_series(record: Record) -> dict:
     phase = {p: np.array([float(e.get(f"{p}_s") or 0.0) for e in timing]) for p in PHASES}
     latency = np.array([_per_slot(e.get("latency_s"), n) for e in timing]).reshape(-1, n)
     compute = np.array([_per_slot(e.get("compute_s"), n) for e in timing]).reshape(-1, n)
-    # On the world's clock only (quietswarm/hostclock.py): where a command's latency went.
+    # On the world's clock only (swarm_contract/hostclock.py): where a command's latency went.
     out = np.array([_per_slot(e.get("out_s"), n) for e in timing]).reshape(-1, n)
     back = np.array([_per_slot(e.get("back_s"), n) for e in timing]).reshape(-1, n)
     applied = np.zeros((len(timing), n), dtype=bool)
@@ -353,47 +349,3 @@ def _host_lines(host: dict, periods: int) -> list[str]:
              if host.get("host_stalls") == "give-back" else " (recorded only)")
     return [f"host stalls:                   {_ms(host['stalled_s'])} ms in {host['periods']} of "
             f"{periods} periods (max {_ms(host['max_s'])}; watch {host['stall_watch']})" + given]
-
-
-# ---- figures --------------------------------------------------------------------------------
-
-
-def plot_timing(record: Record, record_path: str | Path, out_dir: str | Path | None = None,
-                series: dict | None = None) -> list[Path]:
-    """The two figures of this record (see quietswarm.timing_plots)."""
-    from quietswarm.timing_plots import plot_timing as draw
-    return draw(record, record_path, out_dir, series)
-
-
-def timing_report(record_path: str | Path, out_dir: str | Path | None = None,
-                  figures: bool = True) -> tuple[dict, list[Path]]:
-    """Read a record; return its ``timing_stats`` and the figures written (if ``figures``)."""
-    record = read_record(record_path)
-    stats = timing_stats(record)
-    paths = plot_timing(record, record_path, out_dir) if figures else []
-    return stats, paths
-
-
-def add_timing_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("timing", help="where a period's time goes: world phases, latency, "
-                                             "robot compute, deadline misses (table and PNG files)")
-    p.add_argument("record", type=Path)
-    p.add_argument("--out", type=Path, metavar="DIR", help="where to write (default: the record's folder)")
-    p.add_argument("--no-figures", dest="figures", action="store_false",
-                   help="print the table only")
-    return p
-
-
-def cmd_timing(args) -> int:
-    try:
-        stats, paths = timing_report(args.record, args.out, getattr(args, "figures", True))
-    except NoTimingError as exc:
-        print(f"swarm timing: {args.record}: {exc}", file=sys.stderr)
-        return EXIT_NO_TIMING
-    except RecordError as exc:          # its message names the file already
-        print(f"swarm timing: {exc}", file=sys.stderr)
-        return EXIT_NO_TIMING
-    print(format_timing(stats))
-    for path in paths:
-        print(path)
-    return 0

@@ -15,7 +15,7 @@ import struct
 from dataclasses import dataclass, fields
 from typing import Any
 
-from quietswarm.specs import SpecError, check_keys, number
+from swarm_contract.specs import SpecError, check_keys, number
 
 
 @dataclass(frozen=True)

@@ -12,12 +12,11 @@ display, no global backend switch), so it is safe inside tests and other tools.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 
-from quietswarm.record import Record, read_record
+from swarm_contract.record import Record, read_record
 
 DEFAULT_SNAPSHOTS = 5
 LEADER_COLOUR = "#d62728"
@@ -196,29 +195,3 @@ def plot_record(record_path: str | Path, out_dir: str | Path | None = None,
     stem = record_path.stem
     return [plot_snapshots(record, out / f"{stem}-snapshots.png", indices, links),
             plot_links(record, out / f"{stem}-links.png")]
-
-
-def _steps_list(text: str) -> list[int]:
-    try:
-        return [int(part) for part in text.split(",") if part.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected STEP,STEP,... got {text!r}") from None
-
-
-def add_plot_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("plot", help="draw a record like the paper's Figs. 3-5 (PNG files)")
-    p.add_argument("record", type=Path)
-    p.add_argument("--out", type=Path, metavar="DIR", help="where to write (default: the record's folder)")
-    which = p.add_mutually_exclusive_group()
-    which.add_argument("--snapshots", type=int, default=DEFAULT_SNAPSHOTS, metavar="K",
-                       help=f"K evenly spaced snapshots, first and last included (default {DEFAULT_SNAPSHOTS})")
-    which.add_argument("--at", type=_steps_list, metavar="STEP,STEP,...",
-                       help="snapshots at these steps (the nearest recorded ones)")
-    p.add_argument("--no-links", dest="links", action="store_false", help="do not draw links in the snapshots")
-    return p
-
-
-def cmd_plot(args) -> int:
-    for path in plot_record(args.record, args.out, args.at, args.links, args.snapshots):
-        print(path)
-    return 0

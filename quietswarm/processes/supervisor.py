@@ -1,7 +1,7 @@
 """Supervising robot processes on this machine, the way ros2 launch does it.
 
 Robots are forked by a small spawner process in a session of its own that has the robot's code
-imported and no Zenoh session open (`quietswarm/spawner.py` says why: a robot then starts in a
+imported and no Zenoh session open (`quietswarm/processes/spawner.py` says why: a robot then starts in a
 few ms of CPU, and the scheduler's autogroups keep the world's share of the CPU). Nothing is
 ever forked with a Zenoh session in it. A Ctrl-C on the terminal reaches the supervisor only,
 so shutdown stays in our hands: wait for robots to leave by themselves, then SIGINT, then
@@ -66,7 +66,7 @@ class RobotFleet:
     def start(self, count: int) -> None:
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self._spawner = subprocess.Popen(
-            [sys.executable, "-m", "quietswarm.spawner", str(os.getpid()), str(count), *self.argv],
+            [sys.executable, "-m", "quietswarm.processes.spawner", str(os.getpid()), str(count), *self.argv],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
             start_new_session=True, text=True, bufsize=1)
         for target in (self._read_reports, self._read_output):

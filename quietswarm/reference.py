@@ -12,10 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quietswarm.scenario import Scenario
-from quietswarm.wire import (Command, Scan, decode_command, decode_scan,
-                             encode_command, encode_scan)
 from robot_agent.brain import Brain
+from swarm_contract.scenario import Scenario
+from swarm_contract.wire import Command, Scan, decode_command, decode_scan, encode_command, encode_scan
 from world_server.core import WorldCore
 
 

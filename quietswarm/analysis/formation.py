@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from quietswarm.specs import CostSpec, SwitchPlanSpec, TriggerSpec
+from swarm_contract.record import read_record
+from swarm_contract.specs import CostSpec, SwitchPlanSpec, TriggerSpec
 
 LINE_TOLERANCE_DIAMETERS = 2.0    # a line is formed when its spread across is within 2 D
 
@@ -60,6 +61,16 @@ def replay_plan(plan: SwitchPlanSpec, track: np.ndarray) -> list[str]:
             current, nxt = plan.switches[nxt][1], nxt + 1
         names.append(current)
     return names
+
+
+def summary_formation(record_path) -> dict:
+    """What the world's summary says of the formation (WorldOptions.formation): the measures,
+    read back from the record so far, where the scenario has a line formation at all."""
+    record = read_record(record_path)
+    costs = (record.header.get("scenario") or {}).get("costs") or {}
+    if not any(spec.get("kind") == "line" for spec in costs.values()):
+        return {}
+    return formation_measures(record)
 
 
 def formation_measures(record) -> dict:

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-# [timing] host_stalls: what the world does with time the host held a CPU (quietswarm.scenario).
+# [timing] host_stalls: what the world does with time the host held a CPU (swarm_contract.scenario).
 HOST_STALLS = ("give-back", "record", "off")
 
 Vector = tuple[float, ...]

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from quietswarm.formation import formation_measures
-from quietswarm.graph import components
-from quietswarm.record import Record
+from quietswarm.analysis.formation import formation_measures
+from swarm_contract.record import Record
+from world_server.graph import components
 from world_server.motion import crosses_wall, overlapping_pairs, wall_clearance
 
 # Floating-point slack: positions travel as float64, the world keeps a 1e-9 safety gap.

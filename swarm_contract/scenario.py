@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from quietswarm.faults import NO_FAULTS, FaultSpec, parse_faults
-from quietswarm.wire import RobotParams
-from quietswarm.specs import (HOST_STALLS, CostSpec, FreeClockSpec, LeaderPathSpec, SpecError, SwitchPlanSpec, Vector,
-                              check_keys, number, vector)
+from swarm_contract.faults import NO_FAULTS, FaultSpec, parse_faults
+from swarm_contract.specs import (HOST_STALLS, CostSpec, FreeClockSpec, LeaderPathSpec, SpecError,
+                                  SwitchPlanSpec, Vector, check_keys, number, vector)
+from swarm_contract.wire import RobotParams
 
 OCCLUSION_RULES = ("cone", "line_of_sight")
 MAX_ROBOTS = 5_000

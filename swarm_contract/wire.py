@@ -18,7 +18,7 @@ from typing import Any
 
 import msgpack
 
-from quietswarm.specs import CostSpec, FreeClockSpec, LeaderPathSpec, SwitchPlanSpec, SpecError
+from swarm_contract.specs import CostSpec, FreeClockSpec, LeaderPathSpec, SpecError, SwitchPlanSpec
 
 WIRE_VERSION = 2     # 2: commands carry the robot's clock readings, joins its boot id
 

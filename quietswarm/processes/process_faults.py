@@ -11,8 +11,8 @@ from __future__ import annotations
 import os
 import signal
 
-from quietswarm.faults import FaultSpec
-from quietswarm.supervisor import RobotFleet
+from quietswarm.processes.supervisor import RobotFleet
+from swarm_contract.faults import FaultSpec
 
 
 class ProcessFaults:

@@ -1,7 +1,7 @@
 """The figures of `swarm timing`: distributions and time series of a run's period timing.
 
-Split from ``quietswarm.timing_report`` (the numbers); matplotlib's object API on the Agg
-canvas, imported lazily, like ``quietswarm.plots``.
+Split from ``quietswarm.analysis.timing_stats`` (the numbers); matplotlib's object API on the Agg
+canvas, imported lazily, like ``quietswarm.analysis.plots``.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from quietswarm.record import Record
-from quietswarm.timing_report import PHASES, timing_series
+from quietswarm.analysis.timing_stats import PHASES, timing_series
+from swarm_contract.record import Record
 
 PHASE_COLOURS = {"apply": "#1f77b4", "move": "#ff7f0e", "sense": "#2ca02c",
                  "publish": "#9467bd", "record": "#8c564b"}

@@ -1,0 +1,21 @@
+"""`swarm check RECORD`: the invariant checker and the formation measures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def add(sub) -> None:
+    check = sub.add_parser("check", help="check a record against the swarm's invariants")
+    check.add_argument("record", type=Path)
+    check.add_argument("--require-leader-end", action="store_true",
+                       help="also fail if the leader never reached its last waypoint")
+    check.set_defaults(run=cmd_check)
+
+
+def cmd_check(args) -> int:
+    from quietswarm.analysis.invariants import check_record, format_report
+    from swarm_contract.record import read_record
+    report = check_record(read_record(args.record), require_leader_end=args.require_leader_end)
+    print(format_report(report))
+    return 0 if report.ok else 1

@@ -1,0 +1,70 @@
+"""The record as the world's loop writes it: one `step` entry a period (and its `timing`), the
+events that Zenoh threads queue (joins, leaves, faults), and the counts the summary is made of.
+
+Zenoh threads only put events on the queue; every write happens on the loop's thread, in order.
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from swarm_contract.record import RecordWriter
+from world_server.timing_entry import timing_entry
+
+
+class RunLog:
+    def __init__(self, now: Callable[[], float]):
+        self.now = now
+        self.events: queue.SimpleQueue[dict] = queue.SimpleQueue()   # from any thread
+        self.counts: Counter[str] = Counter()       # applied, missing, vacant, fault:*, age:*
+        self.links_seen: list[int] = []
+        self.leader_reached_step: int | None = None
+        self.last_step = -1
+        self.writer: RecordWriter | None = None
+
+    def open(self, path: Path, header: dict) -> None:
+        """Create the record: the file, once it exists, starts with its header."""
+        self.writer = RecordWriter(path)
+        self.writer.write(header)
+
+    def drain(self) -> None:
+        """Write the queued events, in the order they came."""
+        while True:
+            try:
+                event = self.events.get_nowait()
+            except queue.Empty:
+                return
+            if event.get("type") == "fault":
+                self.counts["fault:" + event["kind"]] += 1
+            self.writer.write(event)
+
+    def step(self, k: int, positions: np.ndarray, applied: np.ndarray, pairs: np.ndarray,
+             timing: dict, moves: np.ndarray | None, leader_at_end: bool) -> None:
+        """Step k's entry (after the events before it) and, past step 0, its timing entry.
+        `moves`: free running only, how many times each body moved since the last step."""
+        started = time.perf_counter()
+        self.drain()
+        self.links_seen.append(len(pairs))
+        if self.leader_reached_step is None and leader_at_end:
+            self.leader_reached_step = k
+        self.last_step = k
+        entry = {"type": "step", "step": k, "t": self.now(), "positions": positions.tolist(),
+                 "applied": applied.tolist(), "links": pairs.tolist()}
+        if moves is not None:
+            entry["moves"] = moves.tolist()     # free running: a body may move 0, 1, 2... times
+        self.writer.write(entry)
+        if timing:
+            self.writer.write(timing_entry(k, timing, time.perf_counter() - started))
+
+    def write(self, entry: dict) -> None:
+        self.writer.write(entry)
+
+    def close(self) -> None:
+        if self.writer is not None and not self.writer.closed:
+            self.writer.close()
