@@ -3,6 +3,7 @@
 FROM python:3.11-slim
 WORKDIR /opt/quietswarm
 COPY pyproject.toml README.md ./
+COPY swarm_contract swarm_contract
 COPY robot_agent robot_agent
 COPY world_server world_server
 COPY quietswarm quietswarm

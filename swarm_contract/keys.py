@@ -11,6 +11,7 @@ onto this layout.
     {prefix}/slot/{slot}/scan       world -> robot: that slot's private scan, once per period
     {prefix}/slot/{slot}/cmd        robot -> world: the motion command answering a scan
     {prefix}/ctl/stop               world -> everyone: the run is over
+    {prefix}/state                  world -> observers: the run's public state (read-only tools)
 """
 
 from __future__ import annotations
@@ -60,6 +61,11 @@ class Keys:
     @property
     def stop(self) -> str:
         return f"{self.prefix}/ctl/stop"
+
+    @property
+    def state(self) -> str:
+        """The one public key of a run: what an observer (a live view) may read, and nothing else."""
+        return f"{self.prefix}/state"
 
     def zid_of_robot_alive(self, key: str) -> str | None:
         """The robot's session id from one of its liveliness keys, or None if not one."""

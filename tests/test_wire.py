@@ -393,6 +393,12 @@ def test_key_strings():
     assert Keys("lab/run7").cmd(0) == "lab/run7/slot/0/cmd"
 
 
+def test_the_state_key_is_the_runs_one_public_key():
+    assert Keys().state == "quietswarm/state"
+    assert Keys("lab/run7").state == "lab/run7/state"
+    assert Keys().slot_of_cmd(Keys().state) is None
+
+
 @pytest.mark.parametrize("prefix", ["", "a*", "a/$b", "/a", "a/", "q?", "x#"])
 def test_bad_prefixes_are_refused(prefix):
     with pytest.raises(ValueError):
