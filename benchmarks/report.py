@@ -5,11 +5,11 @@
     python -m benchmarks.report --quick               # smaller sizes, for a smoke test
 
 Runs benchmarks.noise, benchmarks.tick, benchmarks.bare_floor, benchmarks.swarm_scale,
-benchmarks.run_cpu and benchmarks.memory in turn, each in a child
+benchmarks.secure_cost, benchmarks.run_cpu and benchmarks.memory in turn, each in a child
 process of its own (so one benchmark's Zenoh session and threads never share a process with
 the next one's timings), with --markdown, and joins their tables under one heading each.
 Budget on a quiet 2-core machine: about 20 s (noise), 20 s (tick), 2.5 min (bare floor),
-8 min (the real swarm), 40 s (CPU), 15 s (memory); on a
+8 min (the real swarm), 3 min (the locked bus), 40 s (CPU), 15 s (memory); on a
 busy one, plus up to 5 min of waiting for quiet per benchmark (and per N of the bare floor).
 """
 
@@ -32,6 +32,8 @@ SECTIONS = [
      ["--sizes", "20", "50", "--count", "30"]),
     ("The real swarm (scenarios/scale.toml)", "benchmarks.swarm_scale", [],
      ["--sizes", "20", "50", "--periods-ms", "100", "--steps", "40"]),
+    ("The locked bus against the open one", "benchmarks.secure_cost", [],
+     ["--sizes", "20", "--steps", "40"]),
     ("Where the CPU goes", "benchmarks.run_cpu", [],
      ["--robots", "20", "--settle", "3", "--seconds", "2", "--repeat", "1"]),
     ("Memory per process", "benchmarks.memory", [], ["--instances", "1"]),

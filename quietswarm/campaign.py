@@ -78,13 +78,13 @@ class RunResult:
 
 
 def run_one(scenario: Path, seed: int, steps: int, dt_s: float, record: Path,
-            timeout_s: float) -> RunResult:
+            timeout_s: float, secure: bool = False) -> RunResult:
     n = load_scenario(scenario).robots.count
     flags = random_fault_flags(seed, n, steps, dt_s)
     prefix = f"faults{os.getpid()}s{seed}"     # this run's keys, and how to find its processes
     cmd = [sys.executable, "-m", "quietswarm.cli", "run", str(scenario), "--seed", str(seed),
            "--steps", str(steps), "--dt", str(dt_s), "--record", str(record), "--quiet",
-           "--prefix", prefix, *flags]
+           "--prefix", prefix, *flags, *(["--secure"] if secure else [])]
     try:
         done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                               stdin=subprocess.DEVNULL, timeout=timeout_s)
@@ -130,25 +130,27 @@ def _leftover_processes(prefix: str, grace_s: float = 10.0) -> int:
     return len(pids)
 
 
-def replay_command(scenario: Path, r: RunResult, steps: int, dt_s: float) -> str:
+def replay_command(scenario: Path, r: RunResult, steps: int, dt_s: float, secure: bool = False) -> str:
     return shlex.join(["swarm", "run", str(scenario), "--seed", str(r.seed), "--steps", str(steps),
-                       "--dt", str(dt_s), *r.flags])
+                       "--dt", str(dt_s), *r.flags, *(["--secure"] if secure else [])])
 
 
 def run_campaign(scenario: Path, runs: int, seed: int, steps: int, dt_s: float,
-                 out_dir: Path | None = None, timeout_s: float = 120.0, echo=print) -> list[RunResult]:
+                 out_dir: Path | None = None, timeout_s: float = 120.0, echo=print,
+                 secure: bool = False) -> list[RunResult]:
+    """`secure`: every run on the locked bus, with material made for it (swarm run --secure)."""
     results: list[RunResult] = []
     with tempfile.TemporaryDirectory(prefix="swarm-faults-") as tmp:
         folder = Path(out_dir or tmp)
         folder.mkdir(parents=True, exist_ok=True)
         for i in range(runs):
-            r = run_one(scenario, seed + i, steps, dt_s, folder / f"run-{seed + i}.qsrec", timeout_s)
+            r = run_one(scenario, seed + i, steps, dt_s, folder / f"run-{seed + i}.qsrec", timeout_s, secure)
             results.append(r)
             status = "FAIL" if r.failed else "ok"
             echo(f"run {i + 1:4d}/{runs}  seed {r.seed:6d}  steps {r.steps:4d}  faults {sum(r.faults.values()):5d}  "
                  f"stale {r.stale:4d}  violations {sum(r.violations.values()):3d}  {status}")
             if r.failed:
-                echo(f"    {r.problem or dict(r.violations)}\n    replay: {replay_command(scenario, r, steps, dt_s)}")
+                echo(f"    {r.problem or dict(r.violations)}\n    replay: {replay_command(scenario, r, steps, dt_s, secure)}")
     return results
 
 

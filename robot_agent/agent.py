@@ -6,10 +6,15 @@ history of others and talks to no other robot. It stops when the world says the 
 or on SIGINT / SIGTERM. If the world's liveliness token goes without a stop (its link to the
 world broke, say it was paused past Zenoh's lease, or the world died) it starts again as a
 robot that has just arrived: a new session, a new join, until the join deadline.
+
+On the locked bus (`--secure`) it starts as a newcomer that may only ask to join; the welcome
+names its tenancy and that tenancy's credential, and it lives in a session of its own opened as
+that user, declaring the token and keys the credential allows and nothing else.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import socket
@@ -24,11 +29,15 @@ from swarm_contract.drops import DropCounter
 from swarm_contract.hostclock import boot_id
 from swarm_contract.keys import Keys
 from swarm_contract.parent_death import die_with_parent
-from swarm_contract.wire import JoinRequest, Refusal, Welcome, WireError, decode_reply, encode_join_request
-from swarm_contract.zenoh_config import (ZenohArgs, close_session, on_network_thread, open_session,
-                                         undeclare_all, use_one_runtime_thread)
+from swarm_contract.wire import (Claim, JoinRequest, Refusal, Welcome, WireError, decode_reply,
+                                 encode_join_request)
+from swarm_contract.zenoh_config import (SessionRefused, ZenohArgs, close_session, on_network_thread,
+                                         open_session, undeclare_all, use_one_runtime_thread)
 
-EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD = 0, 3, 4
+# 3: every slot is held; 4: no world answered within the join timeout; 5: the world refused
+# this robot's session (a wrong or old credential, an untrusted certificate) or is not the bus
+# the robot was told (docs/security.md)
+EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD, EXIT_REFUSED = 0, 3, 4, 5
 LOST_WORLD = -1     # _serve's outcome when the world's token went before its stop message
 # A robot that hears no scan for this long (and at least this many periods) asks the world
 # whether it still holds its slot.
@@ -41,6 +50,7 @@ class RobotOptions:
     keys: Keys = Keys()
     join_timeout_s: float = 60.0
     parent_pid: int | None = None     # set by `swarm run`: die with the supervisor
+    locked: bool = False    # the locked bus (--secure): join as a newcomer, live as the slot's user
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -56,11 +66,13 @@ def _sigterm_as_interrupt(*_args) -> None:
     raise KeyboardInterrupt
 
 
-def join_world(session, keys: Keys, zid: str, deadline: float, log, quiet: bool = False) -> Welcome | int:
+def join_world(session, keys: Keys, zid: str, deadline: float, log, quiet: bool = False,
+               claim: Claim | None = None) -> Welcome | int:
     """Ask the world for a slot until the deadline: a welcome, EXIT_NO_SLOT or EXIT_NO_WORLD.
-    `quiet`: say nothing of waiting (the caller says it once for a series of asks)."""
+    `quiet`: say nothing of waiting (the caller says it once for a series of asks); `claim`:
+    the slot we hold, proved by its lease (the locked bus)."""
     request = encode_join_request(JoinRequest(pid=os.getpid(), host=socket.gethostname(), zid=zid,
-                                              boot_id=boot_id()))
+                                              boot_id=boot_id(), claim=claim))
     delay = 0.05
     said_waiting = False
     while time.monotonic() < deadline:
@@ -87,19 +99,23 @@ def join_world(session, keys: Keys, zid: str, deadline: float, log, quiet: bool 
     return EXIT_NO_WORLD
 
 
-def connect(options: RobotOptions, deadline: float, log):
-    """A client session, retried until the deadline: robots may well start before the world."""
+def connect(zenoh: ZenohArgs, deadline: float, log):
+    """A client session, retried until the deadline (robots may well start before the world);
+    or an exit status: EXIT_NO_WORLD, EXIT_REFUSED (the world is up and said no)."""
     delay, said = 0.1, False
     while True:
         try:
-            return open_session(options.zenoh)
+            return open_session(zenoh)
         except ValueError as exc:       # a bad --config: retrying will not help
             log(str(exc))
-            return None
+            return EXIT_NO_WORLD
+        except SessionRefused as exc:   # the same credential will be refused again
+            log(f"refused: {exc}")
+            return EXIT_REFUSED
         except ConnectionError as exc:
             if time.monotonic() + delay > deadline:
                 log(f"{exc}; giving up")
-                return None
+                return EXIT_NO_WORLD
             if not said:
                 log(f"{exc}; retrying until the join deadline")
                 said = True
@@ -125,10 +141,11 @@ def run_robot(options: RobotOptions) -> int:
     use_one_runtime_thread()
     while True:
         deadline = time.monotonic() + options.join_timeout_s
-        session = connect(options, deadline, log)
-        if session is None:
-            return EXIT_NO_WORLD
-        outcome = _serve(session, options.keys, deadline, log, prefix, options.join_timeout_s)
+        session = connect(options.zenoh, deadline, log)
+        if isinstance(session, int):
+            return session
+        serve = _serve_locked if options.locked else _serve
+        outcome = serve(session, options, deadline, log, prefix)
         if outcome != LOST_WORLD:
             return outcome
         # Our link to the world broke (say we were paused past Zenoh's lease) or the world went
@@ -149,7 +166,7 @@ def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: 
     # Command route first, then the scan subscription: the world starts a run
     # once every scan publisher matches a subscriber, and by then our first command must not be
     # lost to a publisher that has not yet learnt of the world's subscription.
-    publisher = session.declare_publisher(keys.cmd(welcome.slot))
+    publisher = session.declare_publisher(keys.cmd(welcome.slot, welcome.tenancy))
     matched_by = time.monotonic() + 5.0
     while not publisher.matching_status.matching and time.monotonic() < matched_by and not ended.is_set():
         time.sleep(0.01)
@@ -160,86 +177,56 @@ def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: 
     if welcome.params.free_clock is None:
         # On the world's clock the answer is computed on Zenoh's receiving thread: no hand-off
         # to another thread, so no wake-up latency between a scan and its command.
-        scans = session.declare_subscriber(keys.scan(welcome.slot), on_network_thread(responder.on_sample))
+        scans = session.declare_subscriber(keys.scan(welcome.slot, welcome.tenancy),
+                                           on_network_thread(responder.on_sample))
     else:
         latest = LatestScan()
 
         def keep(sample) -> None:
             responder.heard_now()
             latest.put(sample.payload.to_bytes())
-        scans = session.declare_subscriber(keys.scan(welcome.slot), keep)
+        scans = session.declare_subscriber(keys.scan(welcome.slot, welcome.tenancy), keep)
     return responder, latest, [publisher, scans]
 
 
-def _serve(session, keys: Keys, deadline: float, log, prefix: list[str], join_timeout_s: float) -> int:
-    """One session's life: join, answer scans until the run ends; an exit status or LOST_WORLD.
-    A world that is gone without a word (killed: Zenoh tells no robot that came after its token
-    of that token's end) leaves only silence, so a silence that no world answers for
-    `join_timeout_s` ends the robot too; before the first scan, a silence counts only once it
-    has lasted that long (robot_agent/silence.py)."""
-    held = []    # every declared entity, undeclared on the way out (callbacks live on until then)
-    why: list[str] = []     # the first of "stop" (the run is over) and "lost" (the world went)
-    ended = threading.Event()
+class WorldWatch:
+    """The robot's presence and its ear for the world's end: its liveliness token, the stop, and
+    the world's token. Both subscribers run on Zenoh's receiving thread, so they are seen in the
+    order the world sent them: at the end of a run its stop comes before its token goes."""
 
-    def end(reason: str) -> None:
-        why.append(reason)
-        ended.set()
-    try:
-        zid = str(session.info.zid())
-        held.append(session.liveliness().declare_token(keys.robot_alive(zid)))
-        # Both on Zenoh's receiving thread, so they are seen in the order the world sent them:
-        # at the end of a run its stop comes before its token goes.
-        held.append(session.declare_subscriber(keys.stop, on_network_thread(lambda _s: end("stop"))))
-        held.append(session.liveliness().declare_subscriber(keys.world_alive, on_network_thread(
-            lambda s: end("lost") if str(s.kind).endswith("DELETE") else None)))
-        welcome = join_world(session, keys, zid, deadline, log)
-        if isinstance(welcome, int):
-            return welcome
-        clock = welcome.params.free_clock
-        responder, latest, entities = _seat(session, keys, welcome, log, prefix, ended, join_timeout_s)
-        held.extend(entities)
-        # Scans come at the world's period whichever clock the robot acts on.
-        silence_s = max(SILENCE_MIN_S, SILENCE_PERIODS * welcome.params.dt_s)
-        unanswered_since: float | None = None     # the start of a silence no world has answered
-        while True:
-            if clock is None:
-                while not ended.wait(0.5) and responder.silent_for() < silence_s:
-                    pass     # wakes now and then so signals are handled promptly
-            else:
-                answer_on_own_clock(responder, latest, ended, clock, silence_s)
-            if ended.is_set():
-                break
-            # No scan for a while: has the world given our slot away (we were paused past
-            # Zenoh's lease and it saw us leave)? Asking is harmless: while we hold the slot,
-            # a join gives the same slot and lease back.
-            asked_at = time.monotonic()
-            again = join_world(session, keys, zid, asked_at + 5.0, log, quiet=True)
-            if ended.is_set():
-                break               # the stop, or the world's end, came while we asked
-            # (A refusal other than a full table, as for a token the world has not seen, is
-            # counted as no answer: no slot comes of it.)
-            if again == EXIT_NO_WORLD:
-                if unanswered_since is None:
-                    unanswered_since = asked_at
-                    log(f"no scan and no world answering; asking for {join_timeout_s:g} s")
-                if time.monotonic() - unanswered_since >= join_timeout_s:
-                    log(f"no world has answered for {join_timeout_s:g} s; giving up")
-                    return EXIT_NO_WORLD
-            else:
-                unanswered_since = None
-            if isinstance(again, int) or (again.slot, again.lease) == (responder.slot, responder.lease):
-                responder.silence.restart()
-                continue
-            log(f"slot {responder.slot} was vacated while we heard nothing; now slot {again.slot}")
-            for entity in entities:
-                entity.undeclare()
-                held.remove(entity)
-            responder, latest, entities = _seat(session, keys, again, log, prefix, ended, join_timeout_s)
-            held.extend(entities)
-        if why[0] == "lost":
+    def __init__(self):
+        self.why: list[str] = []    # the first of "stop" (the run is over) and "lost" (the world went)
+        self.ended = threading.Event()
+
+    def end(self, reason: str) -> None:
+        self.why.append(reason)
+        self.ended.set()
+
+    def declare(self, session, keys: Keys, identity: str) -> list:
+        return [session.liveliness().declare_token(keys.robot_alive(identity)),
+                session.declare_subscriber(keys.stop, on_network_thread(lambda _s: self.end("stop"))),
+                session.liveliness().declare_subscriber(keys.world_alive, on_network_thread(
+                    lambda s: self.end("lost") if str(s.kind).endswith("DELETE") else None))]
+
+    def outcome(self, log) -> int:
+        if self.why[0] == "lost":
             return LOST_WORLD
         log("the run is over")
         return EXIT_OK
+
+
+def _serve(session, options: RobotOptions, deadline: float, log, prefix: list[str]) -> int:
+    """The open bus: one session's life: token, join, answer scans until the run ends; an exit
+    status or LOST_WORLD."""
+    keys, watch, held = options.keys, WorldWatch(), []
+    try:
+        zid = str(session.info.zid())
+        held += watch.declare(session, keys, zid)
+        welcome = join_world(session, keys, zid, deadline, log)
+        if isinstance(welcome, int):
+            return welcome
+        ask = lambda claim: join_world(session, keys, zid, time.monotonic() + 5.0, log, quiet=True)
+        return _answer(session, keys, welcome, watch, held, ask, log, prefix, options.join_timeout_s)
     except KeyboardInterrupt:
         log("interrupted")
         return EXIT_OK
@@ -247,3 +234,99 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str], join_ti
         undeclare_all(held)
         held.clear()
         close_session(session, timeout_s=2.0)
+
+
+def _serve_locked(newcomer, options: RobotOptions, deadline: float, log, prefix: list[str]) -> int:
+    """The locked bus: ask as a newcomer (which may do nothing else), then live in the slot's
+    own session, opened as the tenancy's user from the welcome; a slot given away while we
+    heard nothing means a new welcome, and a new session as its user."""
+    try:
+        welcome = join_world(newcomer, options.keys, str(newcomer.info.zid()), deadline, log)
+    except KeyboardInterrupt:
+        log("interrupted")
+        return EXIT_OK
+    finally:
+        close_session(newcomer, timeout_s=2.0)
+    while isinstance(welcome, Welcome):
+        if welcome.credential is None:
+            log("the world answered without a credential: it is not on the locked bus (drop --secure)")
+            return EXIT_REFUSED
+        session = connect(dataclasses.replace(options.zenoh, credential=welcome.credential),
+                          time.monotonic() + options.join_timeout_s, log)
+        if isinstance(session, int):
+            return session
+        welcome = _serve_tenancy(session, options, welcome, log, prefix)
+    return welcome
+
+
+def _serve_tenancy(session, options: RobotOptions, welcome: Welcome, log, prefix: list[str]):
+    """One tenancy's session on the locked bus: an exit status, LOST_WORLD, or the welcome to
+    another slot (the world gave ours away while we heard nothing)."""
+    keys, watch, held = options.keys, WorldWatch(), []
+    try:
+        held += watch.declare(session, keys, welcome.credential.user)
+        zid = str(session.info.zid())
+        ask = lambda claim: join_world(session, keys, zid, time.monotonic() + 5.0, log, quiet=True,
+                                       claim=claim)
+        return _answer(session, keys, welcome, watch, held, ask, log, prefix, options.join_timeout_s,
+                       reseat=False)
+    except KeyboardInterrupt:
+        log("interrupted")
+        return EXIT_OK
+    finally:
+        undeclare_all(held)
+        held.clear()
+        close_session(session, timeout_s=2.0)
+
+
+def _answer(session, keys: Keys, welcome: Welcome, watch: WorldWatch, held: list, ask, log,
+            prefix: list[str], join_timeout_s: float, reseat: bool = True):
+    """Take the slot and answer its scans until the run ends: an exit status or LOST_WORLD; or,
+    with `reseat` off, the welcome to another slot. A world that is gone without a word
+    (killed: Zenoh tells no robot that came after its token of that token's end) leaves only
+    silence, so a silence that no world answers for `join_timeout_s` ends the robot too; before
+    the first scan, a silence counts only once it has lasted that long (robot_agent/silence.py)."""
+    ended = watch.ended
+    clock = welcome.params.free_clock
+    responder, latest, entities = _seat(session, keys, welcome, log, prefix, ended, join_timeout_s)
+    held.extend(entities)
+    # Scans come at the world's period whichever clock the robot acts on.
+    silence_s = max(SILENCE_MIN_S, SILENCE_PERIODS * welcome.params.dt_s)
+    unanswered_since: float | None = None     # the start of a silence no world has answered
+    while True:
+        if clock is None:
+            while not ended.wait(0.5) and responder.silent_for() < silence_s:
+                pass     # wakes now and then so signals are handled promptly
+        else:
+            answer_on_own_clock(responder, latest, ended, clock, silence_s)
+        if ended.is_set():
+            return watch.outcome(log)
+        # No scan for a while: has the world given our slot away (we were paused past
+        # Zenoh's lease and it saw us leave)? Asking is harmless: while we hold the slot,
+        # a join gives the same slot and lease back.
+        asked_at = time.monotonic()
+        again = ask(Claim(responder.slot, responder.lease))
+        if ended.is_set():
+            return watch.outcome(log)       # the stop, or the world's end, came while we asked
+        # (A refusal other than a full table, as for a token the world has not seen, is
+        # counted as no answer: no slot comes of it.)
+        if again == EXIT_NO_WORLD:
+            if unanswered_since is None:
+                unanswered_since = asked_at
+                log(f"no scan and no world answering; asking for {join_timeout_s:g} s")
+            if time.monotonic() - unanswered_since >= join_timeout_s:
+                log(f"no world has answered for {join_timeout_s:g} s; giving up")
+                return EXIT_NO_WORLD
+        else:
+            unanswered_since = None
+        if isinstance(again, int) or (again.slot, again.lease) == (responder.slot, responder.lease):
+            responder.silence.restart()
+            continue
+        log(f"slot {responder.slot} was vacated while we heard nothing; now slot {again.slot}")
+        if not reseat:
+            return again
+        for entity in entities:
+            entity.undeclare()
+            held.remove(entity)
+        responder, latest, entities = _seat(session, keys, again, log, prefix, ended, join_timeout_s)
+        held.extend(entities)

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
+from pathlib import Path
 from typing import NoReturn
 
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
-from swarm_contract.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
+from swarm_contract.secure_dir import ROBOT_CONFIG, check_client_ca, credential_of, material_file
+from swarm_contract.zenoh_config import add_zenoh_args, zenoh_args_from
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
@@ -18,20 +21,30 @@ def add_robot_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix of the run to join")
     parser.add_argument("--join-timeout", type=float, default=60.0,
                         help="give up if no world answers within this many seconds")
+    parser.add_argument("--secure", metavar="DIR", type=Path,
+                        help="the locked bus: DIR/robot.json5 (from `swarm secure init`) is this "
+                             "robot's whole Zenoh configuration; --connect overrides its endpoint")
     parser.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
 
 
 def run_from_args(args: argparse.Namespace) -> int:
     from robot_agent.agent import RobotOptions, run_robot
     zargs = zenoh_args_from(args)
-    if not zargs.connect and not zargs.listen:
-        zargs = ZenohArgs(zargs.mode, (DEFAULT_ENDPOINT,), (), zargs.config_file)
     try:
         keys = Keys(args.prefix)
-    except ValueError as exc:
-        print(f"swarm robot: {exc}")
+        if args.secure is not None:
+            if zargs.config_file:
+                raise ValueError("--secure DIR and --config: DIR/robot.json5 is the configuration")
+            config = material_file(args.secure, ROBOT_CONFIG)
+            check_client_ca(config)
+            zargs = dataclasses.replace(zargs, config_file=str(config), credential=credential_of(config))
+        elif not zargs.connect and not zargs.listen:
+            zargs = dataclasses.replace(zargs, connect=(DEFAULT_ENDPOINT,))
+    except ValueError as exc:       # SecureError too: one line naming the file
+        print(f"swarm robot: {exc}", file=sys.stderr)
         return 2
-    return run_robot(RobotOptions(zargs, keys, args.join_timeout, args.parent_pid))
+    return run_robot(RobotOptions(zargs, keys, args.join_timeout, args.parent_pid,
+                                  locked=args.secure is not None))
 
 
 def exit_process(code: int) -> NoReturn:

@@ -1,17 +1,22 @@
 """Zenoh key expressions of a quietswarm run, built in this one place only.
 
 Every run lives under one prefix (default ``quietswarm``), so several runs can share a router
-without hearing each other. Robots address nothing but their own slot's keys: a per-robot
-access-control list in the router (``qs/slot/3/cmd`` writable by robot 3 only) maps directly
-onto this layout.
+without hearing each other. Robots address nothing but their own slot's keys, so a per-robot
+access-control list in the router maps directly onto this layout (docs/security.md).
 
     {prefix}/world/alive            liveliness token of the world server
-    {prefix}/robot/alive/{zid}      liveliness token of one robot process (its Zenoh session id)
+    {prefix}/robot/alive/{id}       liveliness token of one robot process: its Zenoh session id,
+                                    or on the locked bus its tenancy's user (slot-{slot}-{tenancy})
     {prefix}/join                   queryable of the world: a robot asks, the world assigns a slot
     {prefix}/slot/{slot}/scan       world -> robot: that slot's private scan, once per period
     {prefix}/slot/{slot}/cmd        robot -> world: the motion command answering a scan
     {prefix}/ctl/stop               world -> everyone: the run is over
     {prefix}/state                  world -> observers: the run's public state (read-only tools)
+
+On the locked bus (`--secure`) a slot's scan and command keys also name its tenancy, the n-th
+time the slot was given out: {prefix}/slot/{slot}/{tenancy}/scan and .../cmd. Each tenancy has
+its own credential, allowed on its own keys only, so a credential stops working for a slot the
+moment the slot is given to someone else.
 """
 
 from __future__ import annotations
@@ -37,8 +42,8 @@ class Keys:
     def world_alive(self) -> str:
         return f"{self.prefix}/world/alive"
 
-    def robot_alive(self, zid: str) -> str:
-        return f"{self.prefix}/robot/alive/{zid}"
+    def robot_alive(self, identity: str) -> str:
+        return f"{self.prefix}/robot/alive/{identity}"
 
     @property
     def robot_alive_all(self) -> str:
@@ -48,15 +53,23 @@ class Keys:
     def join(self) -> str:
         return f"{self.prefix}/join"
 
-    def scan(self, slot: int) -> str:
-        return f"{self.prefix}/slot/{slot}/scan"
+    def _slot(self, slot: int, tenancy: int | None) -> str:
+        return f"{self.prefix}/slot/{slot}" + ("" if tenancy is None else f"/{tenancy}")
 
-    def cmd(self, slot: int) -> str:
-        return f"{self.prefix}/slot/{slot}/cmd"
+    def scan(self, slot: int, tenancy: int | None = None) -> str:
+        return f"{self._slot(slot, tenancy)}/scan"
+
+    def cmd(self, slot: int, tenancy: int | None = None) -> str:
+        return f"{self._slot(slot, tenancy)}/cmd"
 
     @property
     def cmd_all(self) -> str:
         return f"{self.prefix}/slot/*/cmd"
+
+    @property
+    def cmd_all_tenancies(self) -> str:
+        """Every command key of the locked bus (the world's own session is not filtered)."""
+        return f"{self.prefix}/slot/*/*/cmd"
 
     @property
     def stop(self) -> str:
@@ -75,13 +88,20 @@ class Keys:
         return key[len(head):]
 
     def slot_of_cmd(self, key: str) -> int | None:
-        """The slot number in a command key, or None if the key is not a command key."""
+        """The slot number in a command key (with or without its tenancy), or None if the key
+        is not a command key."""
         parts = key.split("/")
         head = self.prefix.split("/")
-        if len(parts) != len(head) + 3 or parts[:len(head)] != head:
+        if parts[:len(head)] != head or parts[-1:] != ["cmd"]:
             return None
-        digits = parts[-2]
+        middle = parts[len(head):-1]
         # ASCII digits, no leading zero: exactly one key per slot (an ACL on the key must hold)
-        if parts[-3] != "slot" or parts[-1] != "cmd" or not _SLOT_DIGITS.fullmatch(digits):
+        if len(middle) not in (2, 3) or middle[0] != "slot" or not all(
+                _SLOT_DIGITS.fullmatch(digits) for digits in middle[1:]):
             return None
-        return int(digits)
+        return int(middle[1])
+
+    @staticmethod
+    def tenancy_user(slot: int, tenancy: int) -> str:
+        """The user name of one tenancy of a slot on the locked bus (its token's id too)."""
+        return f"slot-{slot}-{tenancy}"

@@ -20,7 +20,9 @@ import msgpack
 
 from swarm_contract.specs import CostSpec, FreeClockSpec, LeaderPathSpec, SpecError, SwitchPlanSpec
 
-WIRE_VERSION = 2     # 2: commands carry the robot's clock readings, joins its boot id
+# 2: commands carry the robot's clock readings, joins its boot id
+# 3: the locked bus: a welcome carries the tenancy and its credential, a join may claim a slot
+WIRE_VERSION = 3
 
 # Hard ceilings, far above any real message: 10,000 neighbours in a scan is already absurd.
 MAX_MESSAGE_BYTES = 1 << 20
@@ -44,12 +46,28 @@ Vector = tuple[float, ...]
 # ---------------------------------------------------------------- messages
 
 @dataclass(frozen=True)
+class Claim:
+    """The slot a robot holds, proved by its lease: on the locked bus a robot asking again
+    (after a silence) from its slot's session cannot be told apart by its session id."""
+    slot: int
+    lease: int
+
+
+@dataclass(frozen=True)
 class JoinRequest:
     pid: int
     host: str
     zid: str
     boot_id: str = ""   # the robot's kernel boot id: the same as the world's means one monotonic
     #                     clock, so the robot's clock readings in its commands can be compared
+    claim: Claim | None = None
+
+
+@dataclass(frozen=True)
+class Credential:
+    """A Zenoh user name and password (usrpwd): on the locked bus, one tenancy of one slot."""
+    user: str
+    password: str
 
 
 @dataclass(frozen=True)
@@ -70,6 +88,8 @@ class Welcome:
     slot: int
     lease: int          # secret of this tenancy of the slot; every command must carry it
     params: RobotParams
+    tenancy: int | None = None          # locked bus: which time the slot is given out (its keys)
+    credential: Credential | None = None    # locked bus: reopen the session as this user
 
 
 @dataclass(frozen=True)
@@ -109,7 +129,9 @@ def _pack(type_: str, body: dict[str, Any]) -> bytes:
 
 
 def encode_join_request(m: JoinRequest) -> bytes:
-    return _pack("join", {"pid": m.pid, "host": m.host, "zid": m.zid, "boot_id": m.boot_id})
+    claim = None if m.claim is None else {"slot": m.claim.slot, "lease": m.claim.lease}
+    return _pack("join", {"pid": m.pid, "host": m.host, "zid": m.zid, "boot_id": m.boot_id,
+                          "claim": claim})
 
 
 def encode_welcome(m: Welcome) -> bytes:
@@ -121,7 +143,10 @@ def encode_welcome(m: Welcome) -> bytes:
         "leader_path": None if p.leader_path is None else p.leader_path.to_dict(),
         "free_clock": None if p.free_clock is None else p.free_clock.to_dict(),
     }
-    return _pack("welcome", {"slot": m.slot, "lease": m.lease, "params": params})
+    credential = (None if m.credential is None else
+                  {"user": m.credential.user, "password": m.credential.password})
+    return _pack("welcome", {"slot": m.slot, "lease": m.lease, "params": params,
+                             "tenancy": m.tenancy, "credential": credential})
 
 
 def encode_refusal(m: Refusal) -> bytes:
@@ -232,10 +257,22 @@ def _points(value: Any, dim: int) -> tuple[Vector, ...]:
     return tuple(_vector(p, "a scan point", dim) for p in value)
 
 
+def _map(obj: dict, key: str, fields: set[str]) -> dict | None:
+    """A nested map with exactly these fields, or None where the message holds nil."""
+    value = obj[key]
+    if value is None:
+        return None
+    if not isinstance(value, dict) or set(value) != fields:
+        raise WireError("field", f"{key!r} must be nil or a map of {sorted(fields)}")
+    return value
+
+
 def decode_join_request(payload: bytes) -> JoinRequest:
-    obj = _unpack(payload, "join", {"pid", "host", "zid", "boot_id"})
+    obj = _unpack(payload, "join", {"pid", "host", "zid", "boot_id", "claim"})
+    claim = _map(obj, "claim", {"slot", "lease"})
     return JoinRequest(pid=_int(obj, "pid"), host=_str(obj, "host"), zid=_str(obj, "zid"),
-                       boot_id=_str(obj, "boot_id"))
+                       boot_id=_str(obj, "boot_id"),
+                       claim=None if claim is None else Claim(_int(claim, "slot"), _int(claim, "lease")))
 
 
 def decode_reply(payload: bytes) -> Welcome | Refusal:
@@ -246,7 +283,7 @@ def decode_reply(payload: bytes) -> Welcome | Refusal:
     except WireError as exc:
         if exc.kind != "type":
             raise
-    obj = _unpack(payload, "welcome", {"slot", "lease", "params"})
+    obj = _unpack(payload, "welcome", {"slot", "lease", "params", "tenancy", "credential"})
     raw = obj["params"]
     if not isinstance(raw, dict):
         raise WireError("field", "'params' must be a map")
@@ -270,7 +307,11 @@ def decode_reply(payload: bytes) -> Welcome | Refusal:
     unknown = {plan.initial, *(name for _, name in plan.switches)} - set(costs)
     if unknown:
         raise WireError("field", f"plan names costs {sorted(unknown)} that are not in params.costs")
-    return Welcome(slot=_int(obj, "slot"), lease=_int(obj, "lease"), params=params)
+    credential = _map(obj, "credential", {"user", "password"})
+    return Welcome(slot=_int(obj, "slot"), lease=_int(obj, "lease"), params=params,
+                   tenancy=None if obj["tenancy"] is None else _int(obj, "tenancy"),
+                   credential=None if credential is None else
+                   Credential(_str(credential, "user"), _str(credential, "password")))
 
 
 def decode_scan(payload: bytes, dim: int) -> Scan:

@@ -12,10 +12,13 @@ import argparse
 import ctypes
 import json
 import os
+import socket
 import threading
 from dataclasses import dataclass
 
 import zenoh
+
+from swarm_contract.wire import Credential
 
 # What the default config changes from Zenoh's own defaults (a config file replaces all of it).
 STAR_DEFAULTS = {
@@ -34,6 +37,9 @@ class ZenohArgs:
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ()
     config_file: str | None = None
+    credential: Credential | None = None        # usrpwd: who this session authenticates as
+    # (json5 key, JSON value) pairs inserted last: what the world's router adds on the locked bus
+    settings: tuple[tuple[str, str], ...] = ()
 
 
 def add_zenoh_args(parser: argparse.ArgumentParser, default_mode: str) -> None:
@@ -67,6 +73,11 @@ def make_config(args: ZenohArgs) -> zenoh.Config:
         config.insert_json5("connect/endpoints", json.dumps(list(args.connect)))
     if args.listen:
         config.insert_json5("listen/endpoints", json.dumps(list(args.listen)))
+    if args.credential is not None:
+        config.insert_json5("transport/auth/usrpwd/user", json.dumps(args.credential.user))
+        config.insert_json5("transport/auth/usrpwd/password", json.dumps(args.credential.password))
+    for key, value in args.settings:
+        config.insert_json5(key, value)
     return config
 
 
@@ -146,9 +157,33 @@ def close_session(session: zenoh.Session, timeout_s: float) -> bool:
     return not closer.is_alive()
 
 
+class SessionRefused(ConnectionError):
+    """Something listens at the endpoint, yet the session was refused: a wrong or old
+    credential, or a TLS certificate this side does not trust. Trying again will not help."""
+
+
+def reachable(endpoint: str, timeout_s: float = 1.0) -> bool:
+    """Whether something accepts TCP connections at a tcp/ or tls/ endpoint."""
+    protocol, _, address = endpoint.partition("/")
+    host, _, port = address.split("#")[0].rpartition(":")
+    if protocol not in ("tcp", "tls") or not port.isdigit():
+        return False
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+        return True
+    except OSError:
+        return False
+
+
 def open_session(args: ZenohArgs) -> zenoh.Session:
+    """A session, or ConnectionError in one line; SessionRefused where the other side is up and
+    said no (Zenoh's own error is the same in both cases, and names no reason)."""
     try:
         return zenoh.open(make_config(args))
     except zenoh.ZError as exc:
         where = ", ".join(args.listen or args.connect) or "default endpoints"
-        raise ConnectionError(f"cannot open a Zenoh {args.mode} session on {where}: {exc}") from None
+        user = f" as user {args.credential.user!r}" if args.credential else ""
+        if args.mode == "client" and args.connect and all(reachable(e) for e in args.connect):
+            raise SessionRefused(f"{where} refused a session{user}: a wrong or old credential, a "
+                                 "TLS certificate this side's CA does not trust, or tcp/ to a tls/ listener") from None
+        raise ConnectionError(f"cannot open a Zenoh {args.mode} session{user} on {where}: {exc}") from None

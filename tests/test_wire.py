@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from swarm_contract import wire
 from swarm_contract.keys import Keys
 from swarm_contract.specs import CostSpec, LeaderPathSpec, SwitchPlanSpec, TriggerSpec
-from swarm_contract.wire import (MAX_ARRAY_LEN, MAX_MESSAGE_BYTES, WIRE_VERSION, Command, JoinRequest,
+from swarm_contract.wire import (Claim, Credential, MAX_ARRAY_LEN, MAX_MESSAGE_BYTES, WIRE_VERSION, Command, JoinRequest,
                                  Refusal, RobotParams, Scan, Stop, Welcome, WireError, decode_command,
                                  decode_join_request, decode_reply, decode_scan, decode_stop, encode_command,
                                  encode_join_request, encode_refusal, encode_scan, encode_stop,
@@ -92,7 +92,10 @@ def welcomes(draw):
         step_length=positive, tolerance=positive))
     params = RobotParams(dim=dim, dt_s=draw(positive), dm=draw(positive), gamma=draw(positive),
                          costs=costs, plan=plan, leader_path=path)
-    return Welcome(slot=draw(uint), lease=draw(uint), params=params)
+    secure = draw(st.booleans())
+    return Welcome(slot=draw(uint), lease=draw(uint), params=params,
+                   tenancy=draw(uint) if secure else None,
+                   credential=Credential(draw(text), draw(text)) if secure else None)
 
 
 # ---------------------------------------------------------------- round trips
@@ -111,7 +114,8 @@ def test_command_round_trip(case):
     assert decode_command(encode_command(cmd), dim) == cmd
 
 
-@given(st.builds(JoinRequest, pid=uint, host=text, zid=text, boot_id=text))
+@given(st.builds(JoinRequest, pid=uint, host=text, zid=text, boot_id=text,
+                 claim=st.none() | st.builds(Claim, slot=uint, lease=uint)))
 def test_join_request_round_trip(request):
     assert decode_join_request(encode_join_request(request)) == request
 
@@ -175,7 +179,8 @@ def test_map_with_non_string_keys_is_undecodable():
     expect("undecodable", decode_stop, pack({1: "x", "v": 1, "type": "stop"}))
 
 
-@pytest.mark.parametrize("version", [0, 1, 3, None, "2", 99])
+@pytest.mark.parametrize("version", [0, 1, WIRE_VERSION - 1, WIRE_VERSION + 1, None,
+                                     str(WIRE_VERSION), 99])
 def test_wrong_version(version):
     expect("version", decode_scan, pack({**GOOD_SCAN, "v": version, "type": "scan"}), 2)
 
@@ -281,7 +286,21 @@ def _welcome_body(**params_changes):
               "costs": {"a": {"kind": "spacing", "d0": 8.0}},
               "plan": {"initial": "a", "switches": []}, "leader_path": None, "free_clock": None}
     params.update(params_changes)
-    return msg("welcome", slot=0, lease=9, params=params)
+    return msg("welcome", slot=0, lease=9, params=params, tenancy=None, credential=None)
+
+
+def test_locked_bus_fields_are_checked():
+    good_join = dict(pid=12, host="h", zid="z", boot_id="", claim=None)
+    assert decode_join_request(msg("join", **good_join)).claim is None
+    assert decode_join_request(msg("join", **{**good_join, "claim": {"slot": 3, "lease": 9}})).claim == Claim(3, 9)
+    for claim in ({"slot": 3}, {"slot": -1, "lease": 9}, {"slot": 3, "lease": 9, "x": 1}, [3, 9], "3"):
+        expect("field", decode_join_request, msg("join", **{**good_join, "claim": claim}))
+    body = msgpack.unpackb(_welcome_body())
+    welcome = decode_reply(pack({**body, "tenancy": 2, "credential": {"user": "slot-0-2", "password": "pw"}}))
+    assert (welcome.tenancy, welcome.credential) == (2, Credential("slot-0-2", "pw"))
+    for changes in ({"tenancy": -1}, {"tenancy": "2"}, {"credential": {"user": "u"}},
+                    {"credential": {"user": 1, "password": "p"}}, {"credential": "u:p"}):
+        expect("field", decode_reply, pack({**body, **changes}))
 
 
 def test_welcome_checks_its_params():

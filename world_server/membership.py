@@ -2,6 +2,13 @@
 
 Runs on Zenoh's threads; everything it learns goes to the world loop as events (`join`,
 `leave`) through a thread-safe queue, so only the loop writes the record.
+
+The open bus: a robot declares its token (its session id) and then asks; the world gives it the
+lowest free slot. The locked bus (`bus` set, world_server/locked_bus.py): a newcomer may only
+ask; the world reserves the lowest free slot that has a tenancy left and answers with that
+tenancy's credential; the robot reopens its session as that user and declares the tenancy's
+token, and only then holds the slot (the `join` event). A robot in its slot that asks again
+proves which slot is its own by the slot's lease (a claim), and is given the same welcome back.
 """
 
 from __future__ import annotations
@@ -14,15 +21,19 @@ from swarm_contract.drops import DropCounter
 from swarm_contract.hostclock import boot_id, same_clock
 from swarm_contract.keys import Keys
 from swarm_contract.scenario import Scenario
-from swarm_contract.wire import (Refusal, Welcome, WireError, decode_join_request, encode_refusal,
-                                 encode_welcome)
-from world_server.slots import SlotTable
+from swarm_contract.wire import (JoinRequest, Refusal, Welcome, WireError, decode_join_request,
+                                 encode_refusal, encode_welcome)
+from world_server.slots import SlotTable, Tenant
+
+# Locked bus: how long a reserved slot waits for its tenancy's token (the robot closes its
+# newcomer session and opens its slot's, a TLS handshake each, on a machine that may be busy).
+RESERVATION_S = 15.0
 
 
 class Membership:
     def __init__(self, scenario: Scenario, keys: Keys, drops: DropCounter,
                  events: "queue.SimpleQueue[dict]", now: Callable[[], float],
-                 on_leave: Callable[[int], None]):
+                 on_leave: Callable[[int], None], bus=None):
         self.scenario = scenario
         self.keys = keys
         self.n = scenario.robots.count
@@ -34,6 +45,7 @@ class Membership:
         self._alive: set[str] = set()
         self._lock = threading.Lock()
         self._boot_id = boot_id()
+        self.bus = bus      # LockedBus or None
 
     def on_liveliness(self, sample) -> None:
         zid = self.keys.zid_of_robot_alive(str(sample.key_expr))
@@ -42,6 +54,8 @@ class Membership:
         if str(sample.kind).endswith("PUT"):
             with self._lock:
                 self._alive.add(zid)
+            if self.bus is not None and (confirmed := self.slots.confirm(zid)):
+                self._joined(*confirmed)
             return
         with self._lock:
             self._alive.discard(zid)
@@ -61,18 +75,37 @@ class Membership:
         except WireError as exc:
             self.drops.drop(exc.kind, f"join request: {exc}")
             return refuse(f"malformed join request ({exc.kind})")
+        same = same_clock(request.boot_id, self._boot_id)
+        if self.bus is not None:
+            return self._join_locked(query, request, same, refuse)
         with self._lock:
             alive = request.zid in self._alive
         if not alive:
             return refuse("declare your liveliness token before joining")
-        assigned = self.slots.assign(request.zid, request.pid, request.host,
-                                     same_clock(request.boot_id, self._boot_id))
+        assigned = self.slots.assign(request.zid, request.pid, request.host, same)
         if assigned is None:
             return refuse(f"all {self.n} slots are held")
         slot, tenant, is_new = assigned
-        welcome = Welcome(slot, tenant.lease, self.scenario.robot_params(slot))
-        query.reply(self.keys.join, encode_welcome(welcome))
+        query.reply(self.keys.join, encode_welcome(self._welcome(slot, tenant)))
         if is_new:
-            self.events.put({"type": "join", "slot": slot, "pid": request.pid,
-                             "host": request.host, "zid": request.zid,
-                             "same_clock": tenant.same_clock, "t": self.now()})
+            self._joined(slot, tenant)
+
+    def _join_locked(self, query, request: JoinRequest, same: bool, refuse) -> None:
+        claim = request.claim
+        if claim is not None and (tenant := self.slots.holder(claim.slot, claim.lease)):
+            return query.reply(self.keys.join, encode_welcome(self._welcome(claim.slot, tenant)))
+        self.slots.lapse(RESERVATION_S)
+        reserved = self.slots.reserve(request.pid, request.host, same, self.keys.tenancy_user,
+                                      self.bus.tenancies.take)
+        if reserved is None:
+            return refuse(f"all {self.n} slots are held or given out "
+                          f"{self.bus.tenancies.per_slot} times (--tenancies)")
+        query.reply(self.keys.join, encode_welcome(self._welcome(*reserved)))
+
+    def _welcome(self, slot: int, tenant: Tenant) -> Welcome:
+        credential = None if tenant.tenancy is None else self.bus.credential(slot, tenant.tenancy)
+        return Welcome(slot, tenant.lease, self.scenario.robot_params(slot), tenant.tenancy, credential)
+
+    def _joined(self, slot: int, tenant: Tenant) -> None:
+        self.events.put({"type": "join", "slot": slot, "pid": tenant.pid, "host": tenant.host,
+                         "zid": tenant.zid, "same_clock": tenant.same_clock, "t": self.now()})

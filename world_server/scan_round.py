@@ -1,7 +1,8 @@
 """A round of scans: every held slot's private scan of one period, on that slot's own key.
 
-One publisher per slot, declared when the world opens (Zenoh's matching status of each tells
-the world when its robot listens). A scan is packed straight from the observation's lists (the
+One publisher per slot (Zenoh's matching status of each tells the world when its robot listens),
+declared when the world opens; on the locked bus, on the key of the slot's current tenancy,
+declared again when the slot is given to someone else. A scan is packed straight from the observation's lists (the
 world's hot path: no Scan object). With network faults on, each scan goes through their dice,
 and a scan dropped on purpose excuses its slot from answering in lockstep.
 """
@@ -17,6 +18,7 @@ from swarm_contract.keys import Keys
 from swarm_contract.wire import pack_scan
 from swarm_contract.zenoh_config import undeclare_all
 from world_server.core import Observation
+from world_server.slots import Tenant
 
 SCAN_TIMES_KEPT = 1000      # free running: ages beyond 1000 periods are moot
 
@@ -24,19 +26,34 @@ SCAN_TIMES_KEPT = 1000      # free running: ages beyond 1000 periods are moot
 class ScanRound:
     def __init__(self, n: int, netfaults, excuse: Callable[[int, int], None]):
         self.publishers: list = []
+        self._tenancy_of: list[int | None] = [None] * n     # the tenancy each publisher is on
+        self._session = None
+        self._keys: Keys | None = None
         self.published_at = np.full(n, np.nan)      # (n,) monotonic time each slot's scan left
         self.scan_times: dict[int, float] = {}      # seq -> monotonic time its round began
         self._netfaults = netfaults
         self._excuse = excuse                       # (slot, seq): the inbox need not wait for it
 
-    def declare(self, session, keys: Keys, n: int) -> None:
-        self.publishers = [session.declare_publisher(keys.scan(slot)) for slot in range(n)]
+    def declare(self, session, keys: Keys, n: int, tenancies: bool = False) -> None:
+        """`tenancies`: the locked bus, where each publisher is declared with its tenant."""
+        self._session, self._keys = session, keys
+        self.publishers = [None if tenancies else session.declare_publisher(keys.scan(slot))
+                           for slot in range(n)]
 
-    def listening(self, slots: list[int]) -> bool:
+    def _publisher(self, slot: int, tenancy: int | None):
+        publisher = self.publishers[slot]
+        if publisher is None or self._tenancy_of[slot] != tenancy:
+            if publisher is not None:
+                undeclare_all([publisher])
+            publisher = self.publishers[slot] = self._session.declare_publisher(self._keys.scan(slot, tenancy))
+            self._tenancy_of[slot] = tenancy
+        return publisher
+
+    def listening(self, tenants: dict[int, Tenant]) -> bool:
         """Every one of these slots' robots has its scan subscription in place."""
-        return all(self.publishers[s].matching_status.matching for s in slots)
+        return all(self._publisher(s, t.tenancy).matching_status.matching for s, t in tenants.items())
 
-    def publish(self, seq: int, obs: Observation, held: list[int], t: float) -> float:
+    def publish(self, seq: int, obs: Observation, tenants: dict[int, Tenant], t: float) -> float:
         """Scan `seq` (world clock `t`) to every held slot; returns the seconds it took."""
         started = time.perf_counter()
         self.scan_times[seq] = time.monotonic()
@@ -44,10 +61,11 @@ class ScanRound:
         fixes = obs.fixes.tolist()
         # Each period starts the round at another slot: putting hundreds of scans takes a few
         # ms, and no robot should always be the last to hear (and so the first to miss).
+        held = list(tenants)
         start = seq % len(held) if held else 0
         for slot in held[start:] + held[:start]:
             payload = pack_scan(slot, seq, t, obs.scans[slot].tolist(), fixes[slot])
-            publisher = self.publishers[slot]
+            publisher = self._publisher(slot, tenants[slot].tenancy)
             self.published_at[slot] = time.monotonic()
             if self._netfaults is None:
                 publisher.put(payload)
@@ -56,5 +74,5 @@ class ScanRound:
         return time.perf_counter() - started
 
     def undeclare(self) -> None:
-        undeclare_all(self.publishers)
+        undeclare_all([p for p in self.publishers if p is not None])
         self.publishers = []

@@ -5,13 +5,20 @@ liveliness token lives; when the token goes (the process died, paused too long, 
 slot becomes vacant and its body stands still until a fresh process takes it. Each tenancy has
 a random lease that every command must carry, so a stale process that wakes up after its slot
 was handed on cannot steer the new tenant's body.
+
+On the locked bus a robot joins as a newcomer and only then opens its slot's own session, so a
+slot is first reserved for a tenancy (`reserve`) and held once that tenancy's token shows
+(`confirm`); a reservation whose token never comes lapses (`lapse`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import secrets
 import threading
+import time
 from dataclasses import dataclass
+from typing import Callable
 
 
 @dataclass(frozen=True)
@@ -21,6 +28,8 @@ class Tenant:
     host: str
     lease: int
     same_clock: bool = False    # its monotonic clock is the world's (swarm_contract/hostclock.py)
+    tenancy: int | None = None  # locked bus: which time the slot is given out
+    reserved_at: float | None = None    # locked bus: reserved then (monotonic), not held yet
 
 
 class SlotTable:
@@ -49,6 +58,48 @@ class SlotTable:
                     return slot, new, True
             return None
 
+    def reserve(self, pid: int, host: str, same_clock: bool, user_of: Callable[[int, int], str],
+                take_tenancy: Callable[[int], int | None]) -> tuple[int, Tenant] | None:
+        """Locked bus: the lowest free slot that has a tenancy left, reserved for the tenancy's
+        user (`user_of(slot, tenancy)`); None if every slot is held or used up."""
+        with self._lock:
+            for slot, tenant in enumerate(self._tenants):
+                if tenant is None and (tenancy := take_tenancy(slot)) is not None:
+                    user = user_of(slot, tenancy)
+                    new = Tenant(user, pid, host, secrets.randbits(62), same_clock, tenancy,
+                                 reserved_at=time.monotonic())
+                    self._tenants[slot] = new
+                    self._by_zid[user] = slot
+                    return slot, new
+            return None
+
+    def confirm(self, user: str) -> tuple[int, Tenant] | None:
+        """Locked bus: the reserved tenancy's token showed; the slot is held from now on.
+        None if `user` holds no reservation (already held, lapsed, or unknown)."""
+        with self._lock:
+            slot = self._by_zid.get(user)
+            if slot is None or self._tenants[slot].reserved_at is None:
+                return None
+            self._tenants[slot] = held = dataclasses.replace(self._tenants[slot], reserved_at=None)
+            self._changed.notify_all()
+            return slot, held
+
+    def lapse(self, older_than_s: float) -> list[int]:
+        """Locked bus: free the slots reserved longer ago than this whose token never came."""
+        cutoff = time.monotonic() - older_than_s
+        with self._lock:
+            gone = [s for s, t in enumerate(self._tenants)
+                    if t is not None and t.reserved_at is not None and t.reserved_at < cutoff]
+            for slot in gone:
+                del self._by_zid[self._tenants[slot].zid]
+                self._tenants[slot] = None
+            return gone
+
+    def holder(self, slot: int, lease: int) -> Tenant | None:
+        """The tenant of `slot` if its lease is `lease` (a robot proving the slot is its own)."""
+        tenant = self.tenant(slot)
+        return tenant if tenant is not None and tenant.lease == lease else None
+
     def release(self, zid: str) -> tuple[int, Tenant] | None:
         """Vacate the slot held by this process; None if it held none."""
         with self._lock:
@@ -61,8 +112,10 @@ class SlotTable:
             return slot, tenant
 
     def tenant(self, slot: int) -> Tenant | None:
+        """Who holds `slot` now (a reservation is not yet a hold)."""
         with self._lock:
-            return self._tenants[slot] if 0 <= slot < len(self._tenants) else None
+            tenant = self._tenants[slot] if 0 <= slot < len(self._tenants) else None
+            return tenant if tenant is not None and tenant.reserved_at is None else None
 
     def lease_of(self, slot: int) -> int | None:
         tenant = self.tenant(slot)
@@ -71,16 +124,17 @@ class SlotTable:
     def held(self) -> list[int]:
         """Slots that have a live robot now, ascending."""
         with self._lock:
-            return [s for s, t in enumerate(self._tenants) if t is not None]
+            return [s for s, t in enumerate(self._tenants) if t is not None and t.reserved_at is None]
 
     def tenants(self) -> dict[int, Tenant]:
         with self._lock:
-            return {s: t for s, t in enumerate(self._tenants) if t is not None}
+            return {s: t for s, t in enumerate(self._tenants) if t is not None and t.reserved_at is None}
 
     def wait_full(self, timeout_s: float) -> bool:
         """Block until every slot is held or the timeout passes; True if full."""
         with self._changed:
-            return self._changed.wait_for(lambda: None not in self._tenants, timeout=timeout_s)
+            return self._changed.wait_for(
+                lambda: all(t is not None and t.reserved_at is None for t in self._tenants), timeout=timeout_s)
 
     def wait_empty(self, timeout_s: float) -> bool:
         """Block until no slot is held or the timeout passes; True if empty."""

@@ -15,6 +15,7 @@ change of positions happens on the loop's thread.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass
@@ -35,6 +36,7 @@ from world_server.core import Observation, WorldCore
 from world_server.header import record_header
 from world_server.host_stalls import HostStalls
 from world_server.inbox import CommandInbox
+from world_server.locked_bus import DEFAULT_TENANCIES, LockedBus
 from world_server.membership import Membership
 from world_server.netfaults import NetworkFaults
 from world_server.run_log import RunLog
@@ -60,6 +62,8 @@ class WorldOptions:
     # Measures of the formation for the summary, from the record so far (the tools on top pass
     # quietswarm.analysis.formation's; the world keeps no history of its own).
     formation: Callable[[Path], dict] | None = None
+    secure: Path | None = None      # the locked bus's material (world_server/locked_bus.py)
+    tenancies: int = DEFAULT_TENANCIES      # locked bus: how often each slot may be given out
 
 
 @dataclass
@@ -87,8 +91,10 @@ class WorldServer:
         self.drops = DropCounter("world")
         self.t_start = time.monotonic()
         self.log = RunLog(self.now)
+        self.bus = (LockedBus(options.secure, self.keys, self.n, options.zenoh.listen, options.tenancies)
+                    if options.secure is not None else None)
         self.membership = Membership(scenario, self.keys, self.drops, self.log.events, self.now,
-                                     on_leave=lambda _slot: self.inbox.wake())
+                                     on_leave=lambda _slot: self.inbox.wake(), bus=self.bus)
         self.slots = self.membership.slots
         self.netfaults = (NetworkFaults(self.faults, scenario.run.seed, scenario.run.dt_s,
                                         self.log.events.put) if self.faults.any_network else None)
@@ -118,13 +124,21 @@ class WorldServer:
     def open(self) -> None:
         # The session first: `swarm run` chose a free port a moment ago, and starting the stall
         # watchers takes a while, in which something else could take it.
-        self.session = open_session(self.options.zenoh)
+        zenoh = self.options.zenoh
+        if self.bus is not None:
+            zenoh = dataclasses.replace(zenoh, settings=zenoh.settings + self.bus.router_settings())
+        try:
+            self.session = open_session(zenoh)
+        finally:
+            if self.bus is not None:
+                self.bus.router_open()
         # The watch and the header before the record: the file, once it exists, starts with it.
         self.host = HostStalls(self.scenario.timing.host_stalls, watched=not self.options.lockstep,
                                may_give_back=self.answer_window > 0)
         header = record_header(self.scenario, self.core.positions, os.getpid(), self.mode,
                                self.answer_window, self.host.header())
-        self.log.open(self.options.record_path, {**header, "faults": self.faults.to_dict()})
+        bus = {"bus": "open"} if self.bus is None else {"bus": "locked", "tenancies": self.bus.tenancies.per_slot}
+        self.log.open(self.options.record_path, {**header, **bus, "faults": self.faults.to_dict()})
         s, k, m = self.session, self.keys, self.membership
         self._held.append(s.liveliness().declare_token(k.world_alive))
         # Presence and joins are handled on Zenoh's receiving thread, in the order they arrive:
@@ -134,9 +148,9 @@ class WorldServer:
             k.robot_alive_all, on_network_thread(m.on_liveliness), history=True))
         self._held.append(s.declare_queryable(k.join, on_network_thread(m.on_join)))
         self._held.append(s.declare_subscriber(
-            k.cmd_all, lambda sample: self.inbox.offer(k.slot_of_cmd(str(sample.key_expr)),
-                                                       sample.payload.to_bytes())))
-        self.scans.declare(s, k, self.n)
+            k.cmd_all if self.bus is None else k.cmd_all_tenancies,
+            lambda sample: self.inbox.offer(k.slot_of_cmd(str(sample.key_expr)), sample.payload.to_bytes())))
+        self.scans.declare(s, k, self.n, tenancies=self.bus is not None)
 
     def now(self) -> float:
         return time.monotonic() - self.t_start
@@ -156,8 +170,8 @@ class WorldServer:
         deadline = time.monotonic() + self.scenario.run.join_timeout_s
         while time.monotonic() < deadline:
             self.log.drain()
-            held = self.slots.held()
-            if len(held) >= required and self.scans.listening(held):
+            tenants = self.slots.tenants()
+            if len(tenants) >= required and self.scans.listening(tenants):
                 return True
             time.sleep(0.02)
         self.log.drain()
@@ -178,7 +192,7 @@ class WorldServer:
 
     def publish(self, seq: int, obs: Observation) -> float:
         """Scan `seq` to every held slot; returns the seconds it took."""
-        return self.scans.publish(seq, obs, self.slots.held(), self.now())
+        return self.scans.publish(seq, obs, self.slots.tenants(), self.now())
 
     def record_step(self, k: int, applied: np.ndarray, obs: Observation, timing: dict,
                     moves: np.ndarray | None = None) -> None:
@@ -242,3 +256,5 @@ class WorldServer:
             session, self.session = self.session, None
             session.close()
         self.log.close()
+        if self.bus is not None:
+            self.bus.close()

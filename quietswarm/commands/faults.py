@@ -16,6 +16,8 @@ def add(sub) -> None:
     faults.add_argument("--dt", type=float, default=0.03)
     faults.add_argument("--out", type=Path, help="keep the records in this folder")
     faults.add_argument("--report", type=Path, help="also write the table (markdown) here")
+    faults.add_argument("--secure", action="store_true",
+                        help="every run on the locked bus (material made for each run)")
     faults.set_defaults(run=cmd_faults)
 
 
@@ -32,7 +34,8 @@ def cmd_faults(args) -> int:
     from quietswarm.campaign import format_table, run_campaign
     if args.report:     # found unwritable now, not after half an hour of runs
         must_be_writable(args.report)
-    results = run_campaign(args.scenario, args.runs, args.seed, args.steps, args.dt, args.out)
+    results = run_campaign(args.scenario, args.runs, args.seed, args.steps, args.dt, args.out,
+                           secure=args.secure)
     table = format_table(results)
     print(table)
     if args.report:

@@ -4,13 +4,18 @@ alone; robots join from anywhere)."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import ipaddress
+import sys
+import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from quietswarm.commands.fault_flags import add_fault_args, fault_overrides
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
 from swarm_contract.specs import HOST_STALLS
-from swarm_contract.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
+from swarm_contract.zenoh_config import add_zenoh_args, zenoh_args_from
+from world_server.locked_bus import DEFAULT_TENANCIES
 
 if TYPE_CHECKING:
     from swarm_contract.scenario import Scenario
@@ -42,6 +47,12 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
                         "time: fast, deterministic runs")
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix of this run")
     p.add_argument("--quiet", "-q", action="store_true", help="no live progress line")
+    s = p.add_argument_group("the locked bus (docs/security.md)")
+    s.add_argument("--secure", nargs="?", const="", metavar="DIR", type=str,
+                   help="TLS, a credential per slot and Zenoh access control, from DIR (swarm "
+                        "secure init); `swarm run --secure` alone makes material for the run")
+    s.add_argument("--tenancies", type=int, default=DEFAULT_TENANCIES, metavar="N",
+                   help=f"how often each slot may be given out on the locked bus (default {DEFAULT_TENANCIES})")
     t = p.add_argument_group("timing studies (override the scenario's [timing] table)")
     t.add_argument("--free-running", action="store_true",
                    help="robots act on their own clocks; the world applies commands on arrival")
@@ -76,13 +87,46 @@ def load(args) -> "Scenario":
 
 
 def cmd_world(args, spawn_robots: bool) -> int:
+    scenario = load(args)
+    if args.secure == "" and not spawn_robots:
+        raise ValueError("--secure needs DIR for a world alone: its robots need DIR/robot.json5 "
+                         "(swarm secure init DIR)")
+    if args.secure == "":           # swarm run --secure: material for this run, gone with it
+        # (by the spawner too, which outlives a world killed outright)
+        with tempfile.TemporaryDirectory(prefix="quietswarm-material-", ignore_cleanup_errors=True) as folder:
+            from quietswarm.security.material import write_material
+            write_material(Path(folder) / "material")
+            return _run_world(args, scenario, Path(folder) / "material", spawn_robots, Path(folder))
+    return _run_world(args, scenario, Path(args.secure) if args.secure else None, spawn_robots)
+
+
+def _run_world(args, scenario: "Scenario", secure: Path | None, spawn_robots: bool,
+               remove_at_end: Path | None = None) -> int:
     from quietswarm.processes.launch import LaunchOptions, run_world
     from quietswarm.processes.ports import free_tcp_port
-    scenario = load(args)
     zargs = zenoh_args_from(args)
     if not zargs.listen:
         port = free_tcp_port() if spawn_robots else DEFAULT_PORT
-        zargs = ZenohArgs(zargs.mode, zargs.connect, (f"tcp/127.0.0.1:{port}",), zargs.config_file)
+        protocol = "tcp" if secure is None else "tls"
+        zargs = dataclasses.replace(zargs, listen=(f"{protocol}/127.0.0.1:{port}",))
+    if secure is None:
+        _say_if_open(zargs.listen)
     record = args.record or Path("runs") / f"{scenario.name}.qsrec"
-    options = LaunchOptions(record, zargs, Keys(args.prefix), args.lockstep, args.quiet)
+    options = LaunchOptions(record, zargs, Keys(args.prefix), args.lockstep, args.quiet,
+                            secure=secure, tenancies=args.tenancies, remove_at_end=remove_at_end)
     return run_world(scenario, options, fleet_size=scenario.robots.count if spawn_robots else 0)
+
+
+def _say_if_open(listen: tuple[str, ...]) -> None:
+    """A world that listens beyond loopback without the locked bus says so, once."""
+    wide = [e for e in listen if not _loopback(e.partition("/")[2].rsplit(":", 1)[0].strip("[]"))]
+    if wide:
+        print(f"world: listening on {', '.join(wide)} without --secure: anyone who reaches it can "
+              "read every scan and steer every robot (docs/security.md)", file=sys.stderr, flush=True)
+
+
+def _loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"

@@ -15,6 +15,7 @@ from swarm_contract.keys import Keys
 from swarm_contract.scenario import Scenario
 from swarm_contract.zenoh_config import ZenohArgs
 from world_server.heap import keep_freed_memory
+from world_server.locked_bus import DEFAULT_TENANCIES
 from world_server.world import Progress, WorldOptions, WorldServer
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -27,6 +28,9 @@ class LaunchOptions:
     keys: Keys
     lockstep: bool
     quiet: bool = False
+    secure: Path | None = None      # the locked bus's material (swarm secure init)
+    tenancies: int = DEFAULT_TENANCIES
+    remove_at_end: Path | None = None   # a folder of this run's, gone with its last robot
 
 
 # Robots this world did not start end on the first of its stop and its own token going. Closed
@@ -86,7 +90,8 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     progress = ProgressLine(sys.stderr.isatty() and not options.quiet)
     world = WorldServer(scenario, WorldOptions(options.record_path, options.zenoh, options.keys,
                                                options.lockstep, scenario.faults,
-                                               formation=summary_formation),
+                                               formation=summary_formation, secure=options.secure,
+                                               tenancies=options.tenancies),
                         on_progress=progress)
     fleet = None
     process_faults = None
@@ -94,7 +99,8 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     try:
         world.open()
         if fleet_size:
-            fleet = RobotFleet(robot_args(options), world_label(world))
+            fleet = RobotFleet(robot_args(options), world_label(world),
+                               remove_at_end=str(options.remove_at_end) if options.remove_at_end else None)
             fleet.start(fleet_size - scenario.faults.late_count)
             process_faults = ProcessFaults(scenario.faults, fleet, world)
             world.step_hooks.append(process_faults)
@@ -144,5 +150,5 @@ def world_label(world: WorldServer):
 def robot_args(options: LaunchOptions) -> list[str]:
     """The command-line arguments of one robot (`python -m robot_agent ARGS`)."""
     endpoint = options.zenoh.listen[0].replace("0.0.0.0", "127.0.0.1")
-    return ["--connect", endpoint,
-            "--prefix", options.keys.prefix]
+    secure = ["--secure", str(options.secure)] if options.secure is not None else []
+    return ["--connect", endpoint, "--prefix", options.keys.prefix, *secure]

@@ -18,12 +18,16 @@ more) and, at end of input, waits for its children. The robots' output goes to t
 stderr, each line starting with `[pid]`. One thread only: forking from a threaded process
 could hand a child a lock that some other thread held.
 
-    python -m quietswarm.processes.spawner PARENT_PID COUNT ROBOT_ARG...
+    python -m quietswarm.processes.spawner PARENT_PID COUNT [--remove-at-end DIR] ROBOT_ARG...
+
+`--remove-at-end DIR`: a folder of the run's (the locked bus's material made for the run) that
+the spawner removes once its robots are gone: it outlives a world killed outright.
 """
 
 import gc
 import os
 import selectors
+import shutil
 import signal
 import sys
 import traceback
@@ -62,8 +66,15 @@ def _run_child(robot_args: list[str], closing: list[int]) -> None:
 
 def main(argv: list[str]) -> int:
     parent, count, robot_args = int(argv[0]), int(argv[1]), argv[2:]
+    remove_at_end = None
+    if robot_args[:1] == ["--remove-at-end"]:
+        remove_at_end, robot_args = robot_args[1], robot_args[2:]
     if not die_with_parent(parent, signal.SIGTERM):
         return 4
+    if "--secure" in robot_args:
+        # A locked robot checks its CA's dates with `cryptography` (90 ms to import): once here,
+        # shared by every child, instead of once per robot.
+        import cryptography.x509  # noqa: F401
 
     # The imported code is shared with every child until written. A collection in a child
     # writes to each object it walks, so the pages of everything imported would be copied into
@@ -144,6 +155,8 @@ def main(argv: list[str]) -> int:
                     if line.strip() == b"spawn":
                         spawn()
         reap()
+    if remove_at_end is not None:
+        shutil.rmtree(remove_at_end, ignore_errors=True)
     return 0
 
 

@@ -53,8 +53,10 @@ def processes_mentioning(text: str) -> list[int]:
 
 class RobotFleet:
     def __init__(self, argv: Sequence[str], label_for_pid: Callable[[int], str],
-                 out: TextIO | None = None):
+                 out: TextIO | None = None, remove_at_end: str | None = None):
         self.argv = list(argv)              # one robot's arguments, as for `python -m robot_agent`
+        # a folder the spawner removes once its robots are gone, however the run ends
+        self._remove = ["--remove-at-end", remove_at_end] if remove_at_end else []
         self.label_for_pid = label_for_pid
         self.out = out if out is not None else sys.stderr
         self.pids: list[int] = []
@@ -66,7 +68,8 @@ class RobotFleet:
     def start(self, count: int) -> None:
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self._spawner = subprocess.Popen(
-            [sys.executable, "-m", "quietswarm.processes.spawner", str(os.getpid()), str(count), *self.argv],
+            [sys.executable, "-m", "quietswarm.processes.spawner", str(os.getpid()), str(count),
+             *self._remove, *self.argv],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
             start_new_session=True, text=True, bufsize=1)
         for target in (self._read_reports, self._read_output):

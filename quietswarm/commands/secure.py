@@ -1,0 +1,36 @@
+"""`swarm secure init DIR`: the locked bus's material (docs/security.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from quietswarm.security.material import DEFAULT_DAYS, DEFAULT_HOSTS, DEFAULT_PORT
+
+
+def add(sub) -> None:
+    secure = sub.add_parser("secure", help="material for the locked bus (TLS, credentials)")
+    actions = secure.add_subparsers(dest="action", required=True)
+    init = actions.add_parser("init", help="write a CA, the world's certificate, the newcomer and "
+                                           "observer credentials and the robots' configuration")
+    init.add_argument("folder", type=Path, metavar="DIR")
+    init.add_argument("--host", action="append", default=[], metavar="NAME_OR_IP",
+                      help="a name or address the world listens on (repeatable; default: "
+                           f"{', '.join(DEFAULT_HOSTS)}); the first is the robots' default endpoint")
+    init.add_argument("--port", type=int, default=DEFAULT_PORT, help="the robots' default port")
+    init.add_argument("--days", type=int, default=DEFAULT_DAYS, help="how long the material is valid")
+    init.add_argument("--renew", action="store_true",
+                      help="keep DIR's CA; issue a new world certificate and new credentials")
+    init.set_defaults(run=cmd_init)
+
+
+def cmd_init(args) -> int:
+    from quietswarm.security.material import write_material
+    if args.days < 1:
+        raise ValueError(f"--days {args.days}: the material must be valid for a day at least")
+    hosts = args.host or list(DEFAULT_HOSTS)
+    for path in write_material(args.folder, hosts, args.days, args.port, args.renew):
+        print(path)
+    print(f"robots: swarm robot --secure {args.folder} (each robot host needs only "
+          f"{args.folder}/robot.json5); the world: swarm world SCENARIO --secure {args.folder} "
+          f"--listen tls/{hosts[0]}:{args.port}")
+    return 0

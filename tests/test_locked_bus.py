@@ -1,0 +1,251 @@
+"""The locked bus, attacked: a real world (its router in this process, so the test can see what
+got past the router's access control), real Zenoh clients over TLS on loopback, each holding a
+real credential it was given by joining, trying everything a slot, a newcomer, an observer and
+a stranger must not be able to do. Every success of an attack is counted; all counts must be 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from collections import Counter
+
+import pytest
+import zenoh
+
+from quietswarm.processes.ports import free_tcp_port
+from quietswarm.security.material import write_material
+from swarm_contract import secure_dir as sd
+from swarm_contract.scenario import load_scenario
+from swarm_contract.wire import (Command, JoinRequest, Refusal, Welcome, decode_reply, encode_command,
+                                 encode_join_request, encode_welcome)
+from swarm_contract.zenoh_config import SessionRefused, ZenohArgs, close_session, open_session, undeclare_all
+from tests.conftest import ROOT, wait_until
+from world_server.world import WorldOptions, WorldServer
+
+N = 8
+TENANCIES = 2
+PREFIX = "quietswarm"      # the world's keys (its default prefix)
+
+
+class Client:
+    """A Zenoh client of the test, as someone holding some credential (or none)."""
+
+    def __init__(self, endpoint: str, config: str | None, credential=None):
+        self.session = open_session(ZenohArgs("client", (endpoint,), (), config, credential))
+        self.held: list = []
+        self.heard: Counter = Counter()
+        self._lock = threading.Lock()
+
+    def listen(self, key: str, tag: str, except_key: str | None = None, local: str = "") -> None:
+        """Count what arrives on `key`, but for a wildcard's samples on `except_key` (what this
+        client may read) and on keys ending in `local` (its own puts, which Zenoh delivers to
+        its own subscribers inside the session, never through the router)."""
+        def heard(sample):
+            key_expr = str(sample.key_expr)
+            if key_expr != except_key and not (local and key_expr.endswith(local)):
+                with self._lock:
+                    self.heard[tag] += 1
+        self.held.append(self.session.declare_subscriber(key, heard))
+
+    def join(self, keys) -> Welcome | Refusal:
+        request = encode_join_request(JoinRequest(pid=1, host="test", zid=str(self.session.info.zid())))
+        replies = [r.ok.payload.to_bytes() for r in self.session.get(keys.join, payload=request, timeout=5.0)
+                   if r.ok is not None]
+        assert len(replies) == 1, f"{len(replies)} answers to one join"
+        return decode_reply(replies[0])
+
+    def close(self) -> None:
+        if self.session is not None:
+            undeclare_all(self.held)
+            self.held.clear()
+            close_session(self.session, 2.0)
+            self.session = None
+
+
+@pytest.fixture
+def bus(tmp_path):
+    """A world on the locked bus with N slots; its router is this process's session."""
+    material = tmp_path / "material"
+    write_material(material)
+    port = free_tcp_port()
+    endpoint = f"tls/127.0.0.1:{port}"
+    scenario = load_scenario(ROOT / "scenarios" / "scale.toml", robots=N, steps=5)
+    world = WorldServer(scenario, WorldOptions(tmp_path / "bus.qsrec", ZenohArgs("router", listen=(endpoint,)),
+                                               secure=material, tenancies=TENANCIES))
+    world.open()
+    clients: list[Client] = []
+
+    def client(config=str(material / sd.ROBOT_CONFIG), credential=None) -> Client:
+        c = Client(endpoint, config, credential)
+        clients.append(c)
+        return c
+    yield world, client, material, endpoint
+    for c in clients:
+        c.close()
+    world.close()
+
+
+def seat_robots(world, client) -> tuple[list[Client], list[Welcome]]:
+    """N test clients that join as newcomers and take their slots as real robots would."""
+    robots, welcomes = [], []
+    for _ in range(N):
+        newcomer = client()
+        welcome = newcomer.join(world.keys)
+        newcomer.close()
+        robot = client(credential=welcome.credential)
+        robot.held.append(robot.session.liveliness().declare_token(world.keys.robot_alive(welcome.credential.user)))
+        robot.listen(world.keys.scan(welcome.slot, welcome.tenancy), "own")
+        robots.append(robot)
+        welcomes.append(welcome)
+    wait_until(lambda: len(world.slots.held()) == N, 15, "every tenancy's token at the world")
+    wait_until(lambda: world.scans.listening(world.slots.tenants()), 15, "every robot listening")
+    return robots, welcomes
+
+
+def publish_rounds(world, rounds: int = 5) -> None:
+    for seq in range(rounds):
+        world.publish(seq, world.core.observe())
+        time.sleep(0.05)
+    time.sleep(0.5)
+
+
+def command_for(welcome: Welcome, seq: int = 0) -> bytes:
+    return encode_command(Command(welcome.slot, welcome.lease, seq, (0.1, 0.0)))
+
+
+def test_no_slot_reads_or_steers_another(bus):
+    world, client, _material, _endpoint = bus
+    keys = world.keys
+    robots, welcomes = seat_robots(world, client)
+    for i, robot in enumerate(robots):
+        for j, other in enumerate(welcomes):
+            if j != i:
+                for tenancy in range(TENANCIES):     # any tenancy: guessing it is easy
+                    robot.listen(keys.scan(other.slot, tenancy), f"cross {j}")
+        own = keys.scan(welcomes[i].slot, welcomes[i].tenancy)
+        for wildcard in (f"{PREFIX}/**", f"{PREFIX}/slot/**", f"{PREFIX}/slot/*/*/scan", "**"):
+            robot.listen(wildcard, "wildcard", except_key=own)
+    time.sleep(1.0)
+    publish_rounds(world)
+    assert all(r.heard["own"] == 5 for r in robots), [r.heard["own"] for r in robots]
+    cross_reads = sum(n for r in robots for tag, n in r.heard.items() if tag.startswith("cross"))
+    wildcard_reads = sum(r.heard["wildcard"] for r in robots)
+    assert (cross_reads, wildcard_reads) == (0, 0)
+
+    # Cross-writes, with the victim's real lease (the strongest forgery), on every tenancy key.
+    publishers = [(robot.session.declare_publisher(keys.cmd(other.slot, tenancy)), other)
+                  for i, robot in enumerate(robots) for j, other in enumerate(welcomes) if j != i
+                  for tenancy in range(TENANCIES)]
+    time.sleep(1.0)
+    for publisher, victim in publishers:
+        publisher.put(command_for(victim, seq=world.inbox.open_seq))
+    time.sleep(1.0)
+    arrived = world.inbox.close_period(next_seq=world.inbox.open_seq + 1)
+    assert (len(publishers), len(arrived), world.drops.counts()) == (N * (N - 1) * TENANCIES, 0, {})
+    for publisher, _victim in publishers:
+        publisher.undeclare()
+
+    # Own commands do arrive: the lock is not a wall.
+    own = [(r.session.declare_publisher(keys.cmd(w.slot, w.tenancy)), w) for r, w in zip(robots, welcomes)]
+    wait_until(lambda: all(p.matching_status.matching for p, _ in own), 10, "own command routes")
+    for publisher, welcome in own:
+        publisher.put(command_for(welcome, seq=world.inbox.open_seq))
+    wait_until(lambda: world.inbox.wait_for(world.slots.held, 0.0), 10, "own commands at the world")
+    for publisher, _ in own:
+        publisher.undeclare()
+
+
+def test_no_slot_fakes_a_token_or_the_world(bus):
+    world, client, _material, _endpoint = bus
+    keys = world.keys
+    robots, welcomes = seat_robots(world, client)
+    # Another slot's tokens, and one of a tenancy not given out yet.
+    for i, robot in enumerate(robots):
+        other = welcomes[(i + 1) % N]
+        for user in (other.credential.user, keys.tenancy_user(other.slot, other.tenancy + 1)):
+            robot.held.append(robot.session.liveliness().declare_token(keys.robot_alive(user)))
+    # A fake world: a queryable on the join key answering with a welcome of its own.
+    fake = dataclasses.replace(welcomes[0], slot=99, lease=1)
+    for robot in robots:
+        robot.held.append(robot.session.declare_queryable(
+            keys.join, lambda q: q.reply(keys.join, encode_welcome(fake))))
+    time.sleep(1.5)
+    tokens_seen = world.membership._alive
+    assert tokens_seen == {w.credential.user for w in welcomes}
+    newcomer = client()
+    answer = newcomer.join(keys)          # exactly one answer, the world's: every slot is held
+    assert isinstance(answer, Refusal) and "slots are held" in answer.reason
+
+
+def test_strangers_newcomers_and_observers_get_nothing(bus):
+    world, client, material, endpoint = bus
+    keys = world.keys
+    robots, welcomes = seat_robots(world, client)
+    refusals = Counter()
+    # No credential at all, and a wrong password: no session.
+    bare = dataclasses.replace(ZenohArgs("client", (endpoint,)), settings=(
+        ("transport/link/tls/root_ca_certificate", f'"{material / sd.CA}"'),))
+    for name, args in (("no credential", bare),
+                       ("wrong password", dataclasses.replace(
+                           ZenohArgs("client", (endpoint,), (), str(material / sd.ROBOT_CONFIG)),
+                           credential=dataclasses.replace(welcomes[0].credential, password="guess")))):
+        with pytest.raises(SessionRefused):
+            open_session(args)
+        refusals[name] += 1
+    # The newcomer credential beyond the join, and the observer beyond the state.
+    newcomer = client()
+    observer = client(config=str(material / sd.OBSERVER_CONFIG))
+    for c, tag in ((newcomer, "newcomer"), (observer, "observer")):
+        for w in welcomes:
+            c.listen(keys.scan(w.slot, w.tenancy), tag)
+        c.listen(f"{PREFIX}/**", tag, except_key=keys.state if tag == "observer" else None,
+                 local="/cmd" if tag == "newcomer" else "")
+        c.held.append(c.session.liveliness().declare_token(keys.robot_alive(f"{tag}-token")))
+    observer.listen(keys.state, "state")
+    publishers = [newcomer.session.declare_publisher(keys.cmd(w.slot, w.tenancy)) for w in welcomes]
+    time.sleep(1.0)
+    publish_rounds(world)
+    for publisher, w in zip(publishers, welcomes):
+        publisher.put(command_for(w, seq=world.inbox.open_seq))
+    world.session.put(keys.state, b"the run's public state")
+    time.sleep(1.0)
+    refusals["newcomer read"] += newcomer.heard["newcomer"] == 0
+    refusals["observer read"] += observer.heard["observer"] == 0
+    assert (newcomer.heard["newcomer"], observer.heard["observer"]) == (0, 0)
+    assert observer.heard["state"] == 1           # what an observer may read, it reads
+    assert world.inbox.close_period(next_seq=world.inbox.open_seq + 1) == {}
+    assert world.membership._alive == {w.credential.user for w in welcomes}
+    assert sum(refusals.values()) == 4, refusals
+
+
+def test_a_slot_given_away_leaves_its_old_credential_nothing(bus):
+    world, client, _material, _endpoint = bus
+    keys = world.keys
+    robots, welcomes = seat_robots(world, client)
+    old, old_welcome = robots[0], welcomes[0]
+    old.close()                     # its token goes: the slot is vacated
+    wait_until(lambda: old_welcome.slot not in world.slots.held(), 10, "the slot vacated")
+    newcomer = client()
+    given = newcomer.join(keys)
+    assert (given.slot, given.tenancy) == (old_welcome.slot, old_welcome.tenancy + 1)
+    heir = client(credential=given.credential)
+    heir.held.append(heir.session.liveliness().declare_token(keys.robot_alive(given.credential.user)))
+    heir.listen(keys.scan(given.slot, given.tenancy), "own")
+    # The old credential still opens a session (the router knows it), and reaches nothing.
+    thief = client(credential=old_welcome.credential)
+    thief.listen(keys.scan(given.slot, given.tenancy), "new scans")
+    thief.listen(keys.scan(old_welcome.slot, old_welcome.tenancy), "old scans")
+    stolen = thief.session.declare_publisher(keys.cmd(given.slot, given.tenancy))
+    stale = thief.session.declare_publisher(keys.cmd(old_welcome.slot, old_welcome.tenancy))
+    wait_until(lambda: world.scans.listening(world.slots.tenants()), 10, "the heir listening")
+    time.sleep(1.0)
+    publish_rounds(world)
+    stolen.put(command_for(given, seq=world.inbox.open_seq))
+    stale.put(command_for(old_welcome, seq=world.inbox.open_seq))
+    time.sleep(1.0)
+    assert heir.heard["own"] == 5
+    assert (thief.heard["new scans"], thief.heard["old scans"]) == (0, 0)
+    assert world.inbox.close_period(next_seq=world.inbox.open_seq + 1) == {}
+    assert world.drops.counts().get("wrong_lease", 0) == 1    # the old key, refused by lease too

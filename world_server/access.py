@@ -1,0 +1,68 @@
+"""The locked bus's access-control list for the world's router: deny by default, then exactly
+what each class of client may do (docs/security.md has the table). Pure: keys and counts in,
+Zenoh's `access_control` configuration out.
+
+Rules name exact keys: under deny by default Zenoh refuses a wildcard subscription outright, and
+it filters each message by its own key. Both flows matter: a client's own declarations and puts
+come in (ingress); what reaches it goes out (egress). A client's publisher or querier goes silent
+unless the world's own declarations may reach it, so each class is also let see the world's
+command subscription (declared on a wildcard), its join queryable and, where it may listen, the
+world's token and stop.
+"""
+
+from __future__ import annotations
+
+from swarm_contract.keys import Keys
+from swarm_contract.secure_dir import NEWCOMER_USER, OBSERVER_USER
+
+
+def _rule(rule_id: str, flow: str, messages: list[str], keys: list[str]) -> dict:
+    return {"id": rule_id, "messages": messages, "flows": [flow], "permission": "allow",
+            "key_exprs": keys}
+
+
+def tenancy_rules(keys: Keys, slot: int, tenancy: int) -> list[dict]:
+    """One tenancy of one slot: its own scan, command and token, nothing else."""
+    user = keys.tenancy_user(slot, tenancy)
+    scan, cmd = keys.scan(slot, tenancy), keys.cmd(slot, tenancy)
+    return [
+        _rule(f"{user}/listen", "ingress", ["declare_subscriber"], [scan]),
+        _rule(f"{user}/command", "ingress", ["put"], [cmd]),
+        _rule(f"{user}/token", "ingress", ["liveliness_token"], [keys.robot_alive(user)]),
+        _rule(f"{user}/scans", "egress", ["put"], [scan]),
+        # the world's command subscription (a wildcard) reaching the robot's publisher
+        _rule(f"{user}/route", "egress", ["declare_subscriber"], [cmd, keys.cmd_all_tenancies]),
+    ]
+
+
+def access_control(keys: Keys, n_slots: int, tenancies: int) -> dict:
+    """Zenoh's `access_control` for a run of `n_slots`, each given out at most `tenancies` times."""
+    rules = [
+        # Anyone known may ask to join and hear the world's answer; only the world answers.
+        _rule("join/in", "ingress", ["query"], [keys.join]),
+        _rule("join/out", "egress", ["declare_queryable", "reply"], [keys.join]),
+        # A robot in its slot watches the world: its token and its stop.
+        _rule("world/in", "ingress", ["declare_liveliness_subscriber", "declare_subscriber"],
+              [keys.world_alive, keys.stop]),
+        _rule("world/out", "egress", ["liveliness_token", "put"], [keys.world_alive, keys.stop]),
+        # An observer reads the run's public state and nothing else.
+        _rule("state/in", "ingress", ["declare_subscriber"], [keys.state]),
+        _rule("state/out", "egress", ["put"], [keys.state]),
+    ]
+    subjects = [{"id": NEWCOMER_USER, "usernames": [NEWCOMER_USER]},
+                {"id": OBSERVER_USER, "usernames": [OBSERVER_USER]}]
+    policies = []
+    tenants = []
+    for slot in range(n_slots):
+        for tenancy in range(tenancies):
+            user = keys.tenancy_user(slot, tenancy)
+            own = tenancy_rules(keys, slot, tenancy)
+            rules += own
+            subjects.append({"id": user, "usernames": [user]})
+            policies.append({"rules": [r["id"] for r in own], "subjects": [user]})
+            tenants.append(user)
+    policies += [{"rules": ["join/in", "join/out"], "subjects": [NEWCOMER_USER, *tenants]},
+                 {"rules": ["world/in", "world/out"], "subjects": tenants},
+                 {"rules": ["state/in", "state/out"], "subjects": [OBSERVER_USER]}]
+    return {"enabled": True, "default_permission": "deny", "rules": rules,
+            "subjects": subjects, "policies": policies}
