@@ -215,18 +215,25 @@ class WorldWatch:
         return EXIT_OK
 
 
-def _serve(session, options: RobotOptions, deadline: float, log, prefix: list[str]) -> int:
-    """The open bus: one session's life: token, join, answer scans until the run ends; an exit
-    status or LOST_WORLD."""
+def _serve(session, options: RobotOptions, deadline: float, log, prefix: list[str],
+           welcome: Welcome | None = None):
+    """One session's life: its token, a slot, answers to its scans until the run ends. An exit
+    status or LOST_WORLD; on the locked bus (`welcome` given: this is the session of its
+    tenancy) also the welcome to another slot, if the world gave ours away while we heard
+    nothing (a new slot is a new session there)."""
     keys, watch, held = options.keys, WorldWatch(), []
+    locked = welcome is not None
     try:
         zid = str(session.info.zid())
-        held += watch.declare(session, keys, zid)
-        welcome = join_world(session, keys, zid, deadline, log)
-        if isinstance(welcome, int):
-            return welcome
-        ask = lambda claim: join_world(session, keys, zid, time.monotonic() + 5.0, log, quiet=True)
-        return _answer(session, keys, welcome, watch, held, ask, log, prefix, options.join_timeout_s)
+        held += watch.declare(session, keys, welcome.credential.user if locked else zid)
+        if not locked:
+            welcome = join_world(session, keys, zid, deadline, log)
+            if isinstance(welcome, int):
+                return welcome
+        ask = lambda claim: join_world(session, keys, zid, time.monotonic() + 5.0, log, quiet=True,
+                                       claim=claim)
+        return _answer(session, keys, welcome, watch, held, ask, log, prefix, options.join_timeout_s,
+                       reseat=not locked)
     except KeyboardInterrupt:
         log("interrupted")
         return EXIT_OK
@@ -255,28 +262,8 @@ def _serve_locked(newcomer, options: RobotOptions, deadline: float, log, prefix:
                           time.monotonic() + options.join_timeout_s, log)
         if isinstance(session, int):
             return session
-        welcome = _serve_tenancy(session, options, welcome, log, prefix)
+        welcome = _serve(session, options, deadline, log, prefix, welcome)
     return welcome
-
-
-def _serve_tenancy(session, options: RobotOptions, welcome: Welcome, log, prefix: list[str]):
-    """One tenancy's session on the locked bus: an exit status, LOST_WORLD, or the welcome to
-    another slot (the world gave ours away while we heard nothing)."""
-    keys, watch, held = options.keys, WorldWatch(), []
-    try:
-        held += watch.declare(session, keys, welcome.credential.user)
-        zid = str(session.info.zid())
-        ask = lambda claim: join_world(session, keys, zid, time.monotonic() + 5.0, log, quiet=True,
-                                       claim=claim)
-        return _answer(session, keys, welcome, watch, held, ask, log, prefix, options.join_timeout_s,
-                       reseat=False)
-    except KeyboardInterrupt:
-        log("interrupted")
-        return EXIT_OK
-    finally:
-        undeclare_all(held)
-        held.clear()
-        close_session(session, timeout_s=2.0)
 
 
 def _answer(session, keys: Keys, welcome: Welcome, watch: WorldWatch, held: list, ask, log,
