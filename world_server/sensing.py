@@ -13,6 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+try:    # the cone rule's test in C (world_server/_cone.c), built by `pip install -e .` if it can be
+    from world_server._cone import cone_visible as _cone_kernel
+except ImportError:     # built without a C compiler: the numpy test below, the same answers
+    _cone_kernel = None
+
 OCCLUSION_RULES = ("cone", "line_of_sight")
 # Elements per block of pair tests ((rows, occluders, j), as _chunks sizes them): 0.5 MB of
 # float64 scratch, so a chunk stays in cache.
@@ -253,7 +258,13 @@ def visible(positions: np.ndarray, model: SensorModel) -> np.ndarray:
     # Cone occluders are strictly nearer than j, so within dmax as j is; a line-of-sight
     # blocker may sit up to r beyond j, so its candidates reach further.
     reach = model.dmax + model.robot_diameter * (1 + 1e-9) if los else model.dmax
-    viewers, idx, dist, width = _padded(n, *_close_pairs(x, reach))
+    pairs = _close_pairs(x, reach)
+    if not los and r > 0 and _cone_kernel is not None:
+        ia, ib, dist = pairs    # all within dmax
+        _cone_kernel(np.ascontiguousarray(x), ia.astype(np.int64), ib.astype(np.int64),
+                     np.ascontiguousarray(dist, dtype=np.float64), out, n, dim, ia.size, r)
+        return out
+    viewers, idx, dist, width = _padded(n, *pairs)
     rel = [x[:, ax][idx] - x[viewers, ax][:, None] for ax in range(dim)]  # (n, K) per axis
     if r == 0:  # point robots occlude nothing (and rounding must not pretend they do)
         hidden = np.zeros(idx.shape, dtype=bool)
