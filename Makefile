@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow faults bench timing-study demo-netns clean
+.PHONY: install run test test-slow faults bench soak timing-study demo-netns clean
 
 install: $(STAMP)
 
@@ -46,3 +46,9 @@ timing-study: install
 
 clean:
 	rm -rf $(RUNS) .pytest_cache
+
+# An hour under load (docs/performance.md, "Soak"): 300 robots at Δt = 100 ms, memory and applied
+# share over time, plots in docs/. A shorter soak: make soak SOAK_MINUTES=10
+SOAK_MINUTES ?= 60
+soak: install
+	$(BIN)/python -m benchmarks.soak --minutes $(SOAK_MINUTES) --wait-quiet 300 --markdown
