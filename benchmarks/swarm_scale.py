@@ -9,15 +9,24 @@ join), scan-to-command latency p50 / p99, world overruns; beside them the bare Z
 at the same N and Δt, so every ratio comes from runs minutes apart.
 
     python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 300] [--repeat 1] [--no-bare] [--no-strict] [--markdown]
+    python -m benchmarks.swarm_scale --pairs 1000:500 1000:250 2000:1000 --no-strict --bare-max 1000 --memory
+
+--pairs N:MS runs those (N, Δt) only, instead of every size at every period; --bare-max leaves
+the bare floor out above that N (its clients are whole interpreters, 17 MB each); --memory
+samples the private memory (USS) of every robot process once, half way through each run.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
+
+from benchmarks.common import load_note
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "scale.toml"
@@ -26,18 +35,52 @@ SCENARIO = ROOT / "scenarios" / "scale.toml"
 STEPS = 300
 
 
-def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str) -> dict:
+def _robot_memory(run: subprocess.Popen, prefix: str, at_s: float, out: dict) -> None:
+    """Median and largest USS of the run's robot processes, once, `at_s` after its start."""
+    import statistics
+
+    from benchmarks.common import memory_mb
+    from quietswarm.processes.supervisor import processes_mentioning
+    try:
+        run.wait(timeout=at_s)
+        return                          # ended before: nothing to sample
+    except subprocess.TimeoutExpired:
+        pass
+    uss = []
+    for pid in processes_mentioning(prefix):
+        if pid != run.pid:
+            try:
+                uss.append(memory_mb(pid)["uss_mb"])
+            except OSError:
+                pass
+    if uss:
+        out.update(robot_uss_mb=statistics.median(uss), robot_uss_max_mb=max(uss), processes=len(uss))
+
+
+def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str,
+            sample_memory: bool = False) -> dict:
     from quietswarm.analysis.timing_stats import timing_stats
     from swarm_contract.record import read_record
     cmd = [sys.executable, "-m", "quietswarm.cli", "run", str(SCENARIO), "--robots", str(n),
            "--dt", str(period_ms / 1000), "--steps", str(steps), "--record", str(record), "--quiet",
            *extra]
     record.unlink(missing_ok=True)      # a failed run must not be read from an older record
-    done = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                          text=True, timeout=300 + steps * period_ms / 1000 * 3)
-    if done.returncode != 0:
+    prefix = f"scale{os.getpid()}n{n}"
+    cmd += ["--prefix", prefix]
+    run = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    memory: dict = {}
+    if sample_memory:
+        # half way through the periods (joins take up to ~20 s at 2,000 robots)
+        at_s = 20.0 + steps * period_ms / 1000 / 2
+        threading.Thread(target=_robot_memory, args=(run, prefix, at_s, memory), daemon=True).start()
+    try:
+        _, err = run.communicate(timeout=300 + steps * period_ms / 1000 * 3)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    if run.returncode != 0:
         raise RuntimeError(f"swarm run (N = {n}, Δt = {period_ms} ms {' '.join(extra)}) failed "
-                           f"with exit {done.returncode}: {done.stderr.strip()[-500:]}")
+                           f"with exit {run.returncode}: {err.strip()[-500:]}")
     rec = read_record(record)
     stats = timing_stats(rec)
     joins = [j["t"] for j in rec.joins]
@@ -50,7 +93,14 @@ def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str) -> di
             "overruns": stats["overruns"], "periods": stats["periods"],
             "real_time_factor": stats["stretch"]["real_time_factor"],
             "stretched": stats["stretch"]["periods"],
-            "host_held_s": stats["host"]["held_s"], "host_stalled_s": stats["host"]["stalled_s"]}
+            "host_held_s": stats["host"]["held_s"], "host_stalled_s": stats["host"]["stalled_s"],
+            "sense_p50_ms": _p50_ms(stats, "sense"), "publish_p50_ms": _p50_ms(stats, "publish"),
+            **memory}
+
+
+def _p50_ms(stats: dict, phase: str):
+    d = stats["distributions"].get(phase) or {}
+    return None if d.get("p50") is None else 1000 * d["p50"]
 
 
 def strict_one(n: int, period_ms: int, steps: int, record: Path) -> dict:
@@ -70,7 +120,9 @@ def bare_one(router, n: int, period_ms: int, steps: int) -> dict:
 
 
 def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = STEPS,
-         paired: bool = True, repeat: int = 1, strict: bool = True) -> list[dict]:
+         paired: bool = True, repeat: int = 1, strict: bool = True,
+         pairs: list[tuple[int, int]] | None = None, bare_max: int | None = None,
+         sample_memory: bool = False) -> list[dict]:
     """One row per (N, period); ``paired``: each preceded by the bare floor at the same N and
     period, so that the two are compared within minutes, not across the whole report (this
     machine's own stalls come and go, benchmarks/noise.py)."""
@@ -82,14 +134,15 @@ def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = STEPS,
         router = Router(free_tcp_port(), False, "callback")
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            for period in periods_ms:
-                for n in sizes:
-                    for _ in range(repeat):     # the spread between pairs is itself a figure
-                        bare = bare_one(router, n, period, steps) if router is not None else {}
-                        record = Path(tmp) / f"s{n}-{period}.qsrec"
-                        out.append({**run_one(n, period, steps, record), **bare,
-                                    **(strict_one(n, period, steps, record) if strict else {})})
-                        print(format_row(out[-1]), file=sys.stderr, flush=True)
+            grid = pairs or [(n, period) for period in periods_ms for n in sizes]
+            for n, period in grid:
+                for _ in range(repeat):     # the spread between pairs is itself a figure
+                    with_bare = router is not None and (bare_max is None or n <= bare_max)
+                    bare = bare_one(router, n, period, steps) if with_bare else {}
+                    record = Path(tmp) / f"s{n}-{period}.qsrec"
+                    out.append({**run_one(n, period, steps, record, sample_memory=sample_memory), **bare,
+                                **(strict_one(n, period, steps, record) if strict else {})})
+                    print(format_row(out[-1]), file=sys.stderr, flush=True)
     finally:
         if router is not None:
             router.close()
@@ -138,13 +191,30 @@ def main(argv=None) -> int:
     p.add_argument("--no-bare", action="store_true", help="skip the paired bare-floor runs")
     p.add_argument("--repeat", type=int, default=1, help="pairs per (N, period), one row each")
     p.add_argument("--no-strict", action="store_true", help="skip the strict-clock runs")
+    p.add_argument("--pairs", nargs="+", metavar="N:MS", help="only these (N, Δt in ms)")
+    p.add_argument("--bare-max", type=int, help="no bare floor above this N")
+    p.add_argument("--memory", action="store_true", help="sample the robots' USS half way through")
     a = p.parse_args(argv)
+    pairs = [tuple(int(v) for v in pair.split(":")) for pair in a.pairs] if a.pairs else None
+    before = load_note()
     result = rows(a.sizes, a.periods_ms, a.steps, paired=not a.no_bare, repeat=a.repeat,
-                  strict=not a.no_strict)
+                  strict=not a.no_strict, pairs=pairs, bare_max=a.bare_max, sample_memory=a.memory)
     print(HEADER)
     for r in result:
         print(format_row(r))
+    if any("sense_p50_ms" in r for r in result):
+        print("\n| N | Δt | world sense p50 | publish p50 | robot USS median | largest | robot processes |\n"
+              "| --: | --: | --: | --: | --: | --: | --: |")
+        for r in result:
+            print(f"| {r['n']} | {r['period_ms']} ms | {_ms(r.get('sense_p50_ms'))} | "
+                  f"{_ms(r.get('publish_p50_ms'))} | {_mb(r.get('robot_uss_mb'))} | "
+                  f"{_mb(r.get('robot_uss_max_mb'))} | {r.get('processes', '-')} |")
+    print(f"\n{before} at the start; {load_note()} at the end.")
     return 0
+
+
+def _mb(x):
+    return "-" if x is None else f"{x:.1f} MB"
 
 
 if __name__ == "__main__":

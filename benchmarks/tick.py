@@ -236,6 +236,8 @@ def main(argv=None) -> int:
     p.add_argument("--loop-rows", type=int, default=50, help="viewer rows sampled above that")
     p.add_argument("--no-loop", action="store_true", help="skip the reference loop")
     p.add_argument("--no-dense", action="store_true", help="skip the dense-swarm table")
+    p.add_argument("--contracted", type=int, default=1000, metavar="N",
+                   help="robots of the contracted-swarm table (benchmarks/tick_contracted.py); 0: skip it")
     p.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
                    help="first wait up to S seconds for the machine to be idle (shared machines)")
     p.add_argument("--markdown", action="store_true")
@@ -273,7 +275,14 @@ def main(argv=None) -> int:
                     dense_rows(seed=a.seed, budget_s=a.budget), DENSE_COLUMNS, a.markdown,
                     notes=["as run: two stages, the nearest "
                            "occluders first, since there are over 100 robots in range of each; "
-                           "one stage: every nearer robot against every farther one at once."])
+                           "one stage: every nearer robot against every farther one at once.",
+                           "these two are the numpy test, which runs where world_server/_cone "
+                           "was not built; the shipped C test is in the contracted table below."])
+    if a.contracted > 0:
+        from benchmarks import tick_contracted
+        print_table(f"World tick, contracted swarm: scenarios/scale.toml with {a.contracted} robots, "
+                    "as it runs (median ms per call)", tick_contracted.rows(a.contracted, [40, 300], a.budget),
+                    tick_contracted.COLUMNS, a.markdown, notes=tick_contracted.NOTES)
     return 0
 
 
