@@ -44,7 +44,7 @@ def apply_answers(world, k: int, timing: dict) -> tuple[Observation, np.ndarray]
     """Period k on the world's clock: apply the answers to scan k - 1, move, sense. Returns
     the new observation and who moved; the phases' times and each slot's latency go into
     `timing`."""
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.thread_time()
     answers = world.inbox.close_period(next_seq=k)
     refused = world.inbox.take_refused()        # late answers to earlier scans
     n = world.n
@@ -75,7 +75,7 @@ def apply_answers(world, k: int, timing: dict) -> tuple[Observation, np.ndarray]
     t2 = time.perf_counter()
     obs = world.core.observe()
     t3 = time.perf_counter()
-    timing.update(apply_s=t1 - t0, move_s=t2 - t1, sense_s=t3 - t2,
+    timing.update(apply_s=t1 - t0, move_s=t2 - t1, sense_s=t3 - t2, tick_cpu_s=time.thread_time() - cpu0,
                   latency_s=latency, compute_s=compute, out_s=out, back_s=back,
                   refused=[refused_row(row, tenants) for row in refused])
     return obs, applied
@@ -88,6 +88,7 @@ def end(world, k: int, obs: Observation, applied: np.ndarray, timing: dict,
     _faults_due(world, k, obs, applied, timing, moves)
     last = k == world.scenario.run.steps
     timing["publish_s"] = 0.0 if last else world.publish(k, obs)
+    timing["publish_cpu_s"] = 0.0 if last else world.scans.cpu_s
     timing["slip_s"] = 0.0 if last else world.clock.scans_out(k)    # 0: no window
     world.record_step(k, applied, obs, timing, moves)
 

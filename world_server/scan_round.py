@@ -31,6 +31,7 @@ class ScanRound:
         self._keys: Keys | None = None
         self.published_at = np.full(n, np.nan)      # (n,) monotonic time each slot's scan left
         self.scan_times: dict[int, float] = {}      # seq -> monotonic time its round began
+        self.cpu_s = 0.0                            # the last round's CPU time on the loop's thread
         self._netfaults = netfaults
         self._excuse = excuse                       # (slot, seq): the inbox need not wait for it
 
@@ -55,7 +56,7 @@ class ScanRound:
 
     def publish(self, seq: int, obs: Observation, tenants: dict[int, Tenant], t: float) -> float:
         """Scan `seq` (world clock `t`) to every held slot; returns the seconds it took."""
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.thread_time()
         self.scan_times[seq] = time.monotonic()
         self.scan_times.pop(seq - SCAN_TIMES_KEPT, None)
         fixes = obs.fixes.tolist()
@@ -71,6 +72,9 @@ class ScanRound:
                 publisher.put(payload)
             elif not self._netfaults.deliver("scan", slot, seq, lambda: publisher.put(payload)):
                 self._excuse(slot, seq)
+        # On this thread's CPU: the rest of the wall time was spent waiting for a CPU (the
+        # robots it has just woken, the world's own Zenoh threads sending what it put).
+        self.cpu_s = time.thread_time() - cpu
         return time.perf_counter() - started
 
     def undeclare(self) -> None:

@@ -21,6 +21,8 @@ def timing_entry(k: int, timing: dict, record_s: float) -> dict:
             "held_s": timing.get("held_s", 0.0), "stall_s": timing.get("stall_s", 0.0),
             "apply_s": timing["apply_s"], "move_s": timing["move_s"], "sense_s": timing["sense_s"],
             "publish_s": timing["publish_s"], "record_s": record_s,
+            # the loop thread's own CPU (time.thread_time): apply + move + sense, and publish
+            **{key: timing[key] for key in ("tick_cpu_s", "publish_cpu_s") if key in timing},
             "latency_s": nan_to_none(timing["latency_s"]),
             # only where some robot shares the world's clock (none do across machines)
             **{key: nan_to_none(timing[key]) for key in ("out_s", "back_s")

@@ -66,6 +66,8 @@ ROWS = (("apply", "world: apply commands"),
         ("publish", "world: publish scans"),
         ("record", "world: write record"),
         ("busy", "world: busy (sum of above)"),
+        ("tick_cpu", "  on its CPU: apply to sense"),
+        ("publish_cpu", "  on its CPU: publish"),
         ("wait", "world: wait (idle)"),
         ("late", "late at deadline"),
         ("woke", "woke after deadline"),
@@ -182,6 +184,9 @@ def timing_series(record: Record) -> dict:
     held = _held(record, step_t) | applied          # a slot that answered was held
     slip, hold, stall = (np.array([float(e.get(key) or 0.0) for e in timing])
                          for key in ("slip_s", "held_s", "stall_s"))
+    # the loop thread's own CPU (records before these fields: NaN, so no distribution)
+    tick_cpu, publish_cpu = (np.array([float(e[key]) if type(e.get(key)) in (int, float) else np.nan
+                                       for e in timing]) for key in ("tick_cpu_s", "publish_cpu_s"))
     # Step k's commands answer scan k - 1, whose period the answer window may have stretched
     # and whose close (step k) may have been held for the host.
     slip_of = dict(zip(number.tolist(), slip.tolist()))
@@ -193,6 +198,7 @@ def timing_series(record: Record) -> dict:
             "late": np.array([float(e.get("late_s") or 0.0) for e in timing]),
             "woke": np.array([float(e.get("woke_s") or 0.0) for e in timing]),
             "slip": slip, "hold": hold, "stall": stall,
+            "tick_cpu": tick_cpu, "publish_cpu": publish_cpu,
             **_refused(timing),
             "latency": latency, "compute": compute, "applied": applied, "held": held,
             "out": out, "back": back,
@@ -206,7 +212,8 @@ def timing_stats(record: Record) -> dict:
     s = timing_series(record)
     h = record.header
     dt = float(h["dt"])
-    dists = {key: _distribution(s[key]) for key in (*PHASES, "busy", "wait", "late", "woke",
+    dists = {key: _distribution(s[key]) for key in (*PHASES, "busy", "tick_cpu", "publish_cpu",
+                                                    "wait", "late", "woke",
                                                     "latency", "compute", "out", "back",
                                                     "refused_late", "refused_compute",
                                                     "refused_heard", "refused_sent")}
