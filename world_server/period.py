@@ -5,7 +5,8 @@ loop_lockstep.py, loop_free_running.py).
     timing_of        the wait's measurements, the start of a period's timing entry
     apply_answers    the world's clock: the commands that answered the scan of the period now
                      closing move their bodies (stale and missing ones move nobody); then sense
-    end              process faults due now, the next scan out, the step recorded
+    end              process faults due now, the next scan out, the public state out
+                     (world_server/state_out.py), the step recorded
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ def start(world) -> PeriodClock:
     world.publish(0, obs)
     world.clock = clock = PeriodClock(world.scenario.run.dt_s, answer_window=world.answer_window)
     world.host.begin(clock.t0)
+    world.publish_state(0, obs, np.zeros(world.n, bool), {})
     world.record_step(0, np.zeros(world.n, bool), obs, {})
     return clock
 
@@ -84,11 +86,13 @@ def apply_answers(world, k: int, timing: dict) -> tuple[Observation, np.ndarray]
 def end(world, k: int, obs: Observation, applied: np.ndarray, timing: dict,
         moves: np.ndarray | None = None) -> None:
     """The rest of period k: faults due at k, scan k out (not after the last step), step k
-    recorded. The scans go first: they are what the robots wait for; the record can wait."""
+    recorded. The scans go first: they are what the robots wait for; the public state and the
+    record can wait."""
     _faults_due(world, k, obs, applied, timing, moves)
     last = k == world.scenario.run.steps
     timing["publish_s"] = 0.0 if last else world.publish(k, obs)
     timing["slip_s"] = 0.0 if last else world.clock.scans_out(k)    # 0: no window
+    timing["state_s"] = world.publish_state(k, obs, applied, timing)
     world.record_step(k, applied, obs, timing, moves)
 
 

@@ -20,7 +20,8 @@ def timing_entry(k: int, timing: dict, record_s: float) -> dict:
             "woke_s": timing["woke_s"], "slip_s": timing.get("slip_s", 0.0),
             "held_s": timing.get("held_s", 0.0), "stall_s": timing.get("stall_s", 0.0),
             "apply_s": timing["apply_s"], "move_s": timing["move_s"], "sense_s": timing["sense_s"],
-            "publish_s": timing["publish_s"], "record_s": record_s,
+            "publish_s": timing["publish_s"], "state_s": timing.get("state_s", 0.0),
+            "record_s": record_s,
             "latency_s": nan_to_none(timing["latency_s"]),
             # only where some robot shares the world's clock (none do across machines)
             **{key: nan_to_none(timing[key]) for key in ("out_s", "back_s")

@@ -39,6 +39,7 @@ from world_server.membership import Membership
 from world_server.netfaults import NetworkFaults
 from world_server.run_log import RunLog
 from world_server.scan_round import ScanRound
+from world_server.state_out import StateOut
 
 LOOPS = {"realtime": loop_realtime.run_periods, "lockstep": loop_lockstep.run_periods,
          "free_running": loop_free_running.run_periods}
@@ -98,6 +99,7 @@ class WorldServer:
         self.inbox = CommandInbox(scenario.dim, self.slots.lease_of, self.drops, self.netfaults,
                                   on_arrival=self.motion_on_arrival.apply if self.motion_on_arrival else None)
         self.scans = ScanRound(self.n, self.netfaults, self.inbox.excuse)
+        self.state_out = StateOut(scenario, self.keys, self.mode)    # the public state
         self.clock: PeriodClock | None = None
         self.host: HostStalls | None = None         # the watch on the host's stalls, once open
         self.session = None
@@ -137,6 +139,7 @@ class WorldServer:
             k.cmd_all, lambda sample: self.inbox.offer(k.slot_of_cmd(str(sample.key_expr)),
                                                        sample.payload.to_bytes())))
         self.scans.declare(s, k, self.n)
+        self._held.append(self.state_out.declare(s))
 
     def now(self) -> float:
         return time.monotonic() - self.t_start
@@ -180,6 +183,11 @@ class WorldServer:
         """Scan `seq` to every held slot; returns the seconds it took."""
         return self.scans.publish(seq, obs, self.slots.held(), self.now())
 
+    def publish_state(self, k: int, obs: Observation, applied: np.ndarray, timing: dict) -> float:
+        """Step k's public state (once the scans are out); returns the seconds it took."""
+        return self.state_out.period(k, self.now(), self.core.positions, obs.pairs, applied,
+                                     self.slots.held(), timing)
+
     def record_step(self, k: int, applied: np.ndarray, obs: Observation, timing: dict,
                     moves: np.ndarray | None = None) -> None:
         self.log.step(k, self.core.positions, applied, obs.pairs, timing, moves,
@@ -220,6 +228,7 @@ class WorldServer:
         self.log.drain()
         if self.session is not None:
             try:
+                self.state_out.end(reason)
                 self.session.put(self.keys.stop, encode_stop(Stop(reason)))
             except Exception:     # a session already broken must not keep the summary out
                 pass

@@ -83,11 +83,7 @@ def formation_measures(record) -> dict:
         return {}
     positions = record.positions()                          # (T, n, 2)
     leader, n, diameter = int(h["leader"]), record.n_robots, float(h["robot_diameter"])
-    plans = {}
-    for group in scenario.get("groups", []):
-        plan = _plan_from_dict(group["plan"])
-        for slot in group["slots"]:
-            plans[slot] = plan
+    plans = plans_from_header(h)
     followers = [s for s in range(n) if s != leader and s in plans]
     active = {s: replay_plan(plans[s], positions[:, s]) for s in followers}   # slot -> names per step
     out: dict = {"line_phases": [], "line_tolerance": LINE_TOLERANCE_DIAMETERS * diameter}
@@ -127,6 +123,16 @@ def _line_phases(name, spec, active, positions, leader, tolerance) -> list[dict]
                        "spread_min": min(spreads), "spread_median": float(np.median(spreads))})
         k = end + 1
     return phases
+
+
+def plans_from_header(header: dict) -> dict[int, SwitchPlanSpec]:
+    """Each slot's pre-loaded switch plan, from a record header's scenario (its groups)."""
+    plans = {}
+    for group in (header.get("scenario") or {}).get("groups", []):
+        plan = _plan_from_dict(group["plan"])
+        for slot in group["slots"]:
+            plans[int(slot)] = plan
+    return plans
 
 
 def _compact(spec: dict) -> dict:

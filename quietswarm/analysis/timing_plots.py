@@ -15,7 +15,7 @@ from quietswarm.analysis.timing_stats import PHASES, timing_series
 from swarm_contract.record import Record
 
 PHASE_COLOURS = {"apply": "#1f77b4", "move": "#ff7f0e", "sense": "#2ca02c",
-                 "publish": "#9467bd", "record": "#8c564b"}
+                 "publish": "#9467bd", "state": "#e377c2", "record": "#8c564b"}
 LATENCY_COLOUR = "#1f4e9c"
 COMPUTE_COLOUR = "#2ca02c"
 BUSY_COLOUR = "#555555"

@@ -4,7 +4,8 @@ The world writes one ``timing`` entry after every step k >= 1 (docs/record-forma
 them this module gives:
 
 * ``timing_stats(record)`` -- the numbers, as a plain dict (seconds; for benchmarks and docs):
-  percentiles of each world-tick phase (apply, move, sense, publish, record), of the world's busy
+  percentiles of each world-tick phase (apply, move, sense, publish scans,
+  public state, record), of the world's busy
   time per period (their sum), of the wait, of how late each deadline was met, of the
   scan-to-command latency (all slots pooled) and of the robots' own compute time; and counts:
   periods, overruns, deadline misses (and how many periods had any, the worst ones), the share
@@ -57,13 +58,14 @@ from world_server.clock import real_time_factor
 
 PERCENTILES = (50, 90, 99)
 STAT_KEYS = ("p50", "p90", "p99", "max", "mean")
-PHASES = ("apply", "move", "sense", "publish", "record")
+PHASES = ("apply", "move", "sense", "publish", "state", "record")
 
 # The table's rows: stats["distributions"] key -> label.
 ROWS = (("apply", "world: apply commands"),
         ("move", "world: move"),
         ("sense", "world: sense"),
         ("publish", "world: publish scans"),
+        ("state", "world: public state"),
         ("record", "world: write record"),
         ("busy", "world: busy (sum of above)"),
         ("wait", "world: wait (idle)"),
@@ -301,6 +303,8 @@ def format_timing(stats: dict) -> str:
     lines = [head, "", f"{'(ms)':<{label_w}}" + "".join(f"{c:>10}" for c in cols)]
     for key, label in ROWS:
         d = stats["distributions"][key]
+        if key == "state" and not d["max"]:     # a record from a world without a public state
+            continue
         lines.append(f"{label:<{label_w}}{d['n']:>10}" + "".join(f"{_ms(d[k]):>10}"
                                                                for k in STAT_KEYS))
     held = stats["slot_periods"]
