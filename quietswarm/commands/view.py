@@ -1,0 +1,34 @@
+"""`swarm view --connect ENDPOINT`: a running world, live, in the browser.
+
+It reads the world's public state only (`{prefix}/state`, the one key an observer may read on
+a locked bus) and serves the page on --bind:--port (loopback by default; --bind 0.0.0.0 to
+open it to other machines)."""
+
+from __future__ import annotations
+
+from swarm_contract.keys import DEFAULT_PREFIX, Keys
+from swarm_contract.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"     # swarm world's default
+DEFAULT_PORT = 8470
+
+
+def add(sub) -> None:
+    p = sub.add_parser("view", help="watch a running world live in the browser (reads its public state only)")
+    add_zenoh_args(p, default_mode="client")
+    p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix of the run")
+    p.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS",
+                   help="address the page is served on (default 127.0.0.1; 0.0.0.0: every interface)")
+    p.add_argument("--port", type=int, default=DEFAULT_PORT,
+                   help=f"port the page is served on (default {DEFAULT_PORT}; 0: any free port)")
+    p.set_defaults(run=cmd_view)
+
+
+def cmd_view(args) -> int:
+    from quietswarm.web.live import say_stderr, serve
+    zargs = zenoh_args_from(args)
+    if not zargs.connect and not zargs.config_file:
+        zargs = ZenohArgs(zargs.mode, (DEFAULT_ENDPOINT,), zargs.listen, zargs.config_file)
+    if not 0 <= args.port <= 65535:
+        raise ValueError(f"--port {args.port}: must be in 0..65535")
+    return serve(zargs, Keys(args.prefix), args.bind, args.port, say=say_stderr)
