@@ -5,14 +5,14 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow faults bench timing-study demo-netns clean
+.PHONY: install run test test-slow test-browser replay faults bench bench-state timing-study demo-netns clean
 
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet -e '.[test,export,notebook]'
 	touch $(STAMP)
 
 # The paper's corridor scenario: a world server (the Zenoh router) and 10 robot processes on loopback.
@@ -28,6 +28,18 @@ test: install
 test-slow: install
 	$(BIN)/python -m pytest -q -m slow
 
+# The replay and the live view in headless Chromium (Debian's chromium; installed here if missing, as root).
+test-browser: install
+	command -v chromium >/dev/null || (apt-get update -qq && apt-get install -y -qq chromium)
+	$(BIN)/python -m pytest -q -m browser
+
+# The corridor run as a page that plays offline, an animation and tables (docs/seeing.md).
+replay: install
+	test -f $(RUNS)/paper_corridor.qsrec || $(BIN)/swarm run scenarios/paper_corridor.toml --record $(RUNS)/paper_corridor.qsrec
+	$(BIN)/swarm replay $(RUNS)/paper_corridor.qsrec --out $(RUNS)/paper_corridor.html
+	$(BIN)/swarm plot $(RUNS)/paper_corridor.qsrec --animate $(RUNS)/paper_corridor.gif
+	$(BIN)/swarm export $(RUNS)/paper_corridor.qsrec --format parquet --out $(RUNS)/paper_corridor-tables
+
 # The fault campaign: 500 short seeded runs with random mixes of faults (about half an hour).
 faults: install
 	$(BIN)/swarm faults scenarios/open_field.toml --runs 500 --seed 1000 --report docs/faults-campaign.md
@@ -39,6 +51,10 @@ demo-netns: install
 # Benchmarks (not part of `make test`): tick, bare Zenoh floor, the real swarm, memory.
 bench: install
 	$(BIN)/python -m benchmarks.report --preface benchmarks/performance_preface.md --out docs/performance.md
+
+# What the world's public state costs its tick at 300 robots (docs/state-message.md), a few minutes.
+bench-state: install
+	$(BIN)/python -m benchmarks.state_cost --robots 300
 
 # The free-running timing study (docs/timing.md): 8 configurations x 2 seeds, about 6 minutes.
 timing-study: install

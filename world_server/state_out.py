@@ -3,7 +3,7 @@
 Off the robots' critical path: the loop calls it after the period's scans are out and before
 it writes the record, and the publisher is of low priority and drops rather than blocks
 (a slow observer costs the world nothing but the put). Nobody listening (Zenoh's matching
-status), nothing is encoded: only the mode tracker runs, since switches fire in order and a
+listener says so), nothing is encoded: only the mode tracker runs, since switches fire in order and a
 tracker that skipped periods would fall behind. The scene goes out with the first state an
 observer can get and then once a second, for observers that come late.
 """
@@ -20,6 +20,7 @@ from swarm_contract.keys import Keys
 from swarm_contract.modes import ModeTracker, cost_names
 from swarm_contract.scenario import Scenario
 from swarm_contract.state import End, Scene, encode_end, encode_scene, pack_state
+from swarm_contract.zenoh_config import on_network_thread
 
 
 class StateOut:
@@ -41,14 +42,20 @@ class StateOut:
             kinds=tuple(scenario.costs[c].kind if c in scenario.costs else "" for c in names)))
         self.scene_every = max(1, round(1.0 / scenario.run.dt_s))     # periods: once a second
         self.publisher = None
+        self.listening = False          # some observer matches the key (Zenoh tells us)
         self._since_scene = None        # periods since the scene last went out; None: never
         self.last_step = -1
 
-    def declare(self, session: zenoh.Session):
+    def declare(self, session: zenoh.Session) -> list:
+        """The publisher and its matching listener (both to undeclare, listener first)."""
         self.publisher = session.declare_publisher(
             self.key, priority=zenoh.Priority.DATA_LOW,
             congestion_control=zenoh.CongestionControl.DROP)
-        return self.publisher
+        # Told, not asked: a call into Zenoh on the loop gives up the GIL, and on a busy world
+        # (hundreds of commands decoding on Zenoh's threads) getting it back can take ms.
+        listener = self.publisher.declare_matching_listener(
+            on_network_thread(lambda status: setattr(self, "listening", bool(status.matching))))
+        return [self.publisher, listener]
 
     def period(self, k: int, t_s: float, positions: np.ndarray, pairs: np.ndarray,
                applied: np.ndarray, held: list[int], timing: dict) -> float:
@@ -56,7 +63,7 @@ class StateOut:
         started = time.perf_counter()
         modes = self.tracker.update(positions)
         self.last_step = k
-        if self.publisher is None or not self.publisher.matching_status.matching:
+        if self.publisher is None or not self.listening:
             self._since_scene = None    # a new observer gets the scene with its first state
             return time.perf_counter() - started
         if self._since_scene is None or self._since_scene >= self.scene_every:
@@ -75,5 +82,5 @@ class StateOut:
 
     def end(self, reason: str) -> None:
         """The run is over (before the world's stop: an observer hears why)."""
-        if self.publisher is not None and self.publisher.matching_status.matching:
+        if self.publisher is not None and self.listening:
             self.publisher.put(encode_end(End(self.run, self.last_step, reason)))

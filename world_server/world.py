@@ -139,7 +139,7 @@ class WorldServer:
             k.cmd_all, lambda sample: self.inbox.offer(k.slot_of_cmd(str(sample.key_expr)),
                                                        sample.payload.to_bytes())))
         self.scans.declare(s, k, self.n)
-        self._held.append(self.state_out.declare(s))
+        self._held.extend(self.state_out.declare(s))
 
     def now(self) -> float:
         return time.monotonic() - self.t_start

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import base64
 import json
+import signal
 import sys
 import threading
 import time
@@ -67,11 +68,14 @@ def state_event(m: State) -> dict:
     """A period for the page: arrays as base64 little-endian, the strip's figures computed here
     exactly as the replay computes them (quietswarm.analysis.frames.period_figures)."""
     latency = m.latency_s.astype(float)
+    figures = period_figures(len(m.links), m.applied, m.held, latency)
+    if m.step == 0:
+        figures["applied_share"] = None         # nothing was commanded yet (as in the replay)
     return {"run": m.run, "step": m.step, "t_s": m.t_s, "n": m.n,
             "pos": _b64(_xy(m.positions), "<f4"), "pairs": _b64(m.links, "<u2"),
             "applied": _b64(m.applied, "u1"), "held": _b64(m.held, "u1"),
             "modes": _b64(m.modes, "u1"), "lat": _b64(latency, "<f4"),
-            "fig": period_figures(len(m.links), m.applied, m.held, latency),
+            "fig": figures,
             "refused": m.refused, "timing": m.timing}
 
 
@@ -177,8 +181,10 @@ class Observer:
 
 
 def _short(exc: Exception) -> str:
-    text = str(exc).split(" at /")[0]       # Zenoh appends its source location
-    return text if len(text) < 160 else text[:157] + "..."
+    """Zenoh's reason, without what the line says already (the endpoint) nor its source."""
+    text = str(exc).split(" at /")[0].rstrip(" !.")
+    text = text.split(": ", 1)[1] if text.startswith("cannot open a Zenoh") and ": " in text else text
+    return text if len(text) < 120 else text[:117] + "..."
 
 
 class PageServer(ThreadingHTTPServer):
@@ -203,6 +209,9 @@ class _Handler(BaseHTTPRequestHandler):
             self._send(200, "text/html; charset=utf-8", self.server.page)
         elif path == "/events":
             self._stream()
+        elif path == "/favicon.ico":
+            self.send_response(204)
+            self.end_headers()
         elif path == "/status.json":
             feed = self.server.feed
             with feed.cond:
@@ -272,6 +281,7 @@ def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print) -> int:
         f"(serving on {shown}:{bound}; Ctrl-C to stop)")
     threading.Thread(target=server.serve_forever, name="page-server", daemon=True).start()
     observer = Observer(zargs, keys, feed, say)
+    signal.signal(signal.SIGTERM, _interrupt)       # SIGTERM ends it as Ctrl-C does
     try:
         observer.run()
     except KeyboardInterrupt:
@@ -281,6 +291,10 @@ def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print) -> int:
         server.shutdown()
         server.server_close()
     return 0
+
+
+def _interrupt(*_args) -> None:
+    raise KeyboardInterrupt
 
 
 def say_stderr(line: str) -> None:
