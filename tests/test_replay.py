@@ -75,7 +75,8 @@ def test_packed_data_decodes_back_to_the_record(tmp_path):
     data = replay_data(run_frames(run), run_events(run))
     T, n = len(run.step), run.n_robots
     x0, y0, x1, y1 = data["scene"]["box"]
-    q = np.frombuffer(blob(data, "pos"), np.uint16).reshape(T, n, 2).cumsum(axis=0, dtype=np.uint16)
+    planes = np.frombuffer(blob(data, "pos"), np.uint8).reshape(2, T, n, 2).astype(np.uint16)
+    q = (planes[0] | planes[1] << 8).cumsum(axis=0, dtype=np.uint16)
     xy = np.stack([x0 + q[..., 0] * (x1 - x0) / 65535, y0 + q[..., 1] * (y1 - y0) / 65535], -1)
     assert np.abs(xy - run.positions).max() <= max(x1 - x0, y1 - y0) / 65535
     assert link_sets(data, n, T) == [set(map(tuple, pairs.tolist())) for pairs in run.links]

@@ -5,7 +5,8 @@ DecompressionStream (no library, no network). The encodings (docs/seeing.md has 
 
     pos       uint16 x, y per (step, robot) on the run's bounding box (a quantum of 1/65,535 of
               it: 0.003 units across the paper's 200-unit arena), each the difference from the
-              robot's previous step modulo 2^16: small numbers, which gzip packs tightly
+              robot's previous step modulo 2^16: small numbers, which gzip packs tightly; all
+              the low bytes first, then all the high ones (mostly 0 or 255: 12 % smaller)
     modes     uint8 per (step, robot): index into the cost names (255: no plan)
     latency   uint8 per (step, robot): 0 no command, else 1 + latency in hundredths of dt
               (capped at 2.54 dt): enough to colour by; the strip's figures are exact
@@ -84,6 +85,12 @@ def quantized_positions(frames: Frames, box) -> np.ndarray:
     return delta
 
 
+def byte_planes(values: np.ndarray) -> np.ndarray:
+    """uint16 values as every low byte, then every high byte."""
+    flat = values.ravel()
+    return np.concatenate([(flat & 0xFF).astype(np.uint8), (flat >> 8).astype(np.uint8)])
+
+
 def link_stream(frames: Frames) -> bytes:
     """Each step's link set (a full one every KEYFRAME steps, else the change), as varints."""
     n = frames.n
@@ -151,7 +158,7 @@ def replay_data(frames: Frames, events: list[dict]) -> dict:
                     "slot": e["slot"] if isinstance(e["slot"], int) else None,
                     "detail": e["detail"]} for e in events],
         "latency_quantum_s": dt / LATENCY_STEPS,
-        "blobs": {"pos": _blob(quantized_positions(frames, box)),
+        "blobs": {"pos": _blob(byte_planes(quantized_positions(frames, box))),
                   "modes": _blob(np.ascontiguousarray(frames.modes, dtype=np.uint8)),
                   "latency": _blob(_latency_codes(frames, dt)),
                   "applied": _blob(_bits(frames.applied)), "held": _blob(_bits(frames.held)),

@@ -13,8 +13,10 @@ QS.replaySource = async function (data) {
   const rowBits = Math.ceil(n / 8);
   need("applied", T * rowBits); need("held", T * rowBits);
 
-  // positions: differences modulo 2^16 -> absolute quanta (a Uint16Array wraps as it stores)
-  const q = new Uint16Array(raw.pos.buffer.slice(raw.pos.byteOffset, raw.pos.byteOffset + T * n * 4));
+  // positions: low bytes, then high bytes, of differences modulo 2^16 -> absolute quanta
+  // (a Uint16Array wraps as it stores)
+  const cells = T * n * 2, q = new Uint16Array(cells);
+  for (let c = 0; c < cells; c++) q[c] = raw.pos[c] | (raw.pos[cells + c] << 8);
   const row = 2 * n;
   for (let t = 1; t < T; t++) for (let c = 0, a = t * row, b = a - row; c < row; c++) q[a + c] += q[b + c];
   const [x0, y0, x1, y1] = scene.box, qx = (x1 - x0) / 65535, qy = (y1 - y0) / 65535;
