@@ -31,6 +31,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 import numpy as np
 
 from quietswarm.analysis.frames import period_figures
+from quietswarm.analysis.plots import _xy      # the x-y plane, as swarm plot draws it
 from quietswarm.web.page import inline_json, render
 from swarm_contract.drops import DropCounter
 from swarm_contract.keys import Keys
@@ -48,11 +49,6 @@ LOST_AFTER_S = 3.0      # no router (or peer) for this long: the session is open
 def _b64(array: np.ndarray, dtype: str) -> str:
     return base64.b64encode(np.ascontiguousarray(array, dtype=dtype).tobytes()).decode("ascii")
 
-
-def _xy(positions: np.ndarray) -> np.ndarray:
-    if positions.shape[1] >= 2:
-        return positions[:, :2]
-    return np.concatenate([positions, np.zeros_like(positions)], axis=1)
 
 
 def scene_event(m: Scene) -> dict:

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from quietswarm.analysis.frames import Frames
+from quietswarm.analysis.plots import _xy      # the x-y plane, as swarm plot draws it
 
 KEYFRAME = 64               # a seek inflates at most 63 link differences
 LATENCY_STEPS = 100         # latency quanta per dt
@@ -53,26 +54,18 @@ def varints(values: np.ndarray) -> bytes:
 
 
 def bounds(frames: Frames) -> tuple[float, float, float, float]:
-    """(x0, y0, x1, y1) holding every position, wall and waypoint, a diameter of margin."""
+    """(x0, y0, x1, y1) holding every position and wall, a diameter of margin (the leader's
+    waypoints are drawn, not boxed: scale.toml's lies 1,000 units off)."""
     h = frames.run.header
-    pts = [frames.positions[..., :2].reshape(-1, 2)]
+    pts = [_xy(frames.positions).reshape(-1, 2)]
     walls = np.array(h.get("walls") or [], dtype=float).reshape(-1, 2)
-    path = np.array(h.get("leader_path") or [], dtype=float)
     if len(walls):
         pts.append(walls)
-    if path.size and path.ndim == 2 and path.shape[1] >= 2:
-        pts.append(path[:, :2])
     pts = np.vstack(pts) if any(len(p) for p in pts) else np.zeros((1, 2))
     pad = float(h.get("robot_diameter", 1.5))
     (x0, y0), (x1, y1) = pts.min(axis=0) - pad, pts.max(axis=0) + pad
     return float(x0), float(y0), float(x1), float(y1)
 
-
-def _xy(positions: np.ndarray) -> np.ndarray:
-    """(T, n, 2) the x-y plane (1-D runs sit on y = 0)."""
-    if positions.shape[-1] >= 2:
-        return positions[..., :2]
-    return np.concatenate([positions, np.zeros_like(positions)], axis=-1)
 
 
 def quantized_positions(frames: Frames, box) -> np.ndarray:
@@ -128,7 +121,7 @@ def replay_data(frames: Frames, events: list[dict]) -> dict:
     box = bounds(frames)
     leader = h.get("leader")
     summary = run.summary or {}
-    start = _xy(np.asarray(h.get("initial_positions") or frames.positions[:1].reshape(-1, frames.positions.shape[-1]), float))
+    start = _xy(frames.positions[0])                  # (n, 2): the leader's path starts here
     path = np.array(h.get("leader_path") or [], dtype=float)
     scenario = h.get("scenario") or {}
     return {
@@ -140,8 +133,8 @@ def replay_data(frames: Frames, events: list[dict]) -> dict:
             "dt_s": dt, "steps_planned": int(h.get("steps", T - 1)), "mode": h.get("mode", ""),
             "seed": h.get("seed"), "robot_diameter": float(h.get("robot_diameter", 1.5)),
             "walls": np.array(h.get("walls") or [], dtype=float).reshape(-1, 4).round(4).tolist(),
-            "waypoints": (path[:, :2] if path.ndim == 2 and path.shape[1] >= 2 else np.zeros((0, 2))).round(4).tolist(),
-            "leader_start": start[int(leader)].round(4).tolist() if isinstance(leader, int) and 0 <= leader < len(start) else None,
+            "waypoints": _xy(path).round(4).tolist() if path.ndim == 2 and len(path) else [],
+            "leader_start": start[leader].round(4).tolist() if isinstance(leader, int) and 0 <= leader < n else None,
             "costs": frames.mode_names, "kinds": frames.mode_kinds, "box": [round(b, 6) for b in box],
         },
         "record": {"truncated": bool(run.truncated), "summary": summary.get("reason"),

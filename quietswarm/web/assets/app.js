@@ -152,12 +152,14 @@ QS.App = class {
   }
 
   render() {
+    const started = performance.now();
     this.dirty = false;
     const n = this.src.length(), ui = this.ui;
     this.renderStatus();
     if (!n) { this.drawn = { robots: 0, links: 0 }; return; }
     const i = Math.max(0, Math.min(n - 1, Math.floor(this.index)));
     const frame = this.src.frame(i);
+    this.view.measure();
     if (!this.view.user) this.view.fit(this.viewBox(frame));
     const opts = { colour: ui.colour.value, links: ui.links.checked, trail: ui.trail.checked, selected: this.selected };
     this.drawn = QS.drawArena(this.arena, this.view, this.scene, frame, this.src.trail(i), opts);
@@ -168,6 +170,7 @@ QS.App = class {
     ui.clock.textContent = `step ${frame.step}${steps ? " / " + steps : ""} · t ${QS.fmt(frame.step * this.scene.dt_s, 2)} s`;
     this.renderLegend(frame, opts.colour);
     this.renderStrips(i);
+    this.renderMs = performance.now() - started;
   }
 
   renderStatus() {
@@ -265,6 +268,7 @@ QS.App = class {
                  step: n ? this.src.steps[i] : null, robots: this.scene.n,
                  robotsDrawn: this.drawn.robots, linksDrawn: this.drawn.links,
                  playing: this.playing, following: this.following, speed: this.speed,
+                 renderMs: this.renderMs, decodeMs: this.src.decodeMs,
                  status: this.src.status().text, errors: QS.errors.slice() };
       },
       play: () => this.play(), pause: () => this.pause(), seek: (i) => this.seek(i),

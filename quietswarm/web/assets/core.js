@@ -49,19 +49,23 @@ const QS = (() => {
       this.canvas = canvas;
       this.cx = 0; this.cy = 0; this.scale = 1;      // world centre and pixels per unit
       this.user = false;                             // zoomed or panned by hand
+      this.measure();
     }
-    size() {
+    // The canvas's size, read once a frame: sx and sy run for every robot and link end, and a
+    // layout query each time cost more than the drawing.
+    measure() {
       const r = this.canvas.getBoundingClientRect();
-      return [Math.max(r.width, 10), Math.max(r.height, 10)];
+      this.w = Math.max(r.width, 10); this.h = Math.max(r.height, 10);
     }
+    size() { return [this.w, this.h]; }
     fit(box, margin = 0.04) {
       const [w, h] = this.size();
       const bw = Math.max(box[2] - box[0], 1e-6), bh = Math.max(box[3] - box[1], 1e-6);
       this.scale = Math.min(w / bw, h / bh) * (1 - 2 * margin);
       this.cx = (box[0] + box[2]) / 2; this.cy = (box[1] + box[3]) / 2;
     }
-    sx(x) { return (x - this.cx) * this.scale + this.size()[0] / 2; }
-    sy(y) { return this.size()[1] / 2 - (y - this.cy) * this.scale; }
+    sx(x) { return (x - this.cx) * this.scale + this.w / 2; }
+    sy(y) { return this.h / 2 - (y - this.cy) * this.scale; }
     world(px, py) {
       const [w, h] = this.size();
       return [(px - w / 2) / this.scale + this.cx, (h / 2 - py) / this.scale + this.cy];
@@ -104,6 +108,7 @@ const QS = (() => {
   // Draws one frame; returns what it drew (the page's test hook reads it back).
   function drawArena(canvas, view, scene, frame, trail, opts) {
     const [ctx] = prepare(canvas);
+    view.measure();
     const sx = (x) => view.sx(x), sy = (y) => view.sy(y);
     const n = scene.n, pos = frame.pos;
     // walls

@@ -3,6 +3,7 @@
 "use strict";
 
 QS.replaySource = async function (data) {
+  const started = performance.now();
   const scene = data.scene, n = scene.n, T = data.steps.length;
   const raw = {};
   for (const [key, b64] of Object.entries(data.blobs)) raw[key] = await QS.gunzip(QS.bytesOf(b64));
@@ -100,7 +101,7 @@ QS.replaySource = async function (data) {
     length: () => T, frame,
     trail: (t) => leaderTrail.subarray(0, 2 * (t + 1)),
     indexOf: (step) => (contiguous ? (step - first >= 0 && step - first < T ? step - first : null) : (data.steps.indexOf(step) >= 0 ? data.steps.indexOf(step) : null)),
-    status: () => status,
+    status: () => status, decodeMs: performance.now() - started,
   };
 };
 
