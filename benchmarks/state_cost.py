@@ -6,7 +6,7 @@
 1. In process, on the world's own objects: scenarios/scale.toml at N robots (its seeded random
    start), a WorldCore and a StateOut on a real Zenoh router session. Timed, each the median of
    repeated calls: the tick (sense + move, what the world does every period anyway), the state
-   with nobody listening (the mode tracker and Zenoh's matching status), and the state with one
+   with nobody listening (the mode tracker alone: a matching listener tells the world), and one
    observer subscribed over loopback (tracker, encoding, the put), its size in bytes.
 2. The real swarm: `swarm run scenarios/scale.toml --robots N` with no observer and with one (a
    bare subscriber to {prefix}/state in this process), alternated, `--repeat` pairs. From each
@@ -165,7 +165,7 @@ def main(argv=None) -> int:
     tick = r["tick_s"]
     print(f"\nin process, {r['n']} robots, {r['links']} links (medians):")
     print("| what | time | / tick |\n| --- | --: | --: |")
-    for key, label in (("tick_s", "tick: sense + move"), ("state_alone_s", "state, nobody listening (modes + matching)"),
+    for key, label in (("tick_s", "tick: sense + move"), ("state_alone_s", "state, nobody listening (the mode tracker)"),
                        ("state_observed_s", "state, one observer (modes + encode + puts)"),
                        ("modes_s", "  of which: the mode tracker"), ("encode_s", "  of which: encoding")):
         print(f"| {label} | {_ms(r[key])} | {r[key] / tick:.3f} |")

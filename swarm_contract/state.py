@@ -31,7 +31,8 @@ from typing import Any
 import msgpack
 import numpy as np
 
-from swarm_contract.wire import MAX_DIM, MAX_MAP_LEN, MAX_STR_LEN, WireError
+from swarm_contract.wire import MAX_DIM, MAX_MAP_LEN, MAX_STR_LEN, WireError, _int, _str
+from swarm_contract.wire import _float as _wire_float
 
 STATE_VERSION = 1
 MAX_STATE_BYTES = 8 << 20       # 65,535 robots in 3-D and ~1.5 M links still fit
@@ -166,28 +167,11 @@ def _unpack(payload: bytes) -> dict[str, Any]:
     return obj
 
 
-def _int(obj: dict, key: str, lo: int = 0, hi: int = (1 << 63) - 1) -> int:
-    value = obj[key]
-    if type(value) is not int or not lo <= value <= hi:
-        raise WireError("field", f"{key!r} must be an integer in [{lo}, {hi}], got {value!r}")
-    return value
-
-
 def _float(obj: dict, key: str, lo: float = -math.inf) -> float:
-    value = obj[key]
-    if type(value) not in (int, float):
-        raise WireError("field", f"{key!r} must be a number, got {type(value).__name__}")
-    if not math.isfinite(value):
-        raise WireError("non_finite", f"{key!r} is {value!r}")
+    value = _wire_float(obj, key)           # a finite number, as the robots' messages check it
     if value < lo:
         raise WireError("field", f"{key!r} must be >= {lo}, got {value!r}")
-    return float(value)
-
-
-def _str(obj: dict, key: str) -> str:
-    if not isinstance(obj[key], str):
-        raise WireError("field", f"{key!r} must be a string, got {type(obj[key]).__name__}")
-    return obj[key]
+    return value
 
 
 def _array(obj: dict, key: str, dtype: str, count: int = -1, group: int = 1) -> np.ndarray:
