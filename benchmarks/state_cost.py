@@ -6,8 +6,9 @@
 1. In process, on the world's own objects: scenarios/scale.toml at N robots (its seeded random
    start), a WorldCore and a StateOut on a real Zenoh router session. Timed, each the median of
    repeated calls: the tick (sense + move, what the world does every period anyway), the state
-   with nobody listening (the mode tracker alone: a matching listener tells the world), and one
-   observer subscribed over loopback (tracker, encoding, the put), its size in bytes.
+   on the loop with nobody listening (the mode tracker alone: a matching listener tells the
+   world) and with one observer subscribed over loopback (the tracker and the hand-off to the
+   state's thread), and that thread's work (encoding, the put), the message's size in bytes.
 2. The real swarm: `swarm run scenarios/scale.toml --robots N` with no observer and with one (a
    bare subscriber to {prefix}/state in this process), alternated, `--repeat` pairs. From each
    record: the world's busy time per period, the state's own share of it (`state_s`), the
@@ -68,6 +69,16 @@ def in_process(n: int, budget_s: float) -> dict:
     out.declare(router)
     k = iter(range(10**9))
     state = lambda: out.period(next(k), 1.0, core.positions, obs.pairs, applied, held, timing)
+
+    def on_loop() -> float:
+        """The loop's part with an observer (tracker, hand-off), once the thread took the last."""
+        spent = []
+        for _ in range(200):
+            spent.append(state())
+            deadline = time.monotonic() + 1.0
+            while out._job is not None and time.monotonic() < deadline:
+                time.sleep(0.0005)
+        return statistics.median(spent)
     result = {"n": n, "links": int(len(obs.pairs))}
     result["tick_s"] = statistics.median(time_calls(tick, budget_s=budget_s))
     result["state_alone_s"] = statistics.median(time_calls(state, budget_s=budget_s))
@@ -77,7 +88,12 @@ def in_process(n: int, budget_s: float) -> dict:
     deadline = time.monotonic() + 10
     while not out.listening and time.monotonic() < deadline:
         time.sleep(0.05)
-    result["state_observed_s"] = statistics.median(time_calls(state, budget_s=budget_s))
+    result["state_observed_s"] = on_loop()
+    from swarm_contract.state import pack_state as pack
+    modes0 = out.tracker.modes
+    result["thread_s"] = statistics.median(time_calls(lambda: out.publisher.put(pack(
+        "r", 1, 1.0, core.positions, obs.pairs, applied, np.ones(n, bool), modes0,
+        timing["latency_s"], timing, 0)), budget_s=budget_s))
     deadline = time.monotonic() + 5
     while not received and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -91,6 +107,7 @@ def in_process(n: int, budget_s: float) -> dict:
     result["bytes"] = int(statistics.median(received)) if received else None
     sub.undeclare()
     client.close()
+    out.undeclare()
     out.publisher.undeclare()
     router.close()
     return result
@@ -166,7 +183,8 @@ def main(argv=None) -> int:
     print(f"\nin process, {r['n']} robots, {r['links']} links (medians):")
     print("| what | time | / tick |\n| --- | --: | --: |")
     for key, label in (("tick_s", "tick: sense + move"), ("state_alone_s", "state, nobody listening (the mode tracker)"),
-                       ("state_observed_s", "state, one observer (modes + encode + puts)"),
+                       ("state_observed_s", "state on the loop, one observer (modes + hand-off)"),
+                       ("thread_s", "state on its own thread: encode + put"),
                        ("modes_s", "  of which: the mode tracker"), ("encode_s", "  of which: encoding")):
         print(f"| {label} | {_ms(r[key])} | {r[key] / tick:.3f} |")
     print(f"| state message | {r['bytes']} bytes | |")

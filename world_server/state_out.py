@@ -1,8 +1,11 @@
 """The run's public state (swarm_contract/state.py) on ``{prefix}/state``, once a period.
 
 Off the robots' critical path: the loop calls it after the period's scans are out and before
-it writes the record, and the publisher is of low priority and drops rather than blocks
-(a slow observer costs the world nothing but the put). Nobody listening (Zenoh's matching
+it writes the record, and hands the period to a thread of its own that encodes and puts it
+(a put gives up the GIL, and on a busy world getting it back, with hundreds of commands
+decoding on Zenoh's threads, took up to 26 ms of the loop's time at 300 robots). The thread
+keeps only the newest period: one it has not sent yet when the next comes is dropped. The
+publisher is of low priority and drops rather than blocks: a slow observer loses states. Nobody listening (Zenoh's matching
 listener says so), nothing is encoded: only the mode tracker runs, since switches fire in order and a
 tracker that skipped periods would fall behind. The scene goes out with the first state an
 observer can get and then once a second, for observers that come late.
@@ -11,6 +14,7 @@ observer can get and then once a second, for observers that come late.
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 import numpy as np
@@ -19,7 +23,7 @@ import zenoh
 from swarm_contract.keys import Keys
 from swarm_contract.modes import ModeTracker, cost_names
 from swarm_contract.scenario import Scenario
-from swarm_contract.state import End, Scene, encode_end, encode_scene, pack_state
+from swarm_contract.state import TIMING_KEYS, End, Scene, encode_end, encode_scene, pack_state
 from swarm_contract.zenoh_config import on_network_thread
 
 
@@ -43,44 +47,86 @@ class StateOut:
         self.scene_every = max(1, round(1.0 / scenario.run.dt_s))     # periods: once a second
         self.publisher = None
         self.listening = False          # some observer matches the key (Zenoh tells us)
-        self._since_scene = None        # periods since the scene last went out; None: never
         self.last_step = -1
+        self.sent = 0                   # states put (the thread's count)
+        self.dropped = 0                # states superseded before the thread got to them
+        self._cond = threading.Condition()
+        self._job = None                # the newest period not yet put: a tuple, or ("end", ...)
+        self._stopping = False
+        self._thread: threading.Thread | None = None
 
     def declare(self, session: zenoh.Session) -> list:
-        """The publisher and its matching listener (both to undeclare, listener first)."""
+        """The publisher, its matching listener and this (its thread): what the world
+        undeclares at its close, newest first, so the thread ends before the publisher."""
         self.publisher = session.declare_publisher(
             self.key, priority=zenoh.Priority.DATA_LOW,
             congestion_control=zenoh.CongestionControl.DROP)
-        # Told, not asked: a call into Zenoh on the loop gives up the GIL, and on a busy world
-        # (hundreds of commands decoding on Zenoh's threads) getting it back can take ms.
+        # Told, not asked: a call into Zenoh on the loop would give up the GIL.
         listener = self.publisher.declare_matching_listener(
             on_network_thread(lambda status: setattr(self, "listening", bool(status.matching))))
-        return [self.publisher, listener]
+        self._thread = threading.Thread(target=self._send, name="state-out", daemon=True)
+        self._thread.start()
+        return [self.publisher, listener, self]
 
     def period(self, k: int, t_s: float, positions: np.ndarray, pairs: np.ndarray,
                applied: np.ndarray, held: list[int], timing: dict) -> float:
-        """Step k's state, if anyone listens; returns the seconds it took (modes included)."""
+        """Step k's state to the thread, if anyone listens; returns the seconds the loop spent
+        (the mode tracker included). The arrays are the period's own: none is changed later."""
         started = time.perf_counter()
-        modes = self.tracker.update(positions)
+        modes = self.tracker.update(positions).copy()
         self.last_step = k
-        if self.publisher is None or not self.listening:
-            self._since_scene = None    # a new observer gets the scene with its first state
-            return time.perf_counter() - started
-        if self._since_scene is None or self._since_scene >= self.scene_every:
-            self.publisher.put(self.scene)
-            self._since_scene = 0
-        self._since_scene += 1
-        n = len(positions)
-        held_flags = np.zeros(n, dtype=bool)
-        held_flags[held] = True
-        latency = timing.get("latency_s")
-        self.publisher.put(pack_state(
-            self.run, k, t_s, positions, pairs, applied, held_flags, modes,
-            latency if latency is not None else np.full(n, np.nan),
-            timing, len(timing.get("refused") or ())))
+        if self.publisher is not None and self.listening:
+            latency = timing.get("latency_s")
+            job = (k, t_s, positions, pairs, applied, held, modes,
+                   latency if latency is not None else np.full(len(positions), np.nan),
+                   {key: timing.get(key) for key in TIMING_KEYS}, len(timing.get("refused") or ()))
+            with self._cond:
+                self.dropped += self._job is not None
+                self._job = job
+                self._cond.notify()
         return time.perf_counter() - started
 
-    def end(self, reason: str) -> None:
-        """The run is over (before the world's stop: an observer hears why)."""
-        if self.publisher is not None and self.listening:
-            self.publisher.put(encode_end(End(self.run, self.last_step, reason)))
+    def _send(self) -> None:
+        since_scene = None              # periods since the scene last went out; None: never
+        while True:
+            with self._cond:
+                self._cond.wait_for(lambda: self._job is not None or self._stopping)
+                job, self._job = self._job, None
+                if job is None:
+                    return
+            if job[0] == "end":
+                self.publisher.put(encode_end(End(self.run, self.last_step, job[1])))
+                job[2].set()
+                continue
+            if not self.listening:
+                since_scene = None      # a new observer gets the scene with its first state
+                continue
+            if since_scene is None or since_scene >= self.scene_every:
+                self.publisher.put(self.scene)
+                since_scene = 0
+            since_scene += 1
+            k, t_s, positions, pairs, applied, held, modes, latency, timing, refused = job
+            held_flags = np.zeros(len(positions), dtype=bool)
+            held_flags[held] = True
+            self.publisher.put(pack_state(self.run, k, t_s, positions, pairs, applied, held_flags,
+                                          modes, latency, timing, refused))
+            self.sent += 1
+
+    def end(self, reason: str, timeout_s: float = 1.0) -> None:
+        """The run is over: put after any state still waiting, before the world's stop."""
+        if self.publisher is None or not self.listening or self._thread is None:
+            return
+        done = threading.Event()
+        with self._cond:
+            self._job = ("end", reason, done)
+            self._cond.notify()
+        done.wait(timeout_s)
+
+    def undeclare(self) -> None:
+        """Stop the thread (called by the world's close, before the publisher goes)."""
+        with self._cond:
+            self._stopping = True
+            self._job = None
+            self._cond.notify()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
