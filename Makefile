@@ -52,7 +52,7 @@ demo-netns: install
 bench: install
 	$(BIN)/python -m benchmarks.report --preface benchmarks/performance_preface.md --out docs/performance.md
 
-# What the world's public state costs its tick at 300 robots (docs/state-message.md), a few minutes.
+# What the world's public state costs its tick at 300 robots (docs/wire.md, section 12), a few minutes.
 bench-state: install
 	$(BIN)/python -m benchmarks.state_cost --robots 300
 

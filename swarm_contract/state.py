@@ -14,7 +14,7 @@ independent of the robots' WIRE_VERSION) and a ``type``:
 Arrays travel as little-endian byte strings (``<f4`` positions, ``<u2`` link pairs, bit-packed
 flags): 8 bytes a robot plus 4 a link, not the 9-byte floats of a list. Any language reads them
 with its own byte-order tools, no numpy needed. Every field, its type and unit:
-docs/state-message.md.
+docs/wire.md, section 12.
 
 The decoder trusts nothing, like swarm_contract/wire.py's: a bounded buffer, exact fields,
 byte lengths that match n and dim, finite numbers, link ends in range. A failure raises
