@@ -101,3 +101,18 @@ def test_streams_a_running_world(procs, tmp_path):
     world.send_signal(signal.SIGINT)
     world.wait(timeout=30)
     wait_until(lambda: err.matching("lost"), 30, "the viewer saying it lost the world")
+
+
+def test_streams_a_locked_world_with_the_observer_credential(procs, tmp_path):
+    """On the locked bus the view reads the state with DIR/observer.json5, and nothing else."""
+    material = tmp_path / "material"
+    assert run_swarm(["secure", "init", str(material)]).returncode == 0
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    world = procs.start(["run", OPEN_FIELD, "--steps", "400", "--listen", endpoint, "--secure", str(material),
+                         "--record", str(tmp_path / "run.qsrec"), "--quiet"])
+    _, err, url = start_view(procs, "--secure", str(material), "--connect", endpoint)
+    wait_until(lambda: status(url)["periods"] > 0, 60, "periods streamed to the viewer")
+    events = read_events(url, {"scene", "state"}, 30)
+    assert events["state"]["n"] == events["scene"]["n"] == 6
+    world.send_signal(signal.SIGINT)
+    world.wait(timeout=30)

@@ -6,7 +6,11 @@ open it to other machines)."""
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
+from swarm_contract.secure_dir import OBSERVER_CONFIG, credential_of, material_file
 from swarm_contract.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"     # swarm world's default
@@ -21,13 +25,21 @@ def add(sub) -> None:
                    help="address the page is served on (default 127.0.0.1; 0.0.0.0: every interface)")
     p.add_argument("--port", type=int, default=DEFAULT_PORT,
                    help=f"port the page is served on (default {DEFAULT_PORT}; 0: any free port)")
+    p.add_argument("--secure", metavar="DIR", type=Path,
+                   help="the locked bus: DIR/observer.json5 (from `swarm secure init`) is the view's "
+                        "whole Zenoh configuration, the observer credential, which reads the state only")
     p.set_defaults(run=cmd_view)
 
 
 def cmd_view(args) -> int:
     from quietswarm.web.live import say_stderr, serve
     zargs = zenoh_args_from(args)
-    if not zargs.connect and not zargs.config_file:
+    if args.secure is not None:
+        if zargs.config_file:
+            raise ValueError("--secure DIR and --config: DIR/observer.json5 is the configuration")
+        config = material_file(args.secure, OBSERVER_CONFIG)
+        zargs = dataclasses.replace(zargs, config_file=str(config), credential=credential_of(config))
+    elif not zargs.connect and not zargs.config_file:
         zargs = ZenohArgs(zargs.mode, (DEFAULT_ENDPOINT,), zargs.listen, zargs.config_file)
     if not 0 <= args.port <= 65535:
         raise ValueError(f"--port {args.port}: must be in 0..65535")
