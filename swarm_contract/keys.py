@@ -12,6 +12,7 @@ access-control list in the router maps directly onto this layout (docs/security.
     {prefix}/slot/{slot}/cmd        robot -> world: the motion command answering a scan
     {prefix}/ctl/stop               world -> everyone: the run is over
     {prefix}/state                  world -> observers: the run's public state (read-only tools)
+    {prefix}/bus/table              world -> robot hosts' routers: the locked bus's users of the run
 
 On the locked bus (`--secure`) a slot's scan and command keys also name its tenancy, the n-th
 time the slot was given out: {prefix}/slot/{slot}/{tenancy}/scan and .../cmd. Each tenancy has
@@ -74,6 +75,11 @@ class Keys:
     @property
     def stop(self) -> str:
         return f"{self.prefix}/ctl/stop"
+
+    @property
+    def bus_table(self) -> str:
+        """Locked bus: the queryable a robot host's router asks for the run's table of users."""
+        return f"{self.prefix}/bus/table"
 
     @property
     def state(self) -> str:

@@ -8,6 +8,8 @@ world and a robot read it. docs/security.md says who needs which file.
     robot.json5     the whole Zenoh client configuration of a robot replica (0600): the CA
                     inline, the newcomer credential, scouting off; --connect overrides its endpoint
     observer.json5  the same for a read-only observer (a live view): the observer credential
+    router.json5    the same for a robot host's router (`swarm router --secure`): the router
+                    credential, with which it fetches the run's table of users from the world
 
 The .json5 files are written as plain JSON (which is JSON5), so both Zenoh and Python read them.
 """
@@ -21,9 +23,12 @@ from pathlib import Path
 from swarm_contract.wire import Credential
 
 CA, CA_KEY, WORLD_CERT, WORLD_KEY = "ca.pem", "ca.key", "world.pem", "world.key"
-ROBOT_CONFIG, OBSERVER_CONFIG = "robot.json5", "observer.json5"
-NEWCOMER_USER, OBSERVER_USER = "newcomer", "observer"
-SECRET_FILES = (CA_KEY, WORLD_KEY, ROBOT_CONFIG, OBSERVER_CONFIG)     # 0600
+ROBOT_CONFIG, OBSERVER_CONFIG, ROUTER_CONFIG = "robot.json5", "observer.json5", "router.json5"
+NEWCOMER_USER, OBSERVER_USER, ROUTER_USER = "newcomer", "observer", "router"
+SECRET_FILES = (CA_KEY, WORLD_KEY, ROBOT_CONFIG, OBSERVER_CONFIG, ROUTER_CONFIG)     # 0600
+# The world's certificate's common name: a robot host's router lets everything through on the
+# one link whose server presents it, signed by the CA (its link to the world).
+WORLD_NAME = "quietswarm world"
 
 
 class SecureError(ValueError):

@@ -93,6 +93,17 @@ class Welcome:
 
 
 @dataclass(frozen=True)
+class BusTable:
+    """The locked bus's users of one run, for a robot host's router to enforce the world's
+    access-control list for its robots: each tenancy's password is derived from `secret`."""
+    slots: int
+    tenancies: int
+    secret: bytes
+    newcomer_password: str
+    observer_password: str
+
+
+@dataclass(frozen=True)
 class Refusal:
     reason: str
 
@@ -171,6 +182,12 @@ def pack_command(slot: int, lease: int, seq: int, step: Vector, compute_s: float
     """A command straight from its fields (the robot's hot path: no Command object)."""
     return _pack("cmd", {"slot": slot, "lease": lease, "seq": seq, "step": list(step),
                          "compute_s": compute_s, "heard_at": heard_at, "sent_at": sent_at})
+
+
+def encode_bus_table(m: BusTable) -> bytes:
+    return _pack("bus_table", {"slots": m.slots, "tenancies": m.tenancies, "secret": m.secret,
+                               "newcomer_password": m.newcomer_password,
+                               "observer_password": m.observer_password})
 
 
 def encode_stop(m: Stop) -> bytes:
@@ -325,6 +342,16 @@ def decode_command(payload: bytes, dim: int) -> Command:
     return Command(slot=_int(obj, "slot"), lease=_int(obj, "lease"), seq=_int(obj, "seq"),
                    step=_vector(obj["step"], "'step'", dim), compute_s=_float(obj, "compute_s"),
                    heard_at=_float(obj, "heard_at"), sent_at=_float(obj, "sent_at"))
+
+
+def decode_bus_table(payload: bytes) -> BusTable:
+    obj = _unpack(payload, "bus_table", {"slots", "tenancies", "secret", "newcomer_password",
+                                         "observer_password"})
+    secret = obj["secret"]
+    if not isinstance(secret, bytes) or len(secret) < 16:
+        raise WireError("field", "'secret' must be bin of 16 bytes or more")
+    return BusTable(_int(obj, "slots", 1, 1 << 20), _int(obj, "tenancies", 1, 1 << 10), secret,
+                    _str(obj, "newcomer_password"), _str(obj, "observer_password"))
 
 
 def decode_stop(payload: bytes) -> Stop:

@@ -18,10 +18,11 @@ from quietswarm.processes.ports import free_tcp_port
 from quietswarm.security.material import write_material
 from swarm_contract import secure_dir as sd
 from swarm_contract.scenario import load_scenario
-from swarm_contract.wire import (Command, JoinRequest, Refusal, Welcome, decode_reply, encode_command,
+from swarm_contract.wire import (Command, JoinRequest, Refusal, Welcome, decode_bus_table, decode_reply, encode_command,
                                  encode_join_request, encode_welcome)
 from swarm_contract.zenoh_config import SessionRefused, ZenohArgs, close_session, open_session, undeclare_all
 from tests.conftest import ROOT, wait_until
+from world_server.locked_bus import UserTable
 from world_server.world import WorldOptions, WorldServer
 
 N = 8
@@ -249,3 +250,21 @@ def test_a_slot_given_away_leaves_its_old_credential_nothing(bus):
     assert (thief.heard["new scans"], thief.heard["old scans"]) == (0, 0)
     assert world.inbox.close_period(next_seq=world.inbox.open_seq + 1) == {}
     assert world.drops.counts().get("wrong_lease", 0) == 1    # the old key, refused by lease too
+
+
+def test_only_a_router_gets_the_runs_table(bus):
+    world, client, material, _endpoint = bus
+    keys = world.keys
+    robots, welcomes = seat_robots(world, client)
+    asked = {}
+    for name, c in (("slot", robots[0]), ("newcomer", client()),
+                    ("observer", client(config=str(material / sd.OBSERVER_CONFIG)))):
+        asked[name] = len([r for r in c.session.get(keys.bus_table, timeout=2.0) if r.ok is not None])
+    assert asked == {"slot": 0, "newcomer": 0, "observer": 0}
+    router = client(config=str(material / sd.ROUTER_CONFIG))
+    table = decode_bus_table(next(r for r in router.session.get(keys.bus_table, timeout=5.0)
+                                  if r.ok is not None).ok.payload.to_bytes())
+    assert (table.slots, table.tenancies) == (N, TENANCIES)
+    # what the table lets a host's router derive is what the world handed out
+    users = UserTable(keys, table.slots, table.tenancies, table.secret, ())
+    assert all(users.credential(w.slot, w.tenancy) == w.credential for w in welcomes)

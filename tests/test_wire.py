@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from swarm_contract import wire
 from swarm_contract.keys import Keys
 from swarm_contract.specs import CostSpec, LeaderPathSpec, SwitchPlanSpec, TriggerSpec
-from swarm_contract.wire import (Claim, Credential, MAX_ARRAY_LEN, MAX_MESSAGE_BYTES, WIRE_VERSION, Command, JoinRequest,
+from swarm_contract.wire import (BusTable, Claim, Credential, decode_bus_table, encode_bus_table, MAX_ARRAY_LEN, MAX_MESSAGE_BYTES, WIRE_VERSION, Command, JoinRequest,
                                  Refusal, RobotParams, Scan, Stop, Welcome, WireError, decode_command,
                                  decode_join_request, decode_reply, decode_scan, decode_stop, encode_command,
                                  encode_join_request, encode_refusal, encode_scan, encode_stop,
@@ -449,3 +449,17 @@ def test_zid_of_robot_alive_parses_only_liveliness_keys(prefix):
                 k.world_alive, k.cmd(1), k.scan(1), f"other/robot/alive/z",
                 f"{prefix}x/robot/alive/z"):
         assert k.zid_of_robot_alive(key) is None, key
+
+
+@given(st.builds(BusTable, slots=st.integers(1, 5000), tenancies=st.integers(1, 16),
+                 secret=st.binary(min_size=16, max_size=64), newcomer_password=text, observer_password=text))
+def test_bus_table_round_trip(table):
+    assert decode_bus_table(encode_bus_table(table)) == table
+
+
+def test_bus_table_checks_its_fields():
+    good = dict(slots=8, tenancies=4, secret=b"s" * 32, newcomer_password="n", observer_password="o")
+    assert decode_bus_table(msg("bus_table", **good)).slots == 8
+    for change in ({"secret": "s" * 32}, {"secret": b"short"}, {"slots": 0}, {"tenancies": -1},
+                   {"newcomer_password": None}):
+        expect("field", decode_bus_table, msg("bus_table", **{**good, **change}))

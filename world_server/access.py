@@ -13,7 +13,10 @@ world's token and stop.
 from __future__ import annotations
 
 from swarm_contract.keys import Keys
-from swarm_contract.secure_dir import NEWCOMER_USER, OBSERVER_USER
+from swarm_contract.secure_dir import NEWCOMER_USER, OBSERVER_USER, ROUTER_USER, WORLD_NAME
+
+EVERY_MESSAGE = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable",
+                 "liveliness_token", "liveliness_query", "declare_liveliness_subscriber"]
 
 
 def _rule(rule_id: str, flow: str, messages: list[str], keys: list[str]) -> dict:
@@ -35,8 +38,12 @@ def tenancy_rules(keys: Keys, slot: int, tenancy: int) -> list[dict]:
     ]
 
 
-def access_control(keys: Keys, n_slots: int, tenancies: int) -> dict:
-    """Zenoh's `access_control` for a run of `n_slots`, each given out at most `tenancies` times."""
+def access_control(keys: Keys, n_slots: int, tenancies: int, trusted: dict | None = None) -> dict:
+    """Zenoh's `access_control` for a run of `n_slots`, each given out at most `tenancies` times.
+
+    `trusted`: the one subject let through on every key of the run, both ways: the robot hosts'
+    routers at the world (they carry their robots' traffic and enforce this same list for
+    them), the world at a robot host's router (`world_subject`, `routers_subject`)."""
     rules = [
         # Anyone known may ask to join and hear the world's answer; only the world answers.
         _rule("join/in", "ingress", ["query"], [keys.join]),
@@ -64,5 +71,21 @@ def access_control(keys: Keys, n_slots: int, tenancies: int) -> dict:
     policies += [{"rules": ["join/in", "join/out"], "subjects": [NEWCOMER_USER, *tenants]},
                  {"rules": ["world/in", "world/out"], "subjects": tenants},
                  {"rules": ["state/in", "state/out"], "subjects": [OBSERVER_USER]}]
+    if trusted is not None:
+        rules.append(_rule("trusted/in", "ingress", EVERY_MESSAGE, [f"{keys.prefix}/**"]))
+        rules.append(_rule("trusted/out", "egress", EVERY_MESSAGE, [f"{keys.prefix}/**"]))
+        subjects.append(trusted)
+        policies.append({"rules": ["trusted/in", "trusted/out"], "subjects": [trusted["id"]]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}
+
+
+def routers_subject() -> dict:
+    """At the world: the robot hosts' routers, by the router credential."""
+    return {"id": "routers", "usernames": [ROUTER_USER]}
+
+
+def world_subject() -> dict:
+    """At a robot host's router: its link to the world, by the world's certificate (TLS
+    checks it against the CA; no client of the router presents a certificate at all)."""
+    return {"id": "world", "cert_common_names": [WORLD_NAME]}

@@ -4,7 +4,9 @@ control (world_server/access.py).
 
 Credentials are made as the world starts, from a random secret held in memory only; the router
 reads them from a file private to the world (a 0700 folder, a 0600 file) as its session opens,
-and the file is removed at once (`router_open`): not even a world killed outright leaves it. Each slot may be given out `tenancies` times in a run: each time under a user
+and the file is removed at once (`router_open`): not even a world killed outright leaves it.
+A robot host's router (`swarm router --secure`) asks the world for the run's table (the secret,
+by the router credential, over TLS) and enforces the same list for the robots behind it. Each slot may be given out `tenancies` times in a run: each time under a user
 of its own, allowed on that tenancy's keys only, so a slot's old credential reaches nothing of
 the slot's next tenant.
 """
@@ -26,8 +28,8 @@ from pathlib import Path
 
 from swarm_contract import secure_dir as sd
 from swarm_contract.keys import Keys
-from swarm_contract.wire import Credential
-from world_server.access import access_control
+from swarm_contract.wire import BusTable, Credential
+from world_server.access import access_control, routers_subject
 
 DEFAULT_TENANCIES = 4
 WILDCARD_HOSTS = {"0.0.0.0", "::", "[::]"}
@@ -124,6 +126,43 @@ class TenancyPool:
             return self._next[slot] < self.per_slot
 
 
+class UserTable:
+    """Every user of one run on the locked bus and their passwords: the newcomer, the observer,
+    the robot hosts' routers, and each tenancy of each slot, whose password is derived from the
+    run's secret (so a robot host's router given the secret knows them all, and nobody keeps
+    thousands of them). Written for Zenoh as a 0600 file in a 0700 folder of its own."""
+
+    def __init__(self, keys: Keys, n_slots: int, tenancies: int, secret: bytes,
+                 fixed: tuple[Credential, ...]):
+        self.keys, self.n_slots, self.tenancies = keys, n_slots, tenancies
+        self.secret = secret
+        self.fixed = fixed          # the newcomer, the observer, the routers
+
+    def credential(self, slot: int, tenancy: int) -> Credential:
+        user = self.keys.tenancy_user(slot, tenancy)
+        digest = hmac.new(self.secret, user.encode(), hashlib.sha256).digest()
+        return Credential(user, base64.urlsafe_b64encode(digest[:24]).decode())
+
+    def write(self) -> Path:
+        """The password file Zenoh's router reads as it opens (remove its folder after)."""
+        folder = Path(tempfile.mkdtemp(prefix="quietswarm-bus-"))     # 0700
+        lines = [f"{c.user}:{c.password}" for c in self.fixed]
+        lines += [f"{c.user}:{c.password}" for c in (self.credential(s, t) for s in range(self.n_slots)
+                                                     for t in range(self.tenancies))]
+        path = folder / "passwords"
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write("\n".join(lines) + "\n")
+        return path
+
+    def settings(self, password_file: Path, trusted: dict) -> tuple[tuple[str, str], ...]:
+        """The password file and the access-control list, as Zenoh configuration (json5 key,
+        JSON value)."""
+        acl = access_control(self.keys, self.n_slots, self.tenancies, trusted)
+        return (("transport/auth/usrpwd/dictionary_file", json.dumps(str(password_file))),
+                ("access_control", json.dumps(acl)))
+
+
 class LockedBus:
     def __init__(self, folder: str | Path, keys: Keys, n_slots: int, listen: tuple[str, ...],
                  tenancies: int = DEFAULT_TENANCIES):
@@ -136,34 +175,28 @@ class LockedBus:
         self._cert, self._key = check_material(self.folder, listen)
         self.newcomer = sd.credential_of(self.folder / sd.ROBOT_CONFIG)
         self.observer = sd.credential_of(self.folder / sd.OBSERVER_CONFIG)
-        self._secret = secrets.token_bytes(32)      # this run's: no credential outlives it
-        self._private = Path(tempfile.mkdtemp(prefix="quietswarm-bus-"))    # 0700
-        self.password_file = self._private / "passwords"
-        self._write_passwords(tenancies)
+        self.router = sd.credential_of(sd.material_file(self.folder, sd.ROUTER_CONFIG))
+        # this run's secret: no credential outlives the run
+        self.users = UserTable(keys, n_slots, tenancies, secrets.token_bytes(32),
+                               (self.newcomer, self.observer, self.router))
+        self.password_file = self.users.write()
 
     def credential(self, slot: int, tenancy: int) -> Credential:
-        user = self.keys.tenancy_user(slot, tenancy)
-        digest = hmac.new(self._secret, user.encode(), hashlib.sha256).digest()
-        return Credential(user, base64.urlsafe_b64encode(digest[:24]).decode())
+        return self.users.credential(slot, tenancy)
 
-    def _write_passwords(self, tenancies: int) -> None:
-        lines = [f"{c.user}:{c.password}" for c in (self.newcomer, self.observer)]
-        lines += [f"{c.user}:{c.password}" for c in (self.credential(s, t) for s in range(self.n_slots)
-                                                     for t in range(tenancies))]
-        fd = os.open(self.password_file, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        with os.fdopen(fd, "w") as f:
-            f.write("\n".join(lines) + "\n")
+    def table(self) -> BusTable:
+        """What a robot host's router needs to enforce this run's list for its robots."""
+        return BusTable(self.n_slots, self.tenancies.per_slot, self.users.secret,
+                        self.newcomer.password, self.observer.password)
 
     def router_settings(self) -> tuple[tuple[str, str], ...]:
         """What the world's router adds to its Zenoh configuration (json5 key, JSON value)."""
-        acl = access_control(self.keys, self.n_slots, self.tenancies.per_slot)
         return (("transport/link/tls/listen_certificate", json.dumps(str(self._cert.resolve()))),
                 ("transport/link/tls/listen_private_key", json.dumps(str(self._key.resolve()))),
-                ("transport/auth/usrpwd/dictionary_file", json.dumps(str(self.password_file))),
-                ("access_control", json.dumps(acl)))
+                *self.users.settings(self.password_file, routers_subject()))
 
     def router_open(self) -> None:
         """The router has read its password file: no copy stays on disk."""
-        shutil.rmtree(self._private, ignore_errors=True)
+        shutil.rmtree(self.password_file.parent, ignore_errors=True)
 
     close = router_open

@@ -28,7 +28,7 @@ from swarm_contract.drops import DropCounter
 from swarm_contract.faults import NO_FAULTS, FaultSpec
 from swarm_contract.keys import Keys
 from swarm_contract.scenario import Scenario
-from swarm_contract.wire import Stop, encode_stop
+from swarm_contract.wire import Stop, encode_bus_table, encode_stop
 from swarm_contract.zenoh_config import ZenohArgs, on_network_thread, open_session, undeclare_all
 from world_server import loop_free_running, loop_lockstep, loop_realtime, period
 from world_server.clock import PeriodClock, real_time_factor
@@ -153,6 +153,9 @@ class WorldServer:
             k.cmd_all if self.bus is None else k.cmd_all_tenancies,
             lambda sample: self.inbox.offer(k.slot_of_cmd(str(sample.key_expr)), sample.payload.to_bytes())))
         self.scans.declare(s, k, self.n, tenancies=self.bus is not None)
+        if self.bus is not None:    # robot hosts' routers ask for the run's users (only they may)
+            table = encode_bus_table(self.bus.table())
+            self._held.append(s.declare_queryable(k.bus_table, lambda q: q.reply(k.bus_table, table)))
         self._held.extend(self.state_out.declare(s))
 
     def now(self) -> float:

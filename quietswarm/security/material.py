@@ -69,7 +69,7 @@ def make_ca(days: int) -> tuple[x509.Certificate, ec.EllipticCurvePrivateKey]:
 
 def make_world_certificate(ca: x509.Certificate, ca_key, hosts: list[str], days: int):
     key = _key()
-    cert = _certificate(_name(hosts[0]), key, ca.subject, ca_key, days, [
+    cert = _certificate(_name(sd.WORLD_NAME), key, ca.subject, ca_key, days, [
         (x509.SubjectAlternativeName([_alt_name(h) for h in hosts]), False),
         (x509.BasicConstraints(ca=False, path_length=None), True),
         (x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH]), False)])
@@ -127,7 +127,8 @@ def write_material(folder: str | Path, hosts: list[str] | None = None, days: int
     endpoint = f"tls/{hosts[0] if ':' not in hosts[0] else '[' + hosts[0] + ']'}:{port}"
     files = {sd.CA: (_pem(ca), False), sd.CA_KEY: (_key_pem(ca_key), True),
              sd.WORLD_CERT: (_pem(world), False), sd.WORLD_KEY: (_key_pem(world_key), True)}
-    for name, user in ((sd.ROBOT_CONFIG, sd.NEWCOMER_USER), (sd.OBSERVER_CONFIG, sd.OBSERVER_USER)):
+    for name, user in ((sd.ROBOT_CONFIG, sd.NEWCOMER_USER), (sd.OBSERVER_CONFIG, sd.OBSERVER_USER),
+                       (sd.ROUTER_CONFIG, sd.ROUTER_USER)):
         config = client_configuration(_pem(ca), user, secrets.token_urlsafe(24), endpoint)
         files[name] = (json.dumps(config, indent=2).encode() + b"\n", True)
     written = []
