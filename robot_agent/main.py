@@ -56,7 +56,11 @@ def exit_process(code: int) -> NoReturn:
     os._exit(code)
 
 
-def main(argv: list[str]) -> int:
+def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="swarm robot", description="one robot process")
     add_robot_args(parser)
-    return run_from_args(parser.parse_args(argv))
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str]) -> int:
+    return run_from_args(parse_args(argv))

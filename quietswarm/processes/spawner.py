@@ -24,7 +24,9 @@ could hand a child a lock that some other thread held.
 the spawner removes once its robots are gone: it outlives a world killed outright.
 """
 
+import contextlib
 import gc
+import io
 import os
 import selectors
 import shutil
@@ -34,11 +36,24 @@ import traceback
 
 # Imported here, once, for every child: main itself imports the agent only when it runs.
 import robot_agent.agent  # noqa: F401
-from robot_agent.main import main as robot_main
+from robot_agent.main import parse_args, run_from_args
 from swarm_contract.parent_death import die_with_parent
 
 
-def _run_child(robot_args: list[str], closing: list[int]) -> None:
+def _parsed_once(robot_args: list[str]):
+    """The robots' command line, parsed here once for every child: a process's first argparse
+    costs 7-9 ms of CPU (2 ms in a child of a warmed parent), as much again as the rest of a
+    robot's join, and 1,000 robots join at once. Every child gets the same arguments, and its
+    --parent-pid is this process. A line that does not parse is left to each child, which then
+    fails as `python -m robot_agent` would."""
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):     # each child will say it, as before
+            return parse_args([*robot_args, "--parent-pid", str(os.getpid())])
+    except SystemExit:
+        return None
+
+
+def _run_child(robot_args: list[str], closing: list[int], parsed=None) -> None:
     """In the forked child: become a plain robot process, run it, never return."""
     code = 1
     try:
@@ -51,7 +66,9 @@ def _run_child(robot_args: list[str], closing: list[int]) -> None:
         os.dup2(devnull, 0)
         os.close(devnull)
         os.dup2(2, 1)          # robots print to our stderr, as the supervisor expects
-        code = robot_main([*robot_args, "--parent-pid", str(os.getppid())])
+        if parsed is None:
+            parsed = parse_args([*robot_args, "--parent-pid", str(os.getppid())])
+        code = run_from_args(parsed)
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else 1
     except BaseException:      # a robot's crash must not run the spawner's code after fork
@@ -76,6 +93,7 @@ def main(argv: list[str]) -> int:
         # shared by every child, instead of once per robot.
         import cryptography.x509  # noqa: F401
 
+    parsed = _parsed_once(robot_args)
     # The imported code is shared with every child until written. A collection in a child
     # writes to each object it walks, so the pages of everything imported would be copied into
     # every robot; frozen here, the children's collections leave them alone.
@@ -101,7 +119,7 @@ def main(argv: list[str]) -> int:
         sys.stderr.flush()
         pid = os.fork()
         if pid == 0:
-            _run_child(robot_args, [wake_r, wake_w])
+            _run_child(robot_args, [wake_r, wake_w], parsed)
         children.add(pid)
         say(f"pid {pid}")
 
