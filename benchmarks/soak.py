@@ -114,48 +114,48 @@ def growth(samples: list[dict], key: str, warmup_s: float, span_s: float) -> flo
     return float(np.median(last) / np.median(first) - 1)
 
 
+def _panel(ax, x, lines: list[tuple[list, str, str]], ylabel: str, xlabel: str, title: str = "") -> None:
+    """One panel: each (values, label, style) against x, from 0 up, legend bottom right."""
+    for values, label, style in lines:
+        ax.plot(x, values, style, label=label)
+    ax.set_ylabel(ylabel)
+    ax.set_xlabel(xlabel)
+    if title:
+        ax.set_title(title)
+    ax.set_ylim(bottom=0)
+    ax.legend(loc="lower right")
+
+
+def _save(fig, path: Path, title: str, plt) -> Path:
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot(samples: list[dict], wins: list[dict], out: Path, title: str) -> list[Path]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     out.mkdir(parents=True, exist_ok=True)
     t = np.array([s["t_s"] for s in samples]) / 60
+    col = lambda key: [s[key] for s in samples]
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
-    ax[0].plot(t, [s["world_mb"] for s in samples], label="world (swarm run)")
-    ax[0].set_ylabel("USS MB")
-    ax[0].set_xlabel("minutes")
-    ax[0].set_title("world")
-    ax[0].set_ylim(bottom=0)
-    ax[1].plot(t, [s["robot_p50_mb"] for s in samples], label="median robot")
-    ax[1].plot(t, [s["robot_max_mb"] for s in samples], label="largest robot")
-    ax[1].set_xlabel("minutes")
-    ax[1].set_title("each robot process")
-    ax[1].set_ylim(bottom=0)
-    ax[1].legend(loc="lower right")
-    fig.suptitle(f"{title}: private memory (USS)")
-    fig.tight_layout()
-    mem = out / "soak-memory.png"
-    fig.savefig(mem, dpi=110)
-    plt.close(fig)
+    _panel(ax[0], t, [(col("world_mb"), "world (swarm run)", "-")], "USS MB", "minutes", "world")
+    _panel(ax[1], t, [(col("robot_p50_mb"), "median robot", "-"), (col("robot_max_mb"), "largest robot", "-")],
+           "USS MB", "minutes", "each robot process")
+    mem = _save(fig, out / "soak-memory.png", f"{title}: private memory (USS)", plt)
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
     mid = [(w["from_min"] + w["to_min"]) / 2 for w in wins]
-    ax[0].plot(mid, [100 * w["applied"] for w in wins], "o-")
+    shares = [100 * w["applied"] for w in wins]
+    _panel(ax[0], mid, [(shares, "applied", "o-")], "% applied in own period", "minutes (window midpoint)")
     ax[0].axhline(99.9, color="grey", ls="--", lw=1, label="target 99.9 %")
-    ax[0].set_ylabel("% applied in own period")
-    ax[0].set_xlabel("minutes (window midpoint)")
-    ax[0].set_ylim(min(99.0, min((100 * w["applied"] for w in wins), default=99)) - 0.1, 100.05)
+    ax[0].set_ylim(min([99.0, *shares]) - 0.1, 100.05)
     ax[0].legend(loc="lower right")
-    ax[1].plot(mid, [w["busy_p50_ms"] for w in wins], "o-", label="p50")
-    ax[1].plot(mid, [w["busy_p99_ms"] for w in wins], "o-", label="p99")
-    ax[1].set_ylabel("world busy per period, ms")
-    ax[1].set_xlabel("minutes (window midpoint)")
-    ax[1].set_ylim(bottom=0)
-    ax[1].legend(loc="lower right")
-    fig.suptitle(f"{title}: per window")
-    fig.tight_layout()
-    share = out / "soak-applied.png"
-    fig.savefig(share, dpi=110)
-    plt.close(fig)
+    _panel(ax[1], mid, [([w["busy_p50_ms"] for w in wins], "p50", "o-"), ([w["busy_p99_ms"] for w in wins], "p99", "o-")],
+           "world busy per period, ms", "minutes (window midpoint)")
+    share = _save(fig, out / "soak-applied.png", f"{title}: per window", plt)
     return [mem, share]
 
 
