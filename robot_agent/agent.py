@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 from robot_agent.answer import LatestScan, Responder, answer_on_own_clock, rehearse
 from robot_agent.brain import Brain
+from robot_agent.memtrace import trace_on_request
 from swarm_contract.drops import DropCounter
 from swarm_contract.hostclock import boot_id
 from swarm_contract.keys import Keys
@@ -139,6 +140,7 @@ def run_robot(options: RobotOptions) -> int:
         sys.stderr.flush()
 
     use_one_runtime_thread()
+    trace_on_request()      # QUIETSWARM_TRACEMALLOC=DIR only (robot_agent/memtrace.py)
     while True:
         deadline = time.monotonic() + options.join_timeout_s
         session = connect(options.zenoh, deadline, log)
