@@ -99,6 +99,19 @@ class Record:
         return np.array([len(s["links"]) for s in self.steps], dtype=int)
 
 
+def read_header(path: str | Path) -> dict[str, Any]:
+    """The record's header alone, without reading the rest (an hour of 300 robots is a GB)."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            header = next(iter(_Entries(msgpack.Unpacker(f, raw=False, strict_map_key=False))), None)
+    except FileNotFoundError:
+        raise RecordError(f"{path}: no such record file") from None
+    if not header or header.get("type") != "header" or header.get("format") != FORMAT:
+        raise RecordError(f"{path}: not a quietswarm record (no header entry first)")
+    return header
+
+
 def read_record(path: str | Path) -> Record:
     path = Path(path)
     try:

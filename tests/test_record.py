@@ -173,3 +173,15 @@ def test_numpy_free_reader_agrees(tmp_path):
     assert [e["type"] for e in entries] == ["header", "step", "step"]
     assert np.array_equal(np.array([e["positions"] for e in entries[1:]]),
                           read_record(path).positions())
+
+
+def test_read_header_reads_the_header_alone(tmp_path):
+    from swarm_contract.record import read_header
+    path = write(tmp_path / "r.qsrec", [HEADER, step(0), step(1)])
+    with open(path, "ab") as f:
+        f.write(b"\xc1 not msgpack")         # the rest is never read
+    assert read_header(path) == HEADER
+    with pytest.raises(RecordError, match="not a quietswarm record"):
+        read_header(write(tmp_path / "s.qsrec", [step(0)]))
+    with pytest.raises(RecordError, match="no such record"):
+        read_header(tmp_path / "missing.qsrec")

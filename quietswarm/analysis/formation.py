@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from swarm_contract.record import read_record
+from swarm_contract.record import read_header, read_record
 from swarm_contract.specs import CostSpec, SwitchPlanSpec, TriggerSpec
 
 LINE_TOLERANCE_DIAMETERS = 2.0    # a line is formed when its spread across is within 2 D
@@ -66,11 +66,12 @@ def replay_plan(plan: SwitchPlanSpec, track: np.ndarray) -> list[str]:
 def summary_formation(record_path) -> dict:
     """What the world's summary says of the formation (WorldOptions.formation): the measures,
     read back from the record so far, where the scenario has a line formation at all."""
-    record = read_record(record_path)
-    costs = (record.header.get("scenario") or {}).get("costs") or {}
+    # The header first: reading the whole record of an hour's soak (0.9 GB at 300 robots) took
+    # the world 9.5 GB and minutes at its end, for a scenario with no line in it.
+    costs = (read_header(record_path).get("scenario") or {}).get("costs") or {}
     if not any(spec.get("kind") == "line" for spec in costs.values()):
         return {}
-    return formation_measures(record)
+    return formation_measures(read_record(record_path))
 
 
 def formation_measures(record) -> dict:
