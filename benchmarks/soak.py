@@ -53,6 +53,8 @@ def watch(n: int, dt_s: float, minutes: float, sample_s: float, record: Path) ->
         while run.poll() is None:
             time.sleep(sample_s)
             robots = [p for p in processes_mentioning(prefix) if p != run.pid]
+            if samples and len(robots) < samples[0]["robots"]:
+                continue        # the run is ending: robots leave, the world writes its summary
             robot_uss = _uss(robots)
             world = _uss([run.pid])
             if not world:
@@ -61,7 +63,8 @@ def watch(n: int, dt_s: float, minutes: float, sample_s: float, record: Path) ->
                             "robots": len(robot_uss),
                             "robot_p50_mb": float(np.median(robot_uss)) if robot_uss else np.nan,
                             "robot_max_mb": float(np.max(robot_uss)) if robot_uss else np.nan,
-                            "robots_sum_mb": float(np.sum(robot_uss))})
+                            "robots_sum_mb": float(np.sum(robot_uss)),
+                            "load1": os.getloadavg()[0]})     # the machine is shared: say so
             log(f"soak: {samples[-1]['t_s'] / 60:.1f} min, world {world[0]:.1f} MB, "
                 f"{len(robot_uss)} robots, median {samples[-1]['robot_p50_mb']:.2f} MB")
         _, err = run.communicate(timeout=300)
@@ -117,7 +120,8 @@ def growth(samples: list[dict], key: str, warmup_s: float, span_s: float) -> flo
 def _panel(ax, x, lines: list[tuple[list, str, str]], ylabel: str, xlabel: str, title: str = "") -> None:
     """One panel: each (values, label, style) against x, from 0 up, legend bottom right."""
     for values, label, style in lines:
-        ax.plot(x, values, style, label=label)
+        if np.isfinite(np.asarray(values, dtype=float)).any():    # a series not sampled: left out
+            ax.plot(x, values, style, label=label)
     ax.set_ylabel(ylabel)
     ax.set_xlabel(xlabel)
     if title:
@@ -151,7 +155,7 @@ def plot(samples: list[dict], wins: list[dict], out: Path, title: str) -> list[P
     shares = [100 * w["applied"] for w in wins]
     _panel(ax[0], mid, [(shares, "applied", "o-")], "% applied in own period", "minutes (window midpoint)")
     ax[0].axhline(99.9, color="grey", ls="--", lw=1, label="target 99.9 %")
-    ax[0].set_ylim(min([99.0, *shares]) - 0.1, 100.05)
+    ax[0].set_ylim(min([99.0, *shares]) - 1.0, 100.05)
     ax[0].legend(loc="lower right")
     _panel(ax[1], mid, [([w["busy_p50_ms"] for w in wins], "p50", "o-"), ([w["busy_p99_ms"] for w in wins], "p99", "o-")],
            "world busy per period, ms", "minutes (window midpoint)")
