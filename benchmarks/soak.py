@@ -165,7 +165,7 @@ def plot(samples: list[dict], wins: list[dict], out: Path, title: str) -> list[P
 
 WINDOW_COLUMNS = [("from_min", "from min", ".1f"), ("to_min", "to min", ".1f"), ("periods", "periods", "d"),
                   ("applied_pct", "applied in own period %", ".3f"), ("busy_p50_ms", "world busy p50 ms", ".2f"),
-                  ("busy_p99_ms", "p99 ms", ".2f")]
+                  ("busy_p99_ms", "p99 ms", ".2f"), ("load1", "load average (1 min), median", ".1f")]
 SUMMARY_COLUMNS = [("what", "what", ""), ("figure", "figure", ""), ("target", "target", "")]
 
 
@@ -206,6 +206,8 @@ def main(argv=None) -> int:
     pngs = plot(samples, wins, a.plots, title)
     for w in wins:
         w["applied_pct"] = 100 * w["applied"]
+        loads = [s["load1"] for s in samples if w["from_min"] * 60 <= s["t_s"] < w["to_min"] * 60]
+        w["load1"] = float(np.median(loads)) if loads else None
     summary = [
         {"what": "world USS, first sample after warm-up -> last", "target": "growth < 5 %",
          "figure": f"{_at(samples, 'world_mb', warm):.1f} -> {samples[-1]['world_mb']:.1f} MB "
