@@ -13,6 +13,7 @@ read them without knowing numpy).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -135,8 +136,16 @@ class Stop:
 
 # ---------------------------------------------------------------- encoding
 
+_packers = threading.local()     # one msgpack.Packer per thread: packb makes a new one per call
+
+
 def _pack(type_: str, body: dict[str, Any]) -> bytes:
-    return msgpack.packb({"v": WIRE_VERSION, "type": type_, **body}, use_bin_type=True)
+    # The same bytes as msgpack.packb(..., use_bin_type=True); a reused Packer saves ~0.7 us a
+    # message, 0.7 ms of the world's round of 1,000 scans.
+    packer = getattr(_packers, "packer", None)
+    if packer is None:
+        packer = _packers.packer = msgpack.Packer(use_bin_type=True)
+    return packer.pack({"v": WIRE_VERSION, "type": type_, **body})
 
 
 def encode_join_request(m: JoinRequest) -> bytes:

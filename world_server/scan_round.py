@@ -64,14 +64,17 @@ class ScanRound:
         # ms, and no robot should always be the last to hear (and so the first to miss).
         held = list(tenants)
         start = seq % len(held) if held else 0
-        for slot in held[start:] + held[:start]:
-            payload = pack_scan(slot, seq, t, obs.scans[slot].tolist(), fixes[slot])
+        order = held[start:] + held[:start]
+        scans, stamps, now = obs.scans, [], time.monotonic
+        for slot in order:
+            payload = pack_scan(slot, seq, t, scans[slot].tolist(), fixes[slot])
             publisher = self._publisher(slot, tenants[slot].tenancy)
-            self.published_at[slot] = time.monotonic()
+            stamps.append(now())
             if self._netfaults is None:
                 publisher.put(payload)
             elif not self._netfaults.deliver("scan", slot, seq, lambda: publisher.put(payload)):
                 self._excuse(slot, seq)
+        self.published_at[order] = stamps      # one numpy write, not one per slot
         # On this thread's CPU: the rest of the wall time was spent waiting for a CPU (the
         # robots it has just woken, the world's own Zenoh threads sending what it put).
         self.cpu_s = time.thread_time() - cpu
