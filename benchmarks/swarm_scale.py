@@ -79,8 +79,10 @@ def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str,
         if run.poll() is None:
             run.kill()
     if run.returncode != 0:
+        # the world's own lines, not the robots' ("[slot k] ..."), say why
+        said = "\n".join(line for line in err.splitlines() if not line.startswith("[slot "))
         raise RuntimeError(f"swarm run (N = {n}, Δt = {period_ms} ms {' '.join(extra)}) failed "
-                           f"with exit {run.returncode}: {err.strip()[-500:]}")
+                           f"with exit {run.returncode}: {said.strip()[-800:]}")
     rec = read_record(record)
     stats = timing_stats(rec)
     joins = [j["t"] for j in rec.joins]
