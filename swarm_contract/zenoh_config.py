@@ -184,6 +184,7 @@ def open_session(args: ZenohArgs) -> zenoh.Session:
         where = ", ".join(args.listen or args.connect) or "default endpoints"
         user = f" as user {args.credential.user!r}" if args.credential else ""
         if args.mode == "client" and args.connect and all(reachable(e) for e in args.connect):
-            raise SessionRefused(f"{where} refused a session{user}: a wrong or old credential, a "
+            raise SessionRefused(f"{where} refused a session{user}: a router already full (its "
+                                 "transport/unicast/max_sessions), a wrong or old credential, a "
                                  "TLS certificate this side's CA does not trust, or tcp/ to a tls/ listener") from None
         raise ConnectionError(f"cannot open a Zenoh {args.mode} session{user} on {where}: {exc}") from None

@@ -47,6 +47,12 @@ LOOPS = {"realtime": loop_realtime.run_periods, "lockstep": loop_lockstep.run_pe
          "free_running": loop_free_running.run_periods}
 
 
+def router_sessions(n: int) -> tuple[tuple[str, str], ...]:
+    """Room in the world's router for every robot twice over (on the locked bus a robot's
+    newcomer session may still be closing while its tenancy's opens), and for observers."""
+    return (("transport/unicast/max_sessions", str(max(1000, 2 * n + 100))),)
+
+
 def effective_window(scenario: Scenario, lockstep: bool) -> float:
     """The answer window the world keeps: only where its deadlines decide what is in time (real
     time on the world's clock); a lockstep or free-running run has none."""
@@ -127,6 +133,9 @@ class WorldServer:
         # The session first: `swarm run` chose a free port a moment ago, and starting the stall
         # watchers takes a while, in which something else could take it.
         zenoh = self.options.zenoh
+        if not zenoh.config_file:
+            # Zenoh's router takes 1,000 sessions by default: the 1,001st robot was refused.
+            zenoh = dataclasses.replace(zenoh, settings=zenoh.settings + router_sessions(self.n))
         if self.bus is not None:
             zenoh = dataclasses.replace(zenoh, settings=zenoh.settings + self.bus.router_settings())
         try:
