@@ -25,7 +25,7 @@ def clean_positions() -> np.ndarray:
 
 
 def build(tmp_path: Path, positions: np.ndarray | None = None, links=None, numbers=None,
-          joins=None, walls=None, leader_path=None, name: str = "r", leaves=()) -> Path:
+          joins=None, walls=None, leader_path=None, name: str = "r", leaves=(), header=None) -> Path:
     positions = clean_positions() if positions is None else positions
     links = links if links is not None else [[[0, 1], [1, 2]]] * len(positions)
     numbers = numbers if numbers is not None else list(range(len(positions)))
@@ -35,7 +35,7 @@ def build(tmp_path: Path, positions: np.ndarray | None = None, links=None, numbe
               "dim": 2, "dm": DM, "robot_diameter": D,
               "walls": [[[-50.0, 20.0], [50.0, 20.0]]] if walls is None else walls,
               "leader_path": leader_path or [[12.0, 0.0], [14.0, 0.0]], "leader_tolerance": 0.5,
-              "world_pid": WORLD_PID}
+              "world_pid": WORLD_PID, **(header or {})}
     path = tmp_path / f"{name}.qsrec"
     w = RecordWriter(path)
     w.write(header)
@@ -180,6 +180,15 @@ def test_join_from_the_world_pid(tmp_path):
     report = check(build(tmp_path, joins=joins))
     only(report, "joins")
     assert "world's own process" in report.examples[0].message
+
+
+def test_the_world_pid_on_another_host_is_another_process(tmp_path):
+    # in a container, or on another machine, a robot may well have the world's pid
+    joins = [{"slot": s, "pid": WORLD_PID if s == 0 else 1000 + s, "host": "robot-host", "zid": f"z{s}"}
+             for s in range(N)]
+    assert check(build(tmp_path, joins=joins, header={"world_host": "world-host"})).ok
+    report = check(build(tmp_path, joins=joins, header={"world_host": "robot-host"}, name="same"))
+    only(report, "joins")
 
 
 def test_duplicate_pids(tmp_path):

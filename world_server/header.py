@@ -3,6 +3,7 @@ scenario file (docs/record-format.md lists the fields)."""
 
 from __future__ import annotations
 
+import socket
 import time
 
 import numpy as np
@@ -33,5 +34,7 @@ def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int, mod
                    "phase": scenario.timing.phase, "jitter": scenario.timing.jitter,
                    "answer_window": answer_window,
                    **(host_stalls or {"host_stalls": "off", "stall_watch": None})},
-        "world_pid": world_pid, "started_at": time.time(),
+        # A pid is unique on one host only: robots in containers or on other machines may
+        # have the world's pid, so the check compares (host, pid).
+        "world_pid": world_pid, "world_host": socket.gethostname(), "started_at": time.time(),
     }

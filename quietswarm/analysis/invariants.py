@@ -109,6 +109,7 @@ def check_record(record: Record, require_leader_end: bool = False,
 
 def _check_joins(record: Record, report: Report, require_all_joined: bool) -> None:
     world_pid = record.header.get("world_pid")
+    world_host = record.header.get("world_host")    # absent from older records: pid alone
     # One process holds one slot at a time: it may join again once it has left (a robot that
     # lost its slot, say paused past Zenoh's lease, rejoins), never while it holds one.
     events = sorted([(float(j.get("t", 0.0)), 1, j) for j in record.joins] +
@@ -121,7 +122,7 @@ def _check_joins(record: Record, report: Report, require_all_joined: bool) -> No
             if holding.get(key) == e.get("slot"):
                 del holding[key]
             continue
-        if e.get("pid") == world_pid:
+        if e.get("pid") == world_pid and world_host in (None, e.get("host")):
             report.add(Violation("joins", None, f"slot {e.get('slot')} joined from the world's own process"))
         if key in holding:
             report.add(Violation("joins", None, f"slots {holding[key]} and {e.get('slot')} held at once by one process {key}"))

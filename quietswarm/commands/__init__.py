@@ -5,4 +5,4 @@ returns the exit status). quietswarm/cli.py builds the parser from ``FAMILIES`` 
 A new subcommand is a new module here and one line in ``FAMILIES``.
 """
 
-FAMILIES = ("run", "robot", "check", "plot", "timing", "faults")
+FAMILIES = ("run", "robot", "router", "check", "plot", "timing", "faults")
