@@ -53,8 +53,11 @@ def processes_mentioning(text: str) -> list[int]:
 
 class RobotFleet:
     def __init__(self, argv: Sequence[str], label_for_pid: Callable[[int], str],
-                 out: TextIO | None = None):
+                 out: TextIO | None = None, launcher: Sequence[str] = ()):
         self.argv = list(argv)              # one robot's arguments, as for `python -m robot_agent`
+        # A command that runs the spawner elsewhere and execs it (so its pid is the one we
+        # started): `ip netns exec NS`, as the deployment demos do for a host of robots.
+        self.launcher = list(launcher)
         self.label_for_pid = label_for_pid
         self.out = out if out is not None else sys.stderr
         self.pids: list[int] = []
@@ -66,7 +69,8 @@ class RobotFleet:
     def start(self, count: int) -> None:
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self._spawner = subprocess.Popen(
-            [sys.executable, "-m", "quietswarm.processes.spawner", str(os.getpid()), str(count), *self.argv],
+            [*self.launcher, sys.executable, "-m", "quietswarm.processes.spawner", str(os.getpid()),
+             str(count), *self.argv],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
             start_new_session=True, text=True, bufsize=1)
         for target in (self._read_reports, self._read_output):
