@@ -195,9 +195,9 @@ class Deployment:
         raise RuntimeError(f"no step {step} in {self.record} within {timeout_s:g} s")
 
     def world_time(self, record=None) -> float:
-        """Now on the world's clock (the record's `t`): from its header's Unix start time."""
+        """Now on the world's clock (the record's `t`), from its header."""
         record = record or read_record(self.record)
-        return time.time() - float(record.header["started_at"])
+        return time.time() - float(record.header["t_zero_unix"])
 
     def wait(self) -> int:
         """Until the world ends (the run's own length, and some); its exit status."""
@@ -247,7 +247,7 @@ class Deployment:
         stats = timing_stats(record)
         lat = stats["distributions"]["latency"]
         joins = [float(j["t"]) for j in record.joins]
-        started = float(record.header["started_at"])
+        started = float(record.header["t_zero_unix"])
         # The run itself: from step 10 (past the start's transient) to the last step.
         steps_t = [float(s["t"]) for s in record.steps]
         window = (started + steps_t[min(10, len(steps_t) - 1)], started + steps_t[-1])

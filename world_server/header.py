@@ -13,10 +13,12 @@ from swarm_contract.scenario import Scenario
 
 
 def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int, mode: str,
-                  answer_window: float, host_stalls: dict | None = None) -> dict:
+                  answer_window: float, host_stalls: dict | None = None, clock_s: float = 0.0) -> dict:
     """`answer_window`: the one the world keeps (0 in lockstep and free running);
-    `host_stalls`: what the world does with the host's stalls (HostStalls.header)."""
+    `host_stalls`: what the world does with the host's stalls (HostStalls.header); `clock_s`:
+    the world's clock now (the record's `t`)."""
     s = scenario.sensing
+    now = time.time()
     return {
         "type": "header", "format": FORMAT, "version": VERSION,
         "scenario": scenario.to_dict(),
@@ -36,5 +38,8 @@ def record_header(scenario: Scenario, positions: np.ndarray, world_pid: int, mod
                    **(host_stalls or {"host_stalls": "off", "stall_watch": None})},
         # A pid is unique on one host only: robots in containers or on other machines may
         # have the world's pid, so the check compares (host, pid).
-        "world_pid": world_pid, "world_host": socket.gethostname(), "started_at": time.time(),
+        "world_pid": world_pid, "world_host": socket.gethostname(), "started_at": now,
+        # Places what was seen outside the world (a fault a deployment tool made, a log line
+        # with a wall-clock time) on the record's clock: t = unix time - t_zero_unix.
+        "t_zero_unix": now - clock_s,
     }

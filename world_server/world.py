@@ -123,7 +123,7 @@ class WorldServer:
         self.host = HostStalls(self.scenario.timing.host_stalls, watched=not self.options.lockstep,
                                may_give_back=self.answer_window > 0)
         header = record_header(self.scenario, self.core.positions, os.getpid(), self.mode,
-                               self.answer_window, self.host.header())
+                               self.answer_window, self.host.header(), clock_s=self.now())
         self.log.open(self.options.record_path, {**header, "faults": self.faults.to_dict()})
         s, k, m = self.session, self.keys, self.membership
         self._held.append(s.liveliness().declare_token(k.world_alive))
