@@ -1,7 +1,8 @@
 """Faults between hosts (netem is absent here; `ip link`, the bridge and tbf are enough):
 
     cut      robot host h1's cable pulled for 2 s mid-run, then plugged back
-    squeeze  h1's link limited by tbf to a rate, from step 20 on (one run per rate)
+    squeeze  h1's link limited by tbf to a rate from step 20 to 10 steps before the end (one run
+             per rate)
     router   h1's router killed mid-run (SIGKILL), started again 2 s later
 
 Each is one run on hosts (deploy/hosts.py); the record is checked with `swarm check`'s checker,
@@ -23,10 +24,9 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from benchmarks.common import Column, load_note, print_table
 from deploy.hosts import Deployment, Layout
+from deploy.records import first_applied_after, window_measures
 from quietswarm import load_record
 
 FAULT_STEP = 60         # the fault comes after this step is recorded
@@ -44,37 +44,6 @@ def _cable_bytes(d: Deployment, host: str) -> int:
                          capture_output=True, text=True, check=True).stdout
     stats = json.loads(out)[0]["stats64"]
     return int(stats["rx"]["bytes"]) + int(stats["tx"]["bytes"])
-
-
-def window_measures(path: Path, slots: set[int], t0: float, t1: float) -> dict:
-    """What the record shows of `slots` and of every other slot, in steps recorded in [t0, t1]
-    (world clock): the share of held slot-periods whose command was applied, and how far the
-    bodies of `slots` moved in all."""
-    run = load_record(path)
-    inside = (run.t_s >= t0) & (run.t_s <= t1) & (run.step >= 1)
-    mine = np.zeros(run.n_robots, dtype=bool)
-    mine[sorted(slots)] = True
-
-    def share(mask: np.ndarray) -> float | None:
-        cells = run.applied[inside][:, mask]
-        return float(cells.mean()) if cells.size else None
-    rows = np.flatnonzero(inside)
-    moved = 0.0
-    if len(rows) > 1:
-        span = run.positions[rows[0]:rows[-1] + 1][:, mine]
-        moved = float(np.linalg.norm(np.diff(span, axis=0), axis=-1).sum())
-    return {"steps": int(inside.sum()), "share": share(mine), "others_share": share(~mine),
-            "moved": moved}
-
-
-def first_applied_after(path: Path, slots: set[int], t: float) -> dict[int, float | None]:
-    """Per slot: world-clock seconds after `t` until its first applied command (None: never)."""
-    run = load_record(path)
-    out = {}
-    for slot in sorted(slots):
-        later = np.flatnonzero((run.t_s > t) & run.applied[:, slot])
-        out[slot] = float(run.t_s[later[0]] - t) if len(later) else None
-    return out
 
 
 def _result(d: Deployment, status: int, exits: dict, t_fault: float, t_back: float) -> dict:
@@ -126,8 +95,8 @@ def router_restart(robots: int = 40, steps: int = 200, out: Path | None = None) 
 
 def squeeze(rate: str, mode: str = "routed", robots: int = 40, steps: int = 200,
             out: Path | None = None) -> dict:
-    """h1's link limited to `rate` (tbf, both ways) from SQUEEZE_STEP to the end of the run;
-    h1's traffic before the squeeze beside it."""
+    """h1's link limited to `rate` (tbf, both ways) from SQUEEZE_STEP to 10 steps before the
+    end; h1's traffic before the squeeze beside it."""
     out = out or Path(tempfile.mkdtemp(prefix="qs-squeeze-"))
     name = f"squeeze-{mode}-{rate}"
     with Deployment(_layout(mode, robots, steps), out / f"{name}.qsrec", out / f"{name}-logs") as d:
@@ -137,8 +106,10 @@ def squeeze(rate: str, mode: str = "routed", robots: int = 40, steps: int = 200,
         t_fault = d.wait_for_step(SQUEEZE_STEP, timeout_s=60)
         demand = (_cable_bytes(d, "h1") - b0) * 8 / (time.monotonic() - t0)
         d.hosts.squeeze("h1", rate)
+        # lifted just before the end, so that the world's stop reaches every robot at once
+        t_back = d.wait_for_step(steps - 10, timeout_s=3 * steps * 0.1 + 60)
+        d.hosts.squeeze("h1", None)
         status = d.wait()
-        t_back = d.world_time()
         exits = d.stop()
     r = _result(d, status, exits, t_fault, t_back)
     r.update(rate=rate, demand_kbit_s=demand / 1000)

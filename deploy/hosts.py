@@ -26,10 +26,11 @@ from pathlib import Path
 
 from benchmarks.common import Column, cpu_seconds, load_note, machine_cpu_seconds, print_table
 from deploy.netns import Host, Hosts
+from deploy.records import wait_for_step, world_time
 from quietswarm.analysis.invariants import check_record, format_report
 from quietswarm.analysis.timing_stats import timing_stats
 from quietswarm.processes.supervisor import RobotFleet
-from swarm_contract.record import RecordError, read_record
+from swarm_contract.record import read_record
 
 ROOT = Path(__file__).resolve().parent.parent
 SWARM = [sys.executable, "-m", "quietswarm.cli"]
@@ -180,24 +181,13 @@ class Deployment:
         return len([line for line in out.splitlines() if line.strip()])
 
     def wait_for_step(self, step: int, timeout_s: float) -> float:
-        """Wait until the record holds `step`; the world's clock (record t) of that moment."""
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                record = read_record(self.record)
-                if record.steps and int(record.steps[-1]["step"]) >= step:
-                    return self.world_time(record)
-            except RecordError:      # not written yet
-                pass
-            if self.world.poll() is not None:
-                raise RuntimeError(f"the world ended (status {self.world.returncode}) before step {step}")
-            time.sleep(0.2)
-        raise RuntimeError(f"no step {step} in {self.record} within {timeout_s:g} s")
+        """Wait until the record holds `step`; the world's clock (record t) then."""
+        def ended():
+            return None if self.world.poll() is None else f"the world ended (status {self.world.returncode})"
+        return wait_for_step(self.record, step, timeout_s, ended)
 
-    def world_time(self, record=None) -> float:
-        """Now on the world's clock (the record's `t`), from its header."""
-        record = record or read_record(self.record)
-        return time.time() - float(record.header["t_zero_unix"])
+    def world_time(self) -> float:
+        return world_time(self.record)
 
     def wait(self) -> int:
         """Until the world ends (the run's own length, and some); its exit status."""

@@ -65,7 +65,8 @@ def join_world(session, keys: Keys, zid: str, deadline: float, log, quiet: bool 
     said_waiting = False
     while time.monotonic() < deadline:
         reply = None
-        for answer in session.get(keys.join, payload=request, timeout=2.0):
+        for answer in session.get(keys.join, payload=request,
+                                  timeout=max(0.05, min(2.0, deadline - time.monotonic()))):
             if answer.ok is not None:
                 try:
                     reply = decode_reply(answer.ok.payload.to_bytes())
@@ -213,7 +214,10 @@ def _serve(session, keys: Keys, deadline: float, log, prefix: list[str], join_ti
             # Zenoh's lease and it saw us leave)? Asking is harmless: while we hold the slot,
             # a join gives the same slot and lease back.
             asked_at = time.monotonic()
-            again = join_world(session, keys, zid, asked_at + 5.0, log, quiet=True)
+            # An ask lasts up to 5 s, but never past the end of the join timeout counted from
+            # the first unanswered ask: a robot gives up on time, not one ask later.
+            give_up_at = (unanswered_since or asked_at) + join_timeout_s
+            again = join_world(session, keys, zid, min(asked_at + 5.0, give_up_at), log, quiet=True)
             if ended.is_set():
                 break               # the stop, or the world's end, came while we asked
             # (A refusal other than a full table, as for a token the world has not seen, is
