@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow faults bench timing-study demo-netns clean
+.PHONY: install run test test-slow faults bench timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean
 
 install: $(STAMP)
 
@@ -35,6 +35,26 @@ faults: install
 # World and robots in two network namespaces (root): the multi-machine path on one box.
 demo-netns: install
 	deploy/netns-demo.sh scenarios/open_field.toml 100
+
+# Deploying for real (root; docs/deploy.md). deploy-setup installs what is missing: podman, runc,
+# catatonit, mmdebstrap, iproute2 (apt-get) and podman-compose (PyPI, into the venv).
+deploy-setup: install
+	deploy/setup-host.sh $(VENV)
+
+# The world and identical robot replicas in containers (compose --scale), built from this tree;
+# the record checked, every container and the network removed. ARGS="--fresh --rm-image" to
+# time it from nothing and leave no image.
+demo-containers: deploy-setup
+	deploy/containers-demo.sh $(ARGS)
+
+# Three hosts and more (network namespaces on our own bridge): routers on the robot hosts, and
+# robots straight to the world; 100 and 200 robots at 100 ms (the table in docs/deploy.md).
+demo-hosts: install
+	$(BIN)/python -m deploy.hosts --sizes 100 200 $(ARGS)
+
+# The deployment's own faults, in containers and between hosts (slow tests, root; about 8 min).
+test-deploy: deploy-setup
+	$(BIN)/python -m pytest -q -m slow tests/test_deploy.py tests/test_deploy_hosts.py tests/test_deploy_containers.py
 
 # Benchmarks (not part of `make test`): tick, bare Zenoh floor, the real swarm, memory.
 bench: install

@@ -4,14 +4,14 @@
     pause    a robot's container frozen (`podman pause`, the cgroup freezer) for 3 s, another's
              for 13 s (past Zenoh's 10 s lease), then thawed
     world    the world's container killed mid-run: every robot must end by itself
-    quota    one robot's container held to a small CPU share (`--cpus`): a late robot made real
-             by the kernel's CPU quota
+    quota    one robot's container held to a small CPU share (`--cpu-quota` in a `--cpu-period`,
+             as `--cpus` sets them): a late robot made real by the kernel's CPU quota
 
 Each is a compose project of a world and identical robot replicas of one image (deploy/podman.py);
 the record is checked with `swarm check`'s checker and every container removed at the end.
 
     python -m deploy.container_faults kill|pause|world [--out DIR]
-    python -m deploy.container_faults quota [--cpus 0.05 0.02 0.01] [--markdown]
+    python -m deploy.container_faults quota [--quotas 0.05 0.01 0.005@1000 ...] [--markdown]
 """
 
 from __future__ import annotations
@@ -150,27 +150,37 @@ def world_killed(out: Path, join_timeout_s: float = 10.0) -> dict:
     return r
 
 
-def quota(out: Path, cpus: float, steps: int = 400) -> dict:
-    """Five replicas as they are and one held to `cpus` of a core: per-slot applied share,
-    refused answers, latency, and the links."""
-    with _project(f"quota{str(cpus).replace('.', '')}", out, steps=steps) as p:
+def parse_quota(text: str) -> tuple[float, int]:
+    """CPUS or CPUS@PERIOD_MS: the share of a core, and the quota's period (default 100 ms, the
+    kernel's; a quota under 1 ms is refused, so a smaller share needs a longer period)."""
+    cpus, _, period = text.partition("@")
+    return float(cpus), int(period or 100)
+
+
+def quota(out: Path, cpus: float, period_ms: int = 100, steps: int = 400) -> dict:
+    """Five replicas as they are and one held to `cpus` of a core in every `period_ms`:
+    per-slot applied share, refused answers, latency, and the links."""
+    period_us = period_ms * 1000
+    with _project(f"quota{int(cpus * 1000)}-{period_ms}", out, steps=steps) as p:
         p.up(ROBOTS - 1)
-        slow = p.robot_like("slow", "--cpus", str(cpus))
+        slow = p.robot_like("slow", "--cpu-period", str(period_us), "--cpu-quota", str(int(cpus * period_us)))
         slow_host = p.hostname(slow)
         end = _finish(p)
         run = load_record(p.record)
         stats = timing_stats(read_record(p.record))
         slot = _slot_of(p.record, slow_host)[0]
-        timed = run.timing.get("latency")
-        own = timed[:, slot] if timed is not None else None
+        own = run.timing["latency"][:, slot]
+        own = own[np.isfinite(own)]
+        compute = run.timing["compute"][:, slot]
+        compute = compute[np.isfinite(compute)]
         others = [s for s in range(run.n_robots) if s != slot]
-        finite = own[np.isfinite(own)] if own is not None else np.array([])
-        r = {**_checked(p), **end, "cpus": cpus, "slot": slot,
+        r = {**_checked(p), **end, "cpus": cpus, "period_ms": period_ms, "slot": slot,
              "slow_pct": 100 * float(run.applied[1:, slot].mean()),
              "others_pct": 100 * float(run.applied[1:][:, others].mean()),
              "slow_refused": refused_by_slot(p.record).get(slot, 0),
-             "slow_p50_ms": 1000 * float(np.percentile(finite, 50)) if finite.size else None,
-             "slow_p99_ms": 1000 * float(np.percentile(finite, 99)) if finite.size else None,
+             "slow_p50_ms": 1000 * float(np.percentile(own, 50)) if own.size else None,
+             "slow_p99_ms": 1000 * float(np.percentile(own, 99)) if own.size else None,
+             "slow_compute_ms": 1000 * float(np.median(compute)) if compute.size else None,
              "all_p50_ms": 1000 * stats["distributions"]["latency"]["p50"],
              "links_min": int(run.link_counts.min()), "links_max": int(run.link_counts.max())}
     return r
@@ -184,9 +194,10 @@ def verdict(r: dict) -> list[str]:
 
 
 QUOTA_COLUMNS: list[Column] = [
-    ("cpus", "--cpus", "g"), ("slow_pct", "its applied %", ".1f"), ("others_pct", "others' applied %", ".1f"),
+    ("cpus", "CPU share", "g"), ("period_ms", "quota period ms", "d"), ("slow_pct", "its applied %", ".1f"), ("others_pct", "others' applied %", ".1f"),
     ("slow_refused", "its answers refused as stale", "d"), ("slow_p50_ms", "its latency p50 ms", ".1f"),
-    ("slow_p99_ms", "its latency p99 ms", ".1f"), ("all_p50_ms", "everyone's p50 ms", ".1f"),
+    ("slow_p99_ms", "its latency p99 ms", ".1f"), ("slow_compute_ms", "its compute p50 ms", ".2f"),
+    ("all_p50_ms", "everyone's p50 ms", ".1f"),
     ("links_min", "links min", "d"), ("verdict", "swarm check", ""),
 ]
 
@@ -194,7 +205,8 @@ QUOTA_COLUMNS: list[Column] = [
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m deploy.container_faults", description=__doc__.splitlines()[0])
     p.add_argument("fault", choices=("kill", "pause", "world", "quota"))
-    p.add_argument("--cpus", type=float, nargs="+", default=[0.05, 0.02, 0.01])
+    p.add_argument("--quotas", type=parse_quota, nargs="+", metavar="CPUS[@PERIOD_MS]",
+                   default=[(0.05, 100), (0.01, 100), (0.005, 1000), (0.002, 1000)])
     p.add_argument("--out", type=Path)
     p.add_argument("--markdown", action="store_true")
     args = p.parse_args(argv)
@@ -203,8 +215,8 @@ def main(argv=None) -> int:
     print(f"image {IMAGE}: ready in {build_image(IMAGE):.1f} s", file=sys.stderr)
     if args.fault == "quota":
         rows, wrong = [], []
-        for cpus in args.cpus:
-            r = quota(out, cpus)
+        for cpus, period_ms in args.quotas:
+            r = quota(out, cpus, period_ms)
             r["verdict"] = "OK" if r["ok"] else "FAILED"
             wrong += verdict(r)
             rows.append(r)

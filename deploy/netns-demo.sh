@@ -30,7 +30,7 @@ for ns in "$WORLD_NS" "$ROBOT_NS"; do ip -n "$ns" link set lo up; done
 ip -n "$WORLD_NS" link set "qw$$" up
 ip -n "$ROBOT_NS" link set "qr$$" up
 
-N=$("$(pwd)/.venv/bin/python" -c "from quietswarm.scenario import load_scenario; print(load_scenario('$SCENARIO').robots.count)")
+N=$("$(pwd)/.venv/bin/python" -c "from swarm_contract.scenario import load_scenario; print(load_scenario('$SCENARIO').robots.count)")
 ip netns exec "$WORLD_NS" "$SWARM" world "$SCENARIO" --listen "tcp/$WORLD_IP:7447" \
     --steps "$STEPS" --record "$RECORD" --quiet &
 WORLD=$!

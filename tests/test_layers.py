@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("swarm_contract", "robot_agent", "world_server", "quietswarm", "benchmarks")
+PACKAGES = ("swarm_contract", "robot_agent", "world_server", "quietswarm", "benchmarks", "deploy")
 # What each package may import of ours (itself included).
 ALLOWED = {
     "swarm_contract": {"swarm_contract"},
@@ -18,6 +18,7 @@ ALLOWED = {
     "world_server": {"swarm_contract", "world_server"},
     "quietswarm": {"swarm_contract", "robot_agent", "world_server", "quietswarm"},
     "benchmarks": set(PACKAGES),
+    "deploy": set(PACKAGES),        # the deployment demos and their faults, on top of everything
 }
 
 
