@@ -102,7 +102,7 @@ def kill(out: Path) -> dict:
 
 def pause(out: Path, short_s: float = 3.0, long_s: float = LEASE_S + 3.0) -> dict:
     """Robot 2 frozen for `short_s` from step 60, robot 4 for `long_s` from step 160."""
-    steps = 160 + int((long_s + 8.0) / 0.05)
+    steps = 160 + int((long_s + 15.0) / 0.05)
     with _project("pause", out, steps=steps) as p:
         p.up(ROBOTS)
         paused = {}
@@ -122,7 +122,8 @@ def pause(out: Path, short_s: float = 3.0, long_s: float = LEASE_S + 3.0) -> dic
             info.update(slots=slots,
                         refused=sum(refused.get(s, 0) for s in slots),
                         leaves=[e for e in record.events.get("leave", []) if e.get("host") == info["host"]],
-                        back_s=first_applied_after(p.record, {slots[-1]}, info["t_thaw"])[slots[-1]])
+                        back_s=first_applied_after(p.record, {slots[-1]}, info["t_thaw"])[slots[-1]],
+                        said=p.logs(container).strip().splitlines()[-6:])
         r = {**_checked(p), **end, "paused": paused, "refused_by_slot": refused}
     return r
 

@@ -55,8 +55,10 @@ def test_paused_robot_containers(tmp_path):
     short, long = r["paused"].values()
     # within the lease: it kept its slot, and its answers to the scans of its pause were refused
     assert short["leaves"] == [] and short["refused"] > 0 and len(short["slots"]) == 1, short
-    # past it: the world gave its slot up; thawed, it joined again and applied commands
-    assert len(long["leaves"]) == 1 and len(long["slots"]) == 2 and long["back_s"] is not None, long
+    # past it: the world gave its slot up; thawed, it joined again and applied commands (its old
+    # session may first come back for a moment, then go: one more leave and join, same process)
+    assert len(long["leaves"]) >= 1 and len(long["slots"]) == len(long["leaves"]) + 1, long
+    assert long["back_s"] is not None, long
     assert set(r["robot_status"].values()) == {0}, r["robot_status"]
     no_container_left("qs-pause-")
 
