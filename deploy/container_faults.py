@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import Column, load_note, print_table
+from benchmarks.common import Column, wait_for_quiet, load_note, print_table
 from deploy.podman import Project, build_image
 from deploy.records import first_applied_after, refused_by_slot, wait_for_step, world_time
 from quietswarm import load_record
@@ -210,6 +210,8 @@ def main(argv=None) -> int:
                    default=[(0.05, 100), (0.01, 100), (0.005, 1000), (0.002, 1000)])
     p.add_argument("--out", type=Path)
     p.add_argument("--markdown", action="store_true")
+    p.add_argument("--quiet-wait", type=float, default=60.0, metavar="S",
+                   help="before each run, wait up to S seconds for the machine to be quiet")
     args = p.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="qs-containers-"))
     print(f"{time.strftime('%Y-%m-%d %H:%M')}: {load_note()}; records in {out}", file=sys.stderr)
@@ -217,6 +219,7 @@ def main(argv=None) -> int:
     if args.fault == "quota":
         rows, wrong = [], []
         for cpus, period_ms in args.quotas:
+            wait_for_quiet(args.quiet_wait)     # other work on this machine skews a row
             r = quota(out, cpus, period_ms)
             r["verdict"] = "OK" if r["ok"] else "FAILED"
             wrong += verdict(r)

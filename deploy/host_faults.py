@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import Column, load_note, print_table
+from benchmarks.common import Column, wait_for_quiet, load_note, print_table
 from deploy.hosts import Deployment, Layout
 from deploy.records import first_applied_after, window_measures
 from quietswarm import load_record
@@ -144,6 +144,8 @@ def main(argv=None) -> int:
     p.add_argument("--rates", nargs="+", default=["4mbit", "2mbit", "1mbit", "500kbit", "250kbit"])
     p.add_argument("--out", type=Path)
     p.add_argument("--markdown", action="store_true")
+    p.add_argument("--quiet-wait", type=float, default=60.0, metavar="S",
+                   help="before each run, wait up to S seconds for the machine to be quiet")
     args = p.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="qs-faults-"))
     out.mkdir(parents=True, exist_ok=True)
@@ -151,6 +153,7 @@ def main(argv=None) -> int:
     if args.fault == "squeeze":
         rows, wrong = [], []
         for rate in args.rates:
+            wait_for_quiet(args.quiet_wait)     # other work on this machine skews a row
             r = squeeze(rate, args.mode, args.robots, args.steps, out)
             r.update(h1_pct=100 * (r["during"]["share"] or 0), others_pct=100 * (r["during"]["others_share"] or 0),
                      links_min=load_record(r["record"]).link_counts.min(),

@@ -16,6 +16,7 @@ the run, the world's connections, join time (first to last join); every record c
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -24,7 +25,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from benchmarks.common import Column, cpu_seconds, load_note, machine_cpu_seconds, print_table
+from benchmarks.common import Column, wait_for_quiet, cpu_seconds, load_note, machine_cpu_seconds, print_table
 from deploy.netns import Host, Hosts
 from deploy.records import wait_for_step, world_time
 from quietswarm.analysis.invariants import check_record, format_report
@@ -276,7 +277,8 @@ COLUMNS: list[Column] = [
     ("applied_pct", "applied in period %", ".2f"), ("latency_p50_ms", "latency p50 ms", ".1f"),
     ("latency_p99_ms", "latency p99 ms", ".1f"), ("world_cpu_pct", "world CPU % of a core", ".0f"),
     ("machine_busy_pct", "machine busy % of a core", ".0f"), ("join_s", "join s", ".2f"),
-    ("real_time_factor", "real-time factor", ".3f"), ("verdict", "swarm check", ""),
+    ("real_time_factor", "real-time factor", ".3f"), ("load", "load avg at start", ".1f"),
+    ("verdict", "swarm check", ""),
 ]
 
 
@@ -290,6 +292,8 @@ def main(argv=None) -> int:
     p.add_argument("--secure", type=Path, metavar="DIR", help="the locked bus (docs/security.md)")
     p.add_argument("--out", type=Path, help="records and logs (default: a temporary folder)")
     p.add_argument("--markdown", action="store_true")
+    p.add_argument("--quiet-wait", type=float, default=60.0, metavar="S",
+                   help="before each run, wait up to S seconds for the machine to be quiet")
     args = p.parse_args(argv)
     if args.robot_hosts < 2:
         p.error("--robot-hosts: at least 2")
@@ -300,7 +304,10 @@ def main(argv=None) -> int:
     for n in args.sizes:
         for mode in args.modes:
             layout = Layout(n, args.robot_hosts, mode == "routed", args.dt, args.steps, secure=args.secure)
+            wait_for_quiet(args.quiet_wait)     # other work on this machine skews a row
+            load = os.getloadavg()[0]
             r = run_layout(layout, out)
+            r["load"] = load
             r["applied_pct"] = None if r["applied_share"] is None else 100 * r["applied_share"]
             r["verdict"] = "OK" if r["ok"] else "FAILED"
             bad_exits = {k: v for k, v in r["exits"].items() if v != [0]}
