@@ -297,6 +297,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.robot_hosts < 2:
         p.error("--robot-hosts: at least 2")
+    if os.geteuid() != 0:
+        p.error("needs root (network namespaces)")
     out = args.out or Path(tempfile.mkdtemp(prefix="qs-hosts-"))
     out.mkdir(parents=True, exist_ok=True)
     rows, failed = [], False
