@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -26,6 +25,7 @@ import numpy as np
 
 from benchmarks.common import Column, wait_for_quiet, load_note, print_table
 from deploy.podman import Project, build_image
+from deploy.study import add_study_args, finish, start
 from deploy.records import first_applied_after, refused_by_slot, wait_for_step, world_time
 from quietswarm import load_record
 from quietswarm.analysis.invariants import check_record, format_report
@@ -208,13 +208,9 @@ def main(argv=None) -> int:
     p.add_argument("fault", choices=("kill", "pause", "world", "quota"))
     p.add_argument("--quotas", type=parse_quota, nargs="+", metavar="CPUS[@PERIOD_MS]",
                    default=[(0.05, 100), (0.01, 100), (0.005, 1000), (0.002, 1000)])
-    p.add_argument("--out", type=Path)
-    p.add_argument("--markdown", action="store_true")
-    p.add_argument("--quiet-wait", type=float, default=60.0, metavar="S",
-                   help="before each run, wait up to S seconds for the machine to be quiet")
+    add_study_args(p)
     args = p.parse_args(argv)
-    out = args.out or Path(tempfile.mkdtemp(prefix="qs-containers-"))
-    print(f"{time.strftime('%Y-%m-%d %H:%M')}: {load_note()}; records in {out}", file=sys.stderr)
+    out = start(args, "qs-containers-")
     print(f"image {IMAGE}: ready in {build_image(IMAGE):.1f} s", file=sys.stderr)
     if args.fault == "quota":
         rows, wrong = [], []
@@ -232,9 +228,7 @@ def main(argv=None) -> int:
             if key not in ("report", "summary"):
                 print(f"{key}: {value}")
         wrong = verdict(r)
-    for line in wrong:
-        print(f"FAILED: {line}", file=sys.stderr)
-    return 1 if wrong else 0
+    return finish(wrong)
 
 
 if __name__ == "__main__":

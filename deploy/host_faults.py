@@ -26,6 +26,7 @@ from pathlib import Path
 
 from benchmarks.common import Column, wait_for_quiet, load_note, print_table
 from deploy.hosts import Deployment, Layout
+from deploy.study import add_study_args, finish, start
 from deploy.records import first_applied_after, window_measures
 from quietswarm import load_record
 
@@ -142,14 +143,9 @@ def main(argv=None) -> int:
     p.add_argument("--robots", type=int, default=40)
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--rates", nargs="+", default=["4mbit", "2mbit", "1mbit", "500kbit", "250kbit"])
-    p.add_argument("--out", type=Path)
-    p.add_argument("--markdown", action="store_true")
-    p.add_argument("--quiet-wait", type=float, default=60.0, metavar="S",
-                   help="before each run, wait up to S seconds for the machine to be quiet")
+    add_study_args(p)
     args = p.parse_args(argv)
-    out = args.out or Path(tempfile.mkdtemp(prefix="qs-faults-"))
-    out.mkdir(parents=True, exist_ok=True)
-    print(f"{time.strftime('%Y-%m-%d %H:%M')}: {load_note()}; records in {out}", file=sys.stderr)
+    out = start(args, "qs-faults-")
     if args.fault == "squeeze":
         rows, wrong = [], []
         for rate in args.rates:
@@ -171,9 +167,7 @@ def main(argv=None) -> int:
         back = [v for v in r["back_s"].values() if v is not None]
         print(f"h1's robots applying again: {len(back)} of {len(r['back_s'])}, "
               f"{min(back, default=float('nan')):.2f}-{max(back, default=float('nan')):.2f} s after the fault ended")
-    for line in wrong:
-        print(f"FAILED: {line}", file=sys.stderr)
-    return 1 if wrong else 0
+    return finish(wrong)
 
 
 if __name__ == "__main__":

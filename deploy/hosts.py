@@ -19,7 +19,6 @@ import argparse
 import os
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -27,6 +26,7 @@ from pathlib import Path
 
 from benchmarks.common import Column, wait_for_quiet, cpu_seconds, load_note, machine_cpu_seconds, print_table
 from deploy.netns import Host, Hosts
+from deploy.study import add_study_args, start
 from deploy.records import wait_for_step, world_time
 from quietswarm.analysis.invariants import check_record, format_report
 from quietswarm.analysis.timing_stats import timing_stats
@@ -290,19 +290,14 @@ def main(argv=None) -> int:
     p.add_argument("--dt", type=float, default=0.1)
     p.add_argument("--robot-hosts", type=int, default=2)
     p.add_argument("--secure", type=Path, metavar="DIR", help="the locked bus (docs/security.md)")
-    p.add_argument("--out", type=Path, help="records and logs (default: a temporary folder)")
-    p.add_argument("--markdown", action="store_true")
-    p.add_argument("--quiet-wait", type=float, default=60.0, metavar="S",
-                   help="before each run, wait up to S seconds for the machine to be quiet")
+    add_study_args(p)
     args = p.parse_args(argv)
     if args.robot_hosts < 2:
         p.error("--robot-hosts: at least 2")
     if os.geteuid() != 0:
         p.error("needs root (network namespaces)")
-    out = args.out or Path(tempfile.mkdtemp(prefix="qs-hosts-"))
-    out.mkdir(parents=True, exist_ok=True)
+    out = start(args, "qs-hosts-")
     rows, failed = [], False
-    print(f"{time.strftime('%Y-%m-%d %H:%M')}: {load_note()}; records in {out}", file=sys.stderr)
     for n in args.sizes:
         for mode in args.modes:
             layout = Layout(n, args.robot_hosts, mode == "routed", args.dt, args.steps, secure=args.secure)
