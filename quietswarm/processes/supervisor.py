@@ -53,8 +53,11 @@ def processes_mentioning(text: str) -> list[int]:
 
 class RobotFleet:
     def __init__(self, argv: Sequence[str], label_for_pid: Callable[[int], str],
-                 out: TextIO | None = None, launcher: Sequence[str] = ()):
+                 out: TextIO | None = None, remove_at_end: str | None = None,
+                 launcher: Sequence[str] = ()):
         self.argv = list(argv)              # one robot's arguments, as for `python -m robot_agent`
+        # a folder the spawner removes once its robots are gone, however the run ends
+        self._remove = ["--remove-at-end", remove_at_end] if remove_at_end else []
         # A command that runs the spawner elsewhere and execs it (so its pid is the one we
         # started): `ip netns exec NS`, as the deployment demos do for a host of robots.
         self.launcher = list(launcher)
@@ -70,7 +73,7 @@ class RobotFleet:
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self._spawner = subprocess.Popen(
             [*self.launcher, sys.executable, "-m", "quietswarm.processes.spawner", str(os.getpid()),
-             str(count), *self.argv],
+             str(count), *self._remove, *self.argv],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
             start_new_session=True, text=True, bufsize=1)
         for target in (self._read_reports, self._read_output):
