@@ -5,7 +5,8 @@
 #   deploy/containers-demo.sh [--fresh] [--rm-image] [--secure DIR] [SCENARIO [STEPS]]
 #     --fresh      start from nothing: remove the base image, the image and the wheels first
 #     --rm-image   remove the image at the end (the base image is kept unless --fresh)
-#     --secure DIR the locked bus (docs/security.md): DIR is mounted into every container
+#     --secure DIR the locked bus (docs/security.md): DIR (made if missing, for the name `world`)
+#                  mounted into the world's container, its robot.json5 alone into the robots'
 # Prints the time from its start to a checked record. RECORD=path sets where the record goes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,33 +30,35 @@ PROJECT=qs-demo-$$
 PY="$ROOT/.venv/bin/python"
 export CONTAINERS_CONF="$ROOT/deploy/containers.conf"
 COMPOSE=("$ROOT/.venv/bin/podman-compose" --project-name "$PROJECT" -f deploy/compose.yaml)
-if [[ -n $SECURE ]]; then
-  # The locked bus (issue 13): DIR mounted read-only, --secure and tls/ endpoints on both sides.
-  "$ROOT/.venv/bin/swarm" world --help | grep -q -- --secure ||
-    { echo "containers-demo: --secure: this swarm has no locked bus yet (issue 13)" >&2; exit 2; }
-  [[ -d $SECURE ]] || { echo "containers-demo: --secure $SECURE: not a directory" >&2; exit 2; }
-  export QS_SECURE=$(cd "$SECURE" && pwd)
-  COMPOSE+=(-f deploy/compose.secure.yaml)
-fi
-for tool in podman "$ROOT/.venv/bin/podman-compose" mmdebstrap; do
-  command -v "$tool" >/dev/null || { echo "containers-demo: $tool missing (make deploy-setup)" >&2; exit 2; }
-done
-
 cleanup() {
   "${COMPOSE[@]}" down --timeout 5 >/dev/null 2>&1 || true
   # compose down leaves nothing of a finished run; this catches a half-started one.
   podman ps -aq --filter "label=io.podman.compose.project=$PROJECT" | xargs -r podman rm -f >/dev/null 2>&1 || true
   podman network rm -f "${PROJECT}_default" >/dev/null 2>&1 || true
   if (( RM_IMAGE )); then podman rmi -f "$IMAGE" >/dev/null 2>&1 || true; fi
+  [[ -z ${QS_SECURE_ROBOT:-} ]] || rm -rf "$QS_SECURE_ROBOT"
 }
 trap cleanup EXIT
+
+if [[ -n $SECURE ]]; then
+  # The locked bus: the world's container gets the whole folder, the robots' robot.json5 alone
+  # (deploy/compose.secure.yaml). A folder that does not exist yet is made, for the name `world`.
+  [[ -e $SECURE ]] || "$ROOT/.venv/bin/swarm" secure init "$SECURE" --host world >/dev/null
+  [[ -f $SECURE/robot.json5 ]] || { echo "containers-demo: --secure $SECURE: no robot.json5 (swarm secure init)" >&2; exit 2; }
+  export QS_SECURE=$(cd "$SECURE" && pwd)
+  export QS_SECURE_ROBOT=$(mktemp -d)
+  cp "$SECURE/robot.json5" "$QS_SECURE_ROBOT/"
+  COMPOSE+=(-f deploy/compose.secure.yaml)
+fi
+for tool in podman "$ROOT/.venv/bin/podman-compose" mmdebstrap; do
+  command -v "$tool" >/dev/null || { echo "containers-demo: $tool missing (make deploy-setup)" >&2; exit 2; }
+done
 
 START=$(date +%s.%N)
 elapsed() { awk -v a="$START" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }'; }
 if (( FRESH )); then
   podman rmi -f "$IMAGE" "$BASE" >/dev/null 2>&1 || true
-  podman image prune -f >/dev/null
-  rm -f deploy/wheels/*.whl
+  rm -f deploy/wheels/*.whl deploy/wheels/.built-from-pyproject
 fi
 deploy/base-image.sh "$BASE"
 deploy/wheelhouse.sh

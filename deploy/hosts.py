@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from benchmarks.common import Column, wait_for_quiet, cpu_seconds, load_note, machine_cpu_seconds, print_table
-from deploy.netns import Host, Hosts
+from deploy.netns import SUBNET, Host, Hosts
 from deploy.study import add_study_args, start
 from deploy.records import wait_for_step, world_time
 from quietswarm.analysis.invariants import check_record, format_report
@@ -37,6 +37,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SWARM = [sys.executable, "-m", "quietswarm.cli"]
 SCALE = ROOT / "scenarios" / "scale.toml"
 PORT = 7447
+WORLD_ADDRESS = f"{SUBNET}.1"        # the world is the first host (deploy/netns.py)
 
 
 @dataclass
@@ -53,7 +54,7 @@ class Layout:
 
     @property
     def mode(self) -> str:
-        return "routed" if self.routed else "direct"
+        return ("routed" if self.routed else "direct") + (", locked" if self.secure else "")
 
     def host_names(self) -> list[str]:
         return ["world"] + [f"h{i}" for i in range(1, self.robot_hosts + 1)]
@@ -125,8 +126,10 @@ class Deployment:
         self._wait_for_line("world", "world: waiting for", self.world)
 
     def start_router(self, host: str) -> None:
-        argv = [*SWARM, "router", "--listen", f"{self.layout.scheme()}/127.0.0.1:{PORT}",
-                "--connect", self.world_endpoint(), *self.layout.secure_args()]
+        if self.layout.secure:
+            raise ValueError("--secure: a robot host's router has no access control of its own yet "
+                             "(docs/deploy.md, \"Secure\"); run the locked bus direct")
+        argv = [*SWARM, "router", "--listen", f"tcp/127.0.0.1:{PORT}", "--connect", self.world_endpoint()]
         self.routers[host] = subprocess.Popen(self.hosts[host].command(argv), cwd=ROOT,
                                               stdin=subprocess.DEVNULL, stdout=self._log(f"router-{host}"),
                                               stderr=subprocess.STDOUT, process_group=0)
@@ -259,7 +262,7 @@ class Deployment:
 def run_layout(layout: Layout, out_dir: Path, world_args: list[str] = ()) -> dict:
     """One run on hosts, start to end: its measures, the world's connections mid-run, and the
     exit status of every process (robots 0, routers 0 on SIGTERM, the world 0)."""
-    name = f"hosts-{layout.mode}-{layout.robots}"
+    name = f"hosts-{layout.mode.replace(', ', '-')}-{layout.robots}"
     with Deployment(layout, out_dir / f"{name}.qsrec", out_dir / f"{name}-logs", list(world_args)) as d:
         d.start()
         d.wait_for_step(20, timeout_s=layout.join_timeout_s + 60)
@@ -270,6 +273,13 @@ def run_layout(layout: Layout, out_dir: Path, world_args: list[str] = ()) -> dic
     result.update(world_status=status, connections=connections,
                   exits={k: sorted(set(v.values())) for k, v in exits.items()})
     return result
+
+
+def make_material(folder: Path) -> Path:
+    """The locked bus's material for a run on hosts: the world's certificate names its address."""
+    subprocess.run([*SWARM, "secure", "init", str(folder), "--host", WORLD_ADDRESS], cwd=ROOT,
+                   check=True, capture_output=True)
+    return folder
 
 
 COLUMNS: list[Column] = [
@@ -289,7 +299,9 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=300)
     p.add_argument("--dt", type=float, default=0.1)
     p.add_argument("--robot-hosts", type=int, default=2)
-    p.add_argument("--secure", type=Path, metavar="DIR", help="the locked bus (docs/security.md)")
+    p.add_argument("--secure", type=Path, nargs="?", const=Path(), metavar="DIR",
+                   help="the locked bus (docs/security.md), direct only: DIR from `swarm secure init DIR "
+                        f"--host {WORLD_ADDRESS}`, or none to make it for the run")
     add_study_args(p)
     args = p.parse_args(argv)
     if args.robot_hosts < 2:
@@ -297,6 +309,11 @@ def main(argv=None) -> int:
     if os.geteuid() != 0:
         p.error("needs root (network namespaces)")
     out = start(args, "qs-hosts-")
+    if args.secure is not None:
+        if "routed" in args.modes:
+            p.error("--secure: a robot host's router has no access control of its own yet; add --modes direct")
+        if args.secure == Path():
+            args.secure = make_material(out / "secure")
     rows, failed = [], False
     for n in args.sizes:
         for mode in args.modes:

@@ -71,7 +71,9 @@ class Project:
     steps: int = 300
     join_timeout_s: float = 60.0
     record_name: str = "run.qsrec"
-    secure: Path | None = None      # the locked bus: deploy/compose.secure.yaml, DIR at /secure
+    # The locked bus (deploy/compose.secure.yaml): DIR into the world's container, a copy of its
+    # robot.json5 alone into the robots'.
+    secure: Path | None = None
     robots: int = 0
     _extra: list[str] = field(default_factory=list)    # containers started outside compose
 
@@ -90,7 +92,8 @@ class Project:
         e = {**env(), "QS_IMAGE": self.image, "QS_SCENARIO": self.scenario, "QS_STEPS": str(self.steps),
              "QS_RUNS": str(self.runs), "QS_RECORD": self.record_name,
              "QS_JOIN_TIMEOUT": f"{self.join_timeout_s:g}",
-             **({"QS_SECURE": str(self.secure)} if self.secure else {})}
+             **({"QS_SECURE": str(self.secure), "QS_SECURE_ROBOT": str(self.runs / "robot-material")}
+                if self.secure else {})}
         done = subprocess.run([podman_compose(), "--project-name", self.name, *files, *args], cwd=ROOT,
                               env=e, capture_output=True, text=True, timeout=timeout)
         if done.returncode != 0:
@@ -101,6 +104,10 @@ class Project:
     def __enter__(self) -> "Project":
         self.runs.mkdir(parents=True, exist_ok=True)
         self.record.unlink(missing_ok=True)
+        if self.secure:
+            robots = self.runs / "robot-material"
+            robots.mkdir(mode=0o700, exist_ok=True)
+            shutil.copy2(self.secure / "robot.json5", robots / "robot.json5")
         return self
 
     def __exit__(self, *exc) -> None:
@@ -165,3 +172,4 @@ class Project:
         for c in self.containers():
             podman("rm", "--force", "--time", "2", c, check=False)
         podman("network", "rm", "--force", self.network, check=False)
+        shutil.rmtree(self.runs / "robot-material", ignore_errors=True)
