@@ -167,23 +167,28 @@ def quota(out: Path, cpus: float, period_ms: int = 100, steps: int = 400) -> dic
         slow = p.robot_like("slow", "--cpu-period", str(period_us), "--cpu-quota", str(int(cpus * period_us)))
         slow_host = p.hostname(slow)
         end = _finish(p)
+        slots = _slot_of(p.record, slow_host)
+        r = {**_checked(p), **end, "cpus": cpus, "period_ms": period_ms}
+        if not slots or r["steps"] < 1:     # too slow to join before the world gave up
+            return {**r, "ok": r["ok"] and r["steps"] < 1, "joined": False}
         run = load_record(p.record)
         stats = timing_stats(read_record(p.record))
-        slot = _slot_of(p.record, slow_host)[0]
+        slot = slots[0]
         own = run.timing["latency"][:, slot]
         own = own[np.isfinite(own)]
         compute = run.timing["compute"][:, slot]
         compute = compute[np.isfinite(compute)]
         others = [s for s in range(run.n_robots) if s != slot]
-        r = {**_checked(p), **end, "cpus": cpus, "period_ms": period_ms, "slot": slot,
-             "slow_pct": 100 * float(run.applied[1:, slot].mean()),
-             "others_pct": 100 * float(run.applied[1:][:, others].mean()),
-             "slow_refused": refused_by_slot(p.record).get(slot, 0),
-             "slow_p50_ms": 1000 * float(np.percentile(own, 50)) if own.size else None,
-             "slow_p99_ms": 1000 * float(np.percentile(own, 99)) if own.size else None,
-             "slow_compute_ms": 1000 * float(np.median(compute)) if compute.size else None,
-             "all_p50_ms": 1000 * stats["distributions"]["latency"]["p50"],
-             "links_min": int(run.link_counts.min()), "links_max": int(run.link_counts.max())}
+        joins = {int(j["slot"]): float(j["t"]) for j in read_record(p.record).joins}
+        r.update(joined=True, slot=slot, join_after_s=joins[slot] - min(joins.values()),
+                 slow_pct=100 * float(run.applied[1:, slot].mean()),
+                 others_pct=100 * float(run.applied[1:][:, others].mean()),
+                 slow_refused=refused_by_slot(p.record).get(slot, 0),
+                 slow_p50_ms=1000 * float(np.percentile(own, 50)) if own.size else None,
+                 slow_p99_ms=1000 * float(np.percentile(own, 99)) if own.size else None,
+                 slow_compute_ms=1000 * float(np.median(compute)) if compute.size else None,
+                 all_p50_ms=1000 * stats["distributions"]["latency"]["p50"],
+                 links_min=int(run.link_counts.min()), links_max=int(run.link_counts.max()))
     return r
 
 
@@ -195,7 +200,8 @@ def verdict(r: dict) -> list[str]:
 
 
 QUOTA_COLUMNS: list[Column] = [
-    ("cpus", "CPU share", "g"), ("period_ms", "quota period ms", "d"), ("slow_pct", "its applied %", ".1f"), ("others_pct", "others' applied %", ".1f"),
+    ("cpus", "CPU share", "g"), ("period_ms", "quota period ms", "d"),
+    ("join_after_s", "its join after the first s", ".1f"), ("slow_pct", "its applied %", ".1f"), ("others_pct", "others' applied %", ".1f"),
     ("slow_refused", "its answers refused as stale", "d"), ("slow_p50_ms", "its latency p50 ms", ".1f"),
     ("slow_p99_ms", "its latency p99 ms", ".1f"), ("slow_compute_ms", "its compute p50 ms", ".2f"),
     ("all_p50_ms", "everyone's p50 ms", ".1f"),
@@ -217,7 +223,7 @@ def main(argv=None) -> int:
         for cpus, period_ms in args.quotas:
             wait_for_quiet(args.quiet_wait)     # other work on this machine skews a row
             r = quota(out, cpus, period_ms)
-            r["verdict"] = "OK" if r["ok"] else "FAILED"
+            r["verdict"] = ("OK" if r["ok"] else "FAILED") if r["joined"] else "did not join: no run"
             wrong += verdict(r)
             rows.append(r)
         print_table(f"one of {ROBOTS} robot containers held to a CPU share ({SCENARIO}, Δt = 50 ms; "
