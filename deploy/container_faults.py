@@ -224,7 +224,7 @@ def main(argv=None) -> int:
             wait_for_quiet(args.quiet_wait)     # other work on this machine skews a row
             r = quota(out, cpus, period_ms)
             r["verdict"] = ("OK" if r["ok"] else "FAILED") if r["joined"] else "did not join: no run"
-            wrong += verdict(r)
+            wrong += verdict(r) if r["joined"] else []      # too slow to join is a finding, not a fault
             rows.append(r)
         print_table(f"one of {ROBOTS} robot containers held to a CPU share ({SCENARIO}, Δt = 50 ms; "
                     f"{load_note()} at the end)", rows, QUOTA_COLUMNS, args.markdown)

@@ -76,6 +76,7 @@ def test_a_killed_world_container_leaves_no_robot_running(tmp_path):
 
 def test_a_robot_container_held_to_a_small_cpu_share(tmp_path):
     r = cf.quota(tmp_path, 0.005, 1000, steps=200)
-    assert r["ok"], r["report"]
+    assert r["joined"] and r["ok"], r["report"]
+    assert r["others_pct"] > 90, r        # the others do not notice
     assert r["running_after"] == []
     no_container_left("qs-quota")
