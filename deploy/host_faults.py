@@ -1,7 +1,7 @@
 """Faults between hosts (netem is absent here; `ip link`, the bridge and tbf are enough):
 
     cut      robot host h1's cable pulled for 2 s mid-run, then plugged back
-    squeeze  h1's link limited by tbf to a rate from step 20 to 10 steps before the end (one run
+    squeeze  h1's link limited by tbf to a rate from step 20 to 30 steps before the end (one run
              per rate)
     router   h1's router killed mid-run (SIGKILL), started again 2 s later
 
@@ -33,6 +33,7 @@ from quietswarm import load_record
 FAULT_STEP = 60         # the fault comes after this step is recorded
 OUTAGE_S = 2.0
 SQUEEZE_STEP = 20
+LIFT_BEFORE_END = 30     # steps
 
 
 def _layout(mode: str, robots: int, steps: int) -> Layout:
@@ -96,8 +97,8 @@ def router_restart(robots: int = 40, steps: int = 200, out: Path | None = None) 
 
 def squeeze(rate: str, mode: str = "routed", robots: int = 40, steps: int = 200,
             out: Path | None = None) -> dict:
-    """h1's link limited to `rate` (tbf, both ways) from SQUEEZE_STEP to 10 steps before the
-    end; h1's traffic before the squeeze beside it."""
+    """h1's link limited to `rate` (tbf, both ways) from SQUEEZE_STEP to LIFT_BEFORE_END steps
+    before the end; h1's traffic before the squeeze beside it."""
     out = out or Path(tempfile.mkdtemp(prefix="qs-squeeze-"))
     name = f"squeeze-{mode}-{rate}"
     with Deployment(_layout(mode, robots, steps), out / f"{name}.qsrec", out / f"{name}-logs") as d:
@@ -107,8 +108,9 @@ def squeeze(rate: str, mode: str = "routed", robots: int = 40, steps: int = 200,
         t_fault = d.wait_for_step(SQUEEZE_STEP, timeout_s=60)
         demand = (_cable_bytes(d, "h1") - b0) * 8 / (time.monotonic() - t0)
         d.hosts.squeeze("h1", rate)
-        # lifted just before the end, so that the world's stop reaches every robot at once
-        t_back = d.wait_for_step(steps - 10, timeout_s=3 * steps * 0.1 + 60)
+        # Lifted 3 s before the end: after a hard squeeze TCP's retransmission timer has backed
+        # off, and a stop still queued when the world closes (3 s after it) would be lost.
+        t_back = d.wait_for_step(steps - LIFT_BEFORE_END, timeout_s=3 * steps * 0.1 + 60)
         d.hosts.squeeze("h1", None)
         status = d.wait()
         exits = d.stop()

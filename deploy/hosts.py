@@ -184,6 +184,13 @@ class Deployment:
                               "established", f"( sport = :{PORT} )"], capture_output=True, text=True).stdout
         return len([line for line in out.splitlines() if line.strip()])
 
+    def outside_connections(self, host: str) -> int:
+        """Established TCP connections of a host to other hosts (loopback not counted)."""
+        out = subprocess.run(["ip", "netns", "exec", self.hosts[host].netns, "ss", "-Htn", "state",
+                              "established"], capture_output=True, text=True).stdout
+        return len([line for line in out.splitlines() if line.split() and
+                    not line.split()[-1].startswith("127.") and not line.split()[-1].startswith("[::1]")])
+
     def wait_for_step(self, step: int, timeout_s: float) -> float:
         """Wait until the record holds `step`; the world's clock (record t) then."""
         def ended():
@@ -267,10 +274,11 @@ def run_layout(layout: Layout, out_dir: Path, world_args: list[str] = ()) -> dic
         d.start()
         d.wait_for_step(20, timeout_s=layout.join_timeout_s + 60)
         connections = d.world_connections()
+        leaving = {h: d.outside_connections(h) for h in layout.host_names()[1:]}
         status = d.wait()
         exits = d.stop()
     result = d.measures()
-    result.update(world_status=status, connections=connections,
+    result.update(world_status=status, connections=connections, leaving=leaving,
                   exits={k: sorted(set(v.values())) for k, v in exits.items()})
     return result
 

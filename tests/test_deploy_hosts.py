@@ -27,6 +27,8 @@ def test_a_run_on_three_hosts(tmp_path, routed):
     assert r["ok"], r["report"]
     assert r["world_status"] == 0 and all(v == [0] for v in r["exits"].values()), r["exits"]
     assert r["connections"] == (2 if routed else 30)     # one per robot host, or one per robot
+    # routed, a robot host's one link is its router's to the world (routers do not mesh)
+    assert r["leaving"] == ({"h1": 1, "h2": 1} if routed else {"h1": 15, "h2": 15}), r["leaving"]
     no_namespace_left()
 
 
