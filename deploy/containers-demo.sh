@@ -62,7 +62,12 @@ if (( FRESH )); then
 fi
 deploy/base-image.sh "$BASE"
 deploy/wheelhouse.sh
+previous=$(podman image inspect --format '{{.Id}}' "$IMAGE" 2>/dev/null || true)
 podman build --quiet -f deploy/Dockerfile --build-arg BASE="$BASE" -t "$IMAGE" . >/dev/null
+# A rebuild moves the tag: the image it leaves untagged is ours, and of no more use.
+if [[ -n $previous && $previous != $(podman image inspect --format '{{.Id}}' "$IMAGE") ]]; then
+  podman rmi "$previous" >/dev/null 2>&1 || true
+fi
 echo "image $IMAGE: built at $(elapsed) s"
 
 read -r N SCENARIO_STEPS DT < <("$PY" -c "import sys; from swarm_contract.scenario import load_scenario

@@ -56,8 +56,11 @@ def build_image(tag: str, base: str = BASE) -> float:
     t0 = time.monotonic()
     for script in (["deploy/base-image.sh", base], ["deploy/wheelhouse.sh", str(Path(sys.executable).with_name("pip"))]):
         subprocess.run(script, cwd=ROOT, env=env(), check=True, capture_output=True, timeout=600)
+    previous = podman("image", "inspect", "--format", "{{.Id}}", tag, check=False).stdout.strip()
     podman("build", "--quiet", "-f", "deploy/Dockerfile", "--build-arg", f"BASE={base}", "-t", tag, str(ROOT),
            timeout=900)
+    if previous and previous != podman("image", "inspect", "--format", "{{.Id}}", tag).stdout.strip():
+        podman("rmi", previous, check=False)    # a rebuild left it untagged: ours, of no more use
     return time.monotonic() - t0
 
 
