@@ -40,6 +40,18 @@ def test_the_demo_builds_runs_checks_and_removes_everything(tmp_path):
     no_container_left("qs-demo-")
 
 
+def test_the_demo_on_the_locked_bus(tmp_path):
+    record, material = tmp_path / "locked.qsrec", tmp_path / "material"
+    done = subprocess.run(["deploy/containers-demo.sh", "--secure", str(material), "scenarios/open_field.toml", "40"],
+                          cwd=ROOT, env={**os.environ, "RECORD": str(record), "IMAGE": cf.IMAGE},
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    rec = read_record(record)
+    assert rec.header["bus"] == "locked"
+    assert check_record(rec).ok
+    no_container_left("qs-demo-")
+
+
 def test_a_killed_robot_container_is_replaced_and_its_slot_taken(tmp_path):
     r = cf.kill(tmp_path)
     assert r["ok"], r["report"]

@@ -32,6 +32,14 @@ def test_a_run_on_three_hosts(tmp_path, routed):
     no_namespace_left()
 
 
+def test_a_run_on_three_hosts_on_the_locked_bus(tmp_path):
+    from deploy.hosts import make_material
+    r = run_layout(Layout(20, 2, False, steps=40, secure=make_material(tmp_path / "material")), tmp_path)
+    assert r["ok"], r["report"]
+    assert r["world_status"] == 0 and all(v == [0] for v in r["exits"].values()), r["exits"]
+    no_namespace_left()
+
+
 @pytest.mark.parametrize("mode", ["routed", "direct"])
 def test_a_robot_host_cut_off_for_two_seconds(tmp_path, mode):
     r = host_faults.cut(mode, robots=30, steps=160, out=tmp_path)
