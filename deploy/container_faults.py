@@ -131,7 +131,7 @@ def pause(out: Path, short_s: float = 3.0, long_s: float = LEASE_S + 3.0) -> dic
 def world_killed(out: Path, join_timeout_s: float = 10.0) -> dict:
     """The world's container killed at step 60; how each robot ended, and when."""
     with _project("world", out, steps=400, join_timeout_s=join_timeout_s) as p:
-        p.up(ROBOTS)
+        p.up_world_first(ROBOTS)
         wait_for_step(p.record, 60, 120, _ended(p))
         t0 = time.monotonic()
         p.podman_kill(p.world())

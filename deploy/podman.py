@@ -166,6 +166,17 @@ class Project:
         except subprocess.TimeoutExpired:
             return None
 
+    def up_world_first(self, robots: int, timeout_s: float = 120) -> None:
+        """The world alone until it waits for robots, then the replicas: their join timeout
+        then counts from a world that is up, however slowly a loaded machine started it."""
+        self.up(0)
+        deadline = time.monotonic() + timeout_s
+        while "world: waiting for" not in self.logs(self.world()):
+            if time.monotonic() > deadline or not self.state(self.world())["Running"]:
+                raise RuntimeError(f"the world did not come up: {self.logs(self.world())[-800:]}")
+            time.sleep(0.2)
+        self.up(robots)
+
     def logs(self, container: str) -> str:
         done = podman("logs", container, check=False)
         return done.stdout + done.stderr

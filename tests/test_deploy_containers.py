@@ -79,8 +79,9 @@ def test_a_killed_world_container_leaves_no_robot_running(tmp_path):
     r = cf.world_killed(tmp_path, join_timeout_s=10.0)
     statuses = {status for status, _ in r["robots"].values()}
     assert statuses == {4}, r["robots"]                 # EXIT_NO_WORLD, each by itself
-    # within the silence that starts asking (2 s), its join timeout, and a second for podman
-    assert max(t for _, t in r["robots"].values()) < 2 + 10 + 3, r["robots"]
+    # within the silence that starts asking (2 s) and its join timeout, and some seconds for a
+    # loaded machine and podman (12.7-14.1 s at a load average of 125)
+    assert max(t for _, t in r["robots"].values()) < 2 + 10 + 5, r["robots"]
     assert r["running_after"] == []
     assert r["summary"] is None and not r["truncated"] and r["ok"], r["report"]
     no_container_left("qs-world-")
