@@ -5,14 +5,14 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow faults bench timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean
+.PHONY: install run test test-slow test-browser replay faults bench bench-state timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean
 
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet -e '.[test,export,notebook]'
 	touch $(STAMP)
 
 # The paper's corridor scenario: a world server (the Zenoh router) and 10 robot processes on loopback.
@@ -27,6 +27,18 @@ test: install
 # Long end-to-end runs, not part of `make test`.
 test-slow: install
 	$(BIN)/python -m pytest -q -m slow
+
+# The replay and the live view in headless Chromium (Debian's chromium; installed here if missing, as root).
+test-browser: install
+	command -v chromium >/dev/null || (apt-get update -qq && apt-get install -y -qq chromium)
+	$(BIN)/python -m pytest -q -m browser
+
+# The corridor run as a page that plays offline, an animation and tables (docs/seeing.md).
+replay: install
+	test -f $(RUNS)/paper_corridor.qsrec || $(BIN)/swarm run scenarios/paper_corridor.toml --record $(RUNS)/paper_corridor.qsrec
+	$(BIN)/swarm replay $(RUNS)/paper_corridor.qsrec --out $(RUNS)/paper_corridor.html
+	$(BIN)/swarm plot $(RUNS)/paper_corridor.qsrec --animate $(RUNS)/paper_corridor.gif
+	$(BIN)/swarm export $(RUNS)/paper_corridor.qsrec --format parquet --out $(RUNS)/paper_corridor-tables
 
 # The fault campaign: 500 short seeded runs with random mixes of faults (about half an hour).
 faults: install
@@ -59,6 +71,10 @@ test-deploy: deploy-setup
 # Benchmarks (not part of `make test`): tick, bare Zenoh floor, the real swarm, memory.
 bench: install
 	$(BIN)/python -m benchmarks.report --preface benchmarks/performance_preface.md --out docs/performance.md
+
+# What the world's public state costs its tick at 300 robots (docs/wire.md, section 12), a few minutes.
+bench-state: install
+	$(BIN)/python -m benchmarks.state_cost --robots 300
 
 # The free-running timing study (docs/timing.md): 8 configurations x 2 seeds, about 6 minutes.
 timing-study: install
