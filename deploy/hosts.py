@@ -122,9 +122,12 @@ class Deployment:
                 "--quiet", *L.secure_args(), *self.world_args]
         self.world = subprocess.Popen(self.world_host.command(argv), cwd=ROOT, stdin=subprocess.DEVNULL,
                                       stdout=self._log("world"), stderr=subprocess.STDOUT,
-                                      process_group=0)
+                                      start_new_session=True)
         self._wait_for_line("world", "world: waiting for", self.world)
 
+    # The world and each router in a session of its own, as the robots' spawners are: with the
+    # kernel's scheduler autogroups, each is then weighed as one group (as on a machine of its
+    # own), not lumped with the others and with this script.
     def start_router(self, host: str) -> None:
         if self.layout.secure:
             raise ValueError("--secure: a robot host's router has no access control of its own yet "
@@ -132,7 +135,7 @@ class Deployment:
         argv = [*SWARM, "router", "--listen", f"tcp/127.0.0.1:{PORT}", "--connect", self.world_endpoint()]
         self.routers[host] = subprocess.Popen(self.hosts[host].command(argv), cwd=ROOT,
                                               stdin=subprocess.DEVNULL, stdout=self._log(f"router-{host}"),
-                                              stderr=subprocess.STDOUT, process_group=0)
+                                              stderr=subprocess.STDOUT, start_new_session=True)
         self._wait_for_line(f"router-{host}", "router: listening", self.routers[host])
 
     def kill_router(self, host: str) -> None:
