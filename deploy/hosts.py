@@ -107,8 +107,8 @@ class Deployment:
         return f"{self.layout.scheme()}/{self.world_host.address}:{PORT}"
 
     def robot_endpoint(self, host: str) -> str:
-        if self.layout.routed:
-            return f"{self.layout.scheme()}/127.0.0.1:{PORT}"     # the host's own router
+        if self.layout.routed:      # the host's own router, on loopback (locked or not)
+            return f"tcp/127.0.0.1:{PORT}"
         return self.world_endpoint()
 
     def _log(self, name: str):
@@ -129,10 +129,8 @@ class Deployment:
     # kernel's scheduler autogroups, each is then weighed as one group (as on a machine of its
     # own), not lumped with the others and with this script.
     def start_router(self, host: str) -> None:
-        if self.layout.secure:
-            raise ValueError("--secure: a robot host's router has no access control of its own yet "
-                             "(docs/deploy.md, \"Secure\"); run the locked bus direct")
-        argv = [*SWARM, "router", "--listen", f"tcp/127.0.0.1:{PORT}", "--connect", self.world_endpoint()]
+        argv = [*SWARM, "router", "--listen", f"tcp/127.0.0.1:{PORT}", "--connect", self.world_endpoint(),
+                *self.layout.secure_args()]
         self.routers[host] = subprocess.Popen(self.hosts[host].command(argv), cwd=ROOT,
                                               stdin=subprocess.DEVNULL, stdout=self._log(f"router-{host}"),
                                               stderr=subprocess.STDOUT, start_new_session=True)
@@ -311,7 +309,7 @@ def main(argv=None) -> int:
     p.add_argument("--dt", type=float, default=0.1)
     p.add_argument("--robot-hosts", type=int, default=2)
     p.add_argument("--secure", type=Path, nargs="?", const=Path(), metavar="DIR",
-                   help="the locked bus (docs/security.md), direct only: DIR from `swarm secure init DIR "
+                   help="the locked bus (docs/security.md): DIR from `swarm secure init DIR "
                         f"--host {WORLD_ADDRESS}`, or none to make it for the run")
     add_study_args(p)
     args = p.parse_args(argv)
@@ -321,8 +319,6 @@ def main(argv=None) -> int:
         p.error("needs root (network namespaces)")
     out = start(args, "qs-hosts-")
     if args.secure is not None:
-        if "routed" in args.modes:
-            p.error("--secure: a robot host's router has no access control of its own yet; add --modes direct")
         if args.secure == Path():
             args.secure = make_material(out / "secure")
     rows, failed = [], False

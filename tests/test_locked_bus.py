@@ -2,6 +2,8 @@
 got past the router's access control), real Zenoh clients over TLS on loopback, each holding a
 real credential it was given by joining, trying everything a slot, a newcomer, an observer and
 a stranger must not be able to do. Every success of an attack is counted; all counts must be 0.
+Each attack runs twice: with the clients on the world's router, and behind a robot host's
+router (`swarm router --secure`), which must hold the same lock where they first touch the bus.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import pytest
 import zenoh
 
 from quietswarm.processes.ports import free_tcp_port
+from quietswarm.security.host_router import locked_router
 from quietswarm.security.material import write_material
 from swarm_contract import secure_dir as sd
 from swarm_contract.scenario import load_scenario
@@ -65,17 +68,22 @@ class Client:
             self.session = None
 
 
-@pytest.fixture
-def bus(tmp_path):
-    """A world on the locked bus with N slots; its router is this process's session."""
+@pytest.fixture(params=["direct", "routed"])
+def bus(tmp_path, request):
+    """A world on the locked bus with N slots; its router is this process's session. Routed:
+    the clients reach it through a robot host's locked router, in this process too."""
     material = tmp_path / "material"
     write_material(material)
-    port = free_tcp_port()
-    endpoint = f"tls/127.0.0.1:{port}"
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
     scenario = load_scenario(ROOT / "scenarios" / "scale.toml", robots=N, steps=5)
     world = WorldServer(scenario, WorldOptions(tmp_path / "bus.qsrec", ZenohArgs("router", listen=(endpoint,)),
                                                secure=material, tenancies=TENANCIES))
     world.open()
+    host_router = None
+    if request.param == "routed":
+        world_endpoint, endpoint = endpoint, f"tcp/127.0.0.1:{free_tcp_port()}"
+        host_router = locked_router(ZenohArgs("router", (world_endpoint,), (endpoint,)), material,
+                                    world.keys, time.monotonic() + 20, print)
     clients: list[Client] = []
 
     def client(config=str(material / sd.ROBOT_CONFIG), credential=None) -> Client:
@@ -85,6 +93,8 @@ def bus(tmp_path):
     yield world, client, material, endpoint
     for c in clients:
         c.close()
+    if host_router is not None:
+        close_session(host_router, 2.0)
     world.close()
 
 
@@ -252,7 +262,9 @@ def test_a_slot_given_away_leaves_its_old_credential_nothing(bus):
     assert world.drops.counts().get("wrong_lease", 0) == 1    # the old key, refused by lease too
 
 
-def test_only_a_router_gets_the_runs_table(bus):
+def test_only_a_router_gets_the_runs_table(bus, request):
+    if request.node.callspec.params["bus"] == "routed":
+        pytest.skip("the world's table is asked of the world itself")
     world, client, material, _endpoint = bus
     keys = world.keys
     robots, welcomes = seat_robots(world, client)

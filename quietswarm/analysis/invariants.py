@@ -78,8 +78,13 @@ def check_record(record: Record, require_leader_end: bool = False,
             gap = np.linalg.norm(positions[k, i] - positions[k, j])
             report.add(Violation("overlap", k, f"slots {i} and {j} overlap: centres {gap:.6g} apart < diameter {d}"))
     moves = np.linalg.norm(np.diff(positions, axis=0), axis=2)     # (T-1, n)
-    for k, i in zip(*np.nonzero(moves > dm / 2 + TOLERANCE)):
-        report.add(Violation("step_bound", int(k) + 1, f"slot {i} moved {moves[k, i]:.6g} > dm/2 = {dm / 2:.6g}"))
+    # Each command moves a body at most dm/2. Free running, a body may take several commands
+    # in one recorded period (the step's `moves`): its bound is that many times dm/2.
+    commands = np.array([np.maximum(1, s.get("moves") or np.ones(n)) for s in record.steps[1:]],
+                        dtype=float).reshape(moves.shape)
+    for k, i in zip(*np.nonzero(moves > commands * dm / 2 + TOLERANCE)):
+        bound = f"{commands[k, i]:g} x dm/2 = {commands[k, i] * dm / 2:.6g}" if commands[k, i] > 1 else f"dm/2 = {dm / 2:.6g}"
+        report.add(Violation("step_bound", int(k) + 1, f"slot {i} moved {moves[k, i]:.6g} > {bound}"))
     min_clearance = None
     if len(walls):
         clearances = np.array([wall_clearance(p, walls) for p in positions])   # (T, n)

@@ -5,6 +5,11 @@ to the world, so the world holds one connection per host instead of one per robo
 Zenoh's own: no key, message or state of quietswarm passes through code of ours here. It
 runs until SIGINT or SIGTERM; while the world is away (not up yet, restarted, its link cut) it
 keeps trying to reach it, as Zenoh's routers do.
+
+On the locked bus (`--secure DIR`, DIR/router.json5) it first asks the world for the run's table
+of users, then enforces the world's own access-control list for the robots behind it
+(quietswarm/security/host_router.py): the lock holds wherever a robot first touches the bus.
+Start it after its world; a new run wants the router started again.
 """
 
 from __future__ import annotations
@@ -12,7 +17,10 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
+from pathlib import Path
 
+from swarm_contract.keys import DEFAULT_PREFIX, Keys
 from swarm_contract.zenoh_config import ZenohArgs, add_zenoh_args, close_session, open_session, zenoh_args_from
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
@@ -22,6 +30,13 @@ def add(sub) -> None:
     router = sub.add_parser("router", help="a Zenoh router for a robot host: its robots connect "
                                            "to it, it connects to the world")
     add_zenoh_args(router, default_mode="router")
+    s = router.add_argument_group("the locked bus (docs/security.md)")
+    s.add_argument("--secure", metavar="DIR", type=Path,
+                   help="enforce the world's access control for this host's robots: DIR/router.json5 "
+                        "(swarm secure init) to fetch the run's users from the world")
+    s.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix of the run (with --secure)")
+    s.add_argument("--wait", type=float, default=60.0, metavar="S",
+                   help="with --secure: how long to wait for the world's table (default 60 s)")
     router.set_defaults(run=cmd_router)
 
 
@@ -41,8 +56,17 @@ def cmd_router(ns) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    session = open_session(zargs)
-    print(describe(zargs), file=sys.stderr, flush=True)
+    if ns.secure is not None:
+        from quietswarm.security.host_router import locked_router
+        if zargs.config_file:
+            raise ValueError("--secure DIR and --config: DIR/router.json5 is the configuration")
+        if not zargs.connect:
+            raise ValueError("--secure: give the world's endpoint (--connect tls/WORLD:PORT)")
+        say = lambda line: print(line, file=sys.stderr, flush=True)
+        session = locked_router(zargs, ns.secure, Keys(ns.prefix), time.monotonic() + ns.wait, say)
+    else:
+        session = open_session(zargs)
+    print(describe(zargs) + ("; the locked bus" if ns.secure is not None else ""), file=sys.stderr, flush=True)
     try:
         while not stop.wait(1.0):      # wakes now and then: a signal is handled promptly
             pass
