@@ -32,11 +32,14 @@ def test_a_run_on_three_hosts(tmp_path, routed):
     no_namespace_left()
 
 
-def test_a_run_on_three_hosts_on_the_locked_bus(tmp_path):
+@pytest.mark.parametrize("routed", [True, False], ids=["routed", "direct"])
+def test_a_run_on_three_hosts_on_the_locked_bus(tmp_path, routed):
+    """Direct, the world's router holds the lock; routed, each robot host's router holds it too."""
     from deploy.hosts import make_material
-    r = run_layout(Layout(20, 2, False, steps=40, secure=make_material(tmp_path / "material")), tmp_path)
+    r = run_layout(Layout(20, 2, routed, steps=40, secure=make_material(tmp_path / "material")), tmp_path)
     assert r["ok"], r["report"]
     assert r["world_status"] == 0 and all(v == [0] for v in r["exits"].values()), r["exits"]
+    assert r["connections"] == (2 if routed else 20)
     no_namespace_left()
 
 
