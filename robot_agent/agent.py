@@ -78,7 +78,8 @@ def join_world(session, keys: Keys, zid: str, deadline: float, log, quiet: bool 
     said_waiting = False
     while time.monotonic() < deadline:
         reply = None
-        for answer in session.get(keys.join, payload=request, timeout=2.0):
+        for answer in session.get(keys.join, payload=request,
+                                  timeout=max(0.05, min(2.0, deadline - time.monotonic()))):
             if answer.ok is not None:
                 try:
                     reply = decode_reply(answer.ok.payload.to_bytes())
@@ -232,8 +233,7 @@ def _serve(session, options: RobotOptions, deadline: float, log, prefix: list[st
             welcome = join_world(session, keys, zid, deadline, log)
             if isinstance(welcome, int):
                 return welcome
-        ask = lambda claim: join_world(session, keys, zid, time.monotonic() + 5.0, log, quiet=True,
-                                       claim=claim)
+        ask = lambda claim, until: join_world(session, keys, zid, until, log, quiet=True, claim=claim)
         return _answer(session, keys, welcome, watch, held, ask, log, prefix, options.join_timeout_s,
                        reseat=not locked)
     except KeyboardInterrupt:
@@ -294,7 +294,10 @@ def _answer(session, keys: Keys, welcome: Welcome, watch: WorldWatch, held: list
         # Zenoh's lease and it saw us leave)? Asking is harmless: while we hold the slot,
         # a join gives the same slot and lease back.
         asked_at = time.monotonic()
-        again = ask(Claim(responder.slot, responder.lease))
+        # An ask lasts up to 5 s, but never past the end of the join timeout counted from the
+        # first unanswered ask: a robot gives up on time, not one ask later.
+        give_up_at = (unanswered_since or asked_at) + join_timeout_s
+        again = ask(Claim(responder.slot, responder.lease), min(asked_at + 5.0, give_up_at))
         if ended.is_set():
             return watch.outcome(log)       # the stop, or the world's end, came while we asked
         # (A refusal other than a full table, as for a token the world has not seen, is

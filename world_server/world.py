@@ -147,7 +147,7 @@ class WorldServer:
         self.host = HostStalls(self.scenario.timing.host_stalls, watched=not self.options.lockstep,
                                may_give_back=self.answer_window > 0)
         header = record_header(self.scenario, self.core.positions, os.getpid(), self.mode,
-                               self.answer_window, self.host.header())
+                               self.answer_window, self.host.header(), clock_s=self.now())
         bus = {"bus": "open"} if self.bus is None else {"bus": "locked", "tenancies": self.bus.tenancies.per_slot}
         self.log.open(self.options.record_path, {**header, **bus, "faults": self.faults.to_dict()})
         s, k, m = self.session, self.keys, self.membership
