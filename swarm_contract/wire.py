@@ -140,11 +140,13 @@ _packers = threading.local()     # one msgpack.Packer per thread: packb makes a 
 
 
 def _pack(type_: str, body: dict[str, Any]) -> bytes:
-    # The same bytes as msgpack.packb(..., use_bin_type=True); a reused Packer saves ~0.7 us a
-    # message, 0.7 ms of the world's round of 1,000 scans.
+    # The same bytes as msgpack.packb(..., use_bin_type=True), which makes a Packer, and its
+    # 256 KiB buffer, for every message. One Packer per thread, its buffer 1 KiB to start (it
+    # grows as a message needs; at its default size it cost each robot 256 KB for two threads):
+    # 0.3 ms less CPU for the world's round of 1,000 scans (benchmarks: docs/performance.md).
     packer = getattr(_packers, "packer", None)
     if packer is None:
-        packer = _packers.packer = msgpack.Packer(use_bin_type=True)
+        packer = _packers.packer = msgpack.Packer(use_bin_type=True, buf_size=1024)
     return packer.pack({"v": WIRE_VERSION, "type": type_, **body})
 
 
