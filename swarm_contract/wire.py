@@ -278,11 +278,14 @@ def _points(value: Any, dim: int) -> tuple[Vector, ...]:
     does not pass goes through _vector point by point, which names what is wrong."""
     if not isinstance(value, list):
         raise WireError("field", "'points' must be a list of vectors")
+    # tuple() of a list, not of a generator: CPython builds a tuple from a generator at size 10
+    # and resizes it, so a freed N-point tuple went to the free list for size N and never came
+    # back out of it, 2,000 per size: a robot's memory grew for an hour (docs/performance.md).
     if all(type(p) is list and len(p) == dim for p in value):
         flat = [x for p in value for x in p]
         if {type(x) for x in flat} <= _NUMBERS and math.isfinite(sum(flat)):
-            return tuple(tuple(map(float, p)) for p in value)
-    return tuple(_vector(p, "a scan point", dim) for p in value)
+            return tuple([tuple(map(float, p)) for p in value])
+    return tuple([_vector(p, "a scan point", dim) for p in value])
 
 
 def _map(obj: dict, key: str, fields: set[str]) -> dict | None:
