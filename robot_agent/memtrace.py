@@ -22,7 +22,7 @@ ENV = "QUIETSWARM_TRACEMALLOC"
 CENSUS_ENV = "QUIETSWARM_MEMDUMP"
 
 
-def _uss_kb() -> int:
+def uss_kb() -> int:
     total = 0
     with open("/proc/self/smaps_rollup") as f:
         for line in f:
@@ -31,7 +31,7 @@ def _uss_kb() -> int:
     return total
 
 
-def _free_lists() -> list[str]:
+def free_lists() -> list[str]:
     """CPython's free lists (objects freed but kept for reuse: pymalloc counts them in use), from
     sys._debugmallocstats, which writes to file descriptor 2 only: it is sent to a file here."""
     import tempfile
@@ -52,11 +52,11 @@ def census(collect: bool) -> list[str]:
     """The heap's state now (and after a full collection, if `collect`): lines of text."""
     import gc
     from collections import Counter
-    lines = [f"uss {_uss_kb()} kB; pymalloc blocks {sys.getallocatedblocks()}; gc counts "
+    lines = [f"uss {uss_kb()} kB; pymalloc blocks {sys.getallocatedblocks()}; gc counts "
              f"{gc.get_count()}; frozen {gc.get_freeze_count()}; collections "
              f"{[s['collections'] for s in gc.get_stats()]}, collected "
              f"{[s['collected'] for s in gc.get_stats()]}"]
-    lines.append("free lists: " + "; ".join(_free_lists()))
+    lines.append("free lists: " + "; ".join(free_lists()))
     types = Counter(type(o).__qualname__ for o in gc.get_objects())
     lines.append(f"tracked objects {sum(types.values())}: " +
                  ", ".join(f"{name} {n}" for name, n in types.most_common(15)))
