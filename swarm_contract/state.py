@@ -31,7 +31,7 @@ from typing import Any
 import msgpack
 import numpy as np
 
-from swarm_contract.wire import MAX_DIM, MAX_MAP_LEN, MAX_STR_LEN, WireError, _int, _str
+from swarm_contract.wire import MAX_DIM, MAX_STR_LEN, WireError, _int, _str, unpack_map
 from swarm_contract.wire import _float as _wire_float
 
 STATE_VERSION = 1
@@ -143,18 +143,7 @@ FIELDS = {
 
 
 def _unpack(payload: bytes) -> dict[str, Any]:
-    if len(payload) > MAX_STATE_BYTES:
-        raise WireError("too_large", f"{len(payload)} bytes > {MAX_STATE_BYTES}")
-    try:
-        obj = msgpack.unpackb(payload, raw=False, strict_map_key=True, use_list=True,
-                              max_array_len=MAX_NAMES, max_map_len=MAX_MAP_LEN,
-                              max_str_len=MAX_STR_LEN, max_bin_len=MAX_STATE_BYTES, max_ext_len=0)
-    except ValueError as exc:
-        raise WireError("undecodable", f"not a msgpack message ({exc})") from None
-    except Exception as exc:    # ExtraData, FormatError, StackError, ...
-        raise WireError("undecodable", f"not a msgpack message ({type(exc).__name__})") from None
-    if not isinstance(obj, dict):
-        raise WireError("undecodable", f"expected a map, got {type(obj).__name__}")
+    obj = unpack_map(payload, MAX_STATE_BYTES, MAX_NAMES, MAX_STATE_BYTES)
     if type(obj.get("v")) is not int or obj["v"] != STATE_VERSION:
         raise WireError("version", f"state version {obj.get('v')!r}, this build reads {STATE_VERSION}")
     kind = obj.get("type")

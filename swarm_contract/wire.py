@@ -207,21 +207,27 @@ def encode_stop(m: Stop) -> bytes:
 
 # ---------------------------------------------------------------- decoding
 
-def _unpack(payload: bytes, type_: str, fields: set[str]) -> dict[str, Any]:
-    if len(payload) > MAX_MESSAGE_BYTES:
-        raise WireError("too_large", f"{len(payload)} bytes > {MAX_MESSAGE_BYTES}")
+def unpack_map(payload: bytes, max_bytes: int, max_array_len: int, max_bin_len: int) -> dict[str, Any]:
+    """A msgpack map, decoded within hard limits (the buffer, arrays, maps, strings, bytes),
+    or WireError ``too_large`` / ``undecodable``: the one decoder of every bus message."""
+    if len(payload) > max_bytes:
+        raise WireError("too_large", f"{len(payload)} bytes > {max_bytes}")
     try:
         # unpackb has no buffer limit of its own: the length check above is that limit.
         obj = msgpack.unpackb(payload, raw=False, strict_map_key=True, use_list=True,
-                              max_array_len=MAX_ARRAY_LEN,
-                              max_map_len=MAX_MAP_LEN, max_str_len=MAX_STR_LEN,
-                              max_bin_len=MAX_STR_LEN, max_ext_len=0)
+                              max_array_len=max_array_len, max_map_len=MAX_MAP_LEN,
+                              max_str_len=MAX_STR_LEN, max_bin_len=max_bin_len, max_ext_len=0)
     except ValueError as exc:   # msgpack's limit errors are ValueErrors too
         raise WireError("undecodable", f"not a msgpack message ({exc})") from None
     except Exception as exc:    # ExtraData, FormatError, StackError, ...
         raise WireError("undecodable", f"not a msgpack message ({type(exc).__name__})") from None
     if not isinstance(obj, dict):
         raise WireError("undecodable", f"expected a map, got {type(obj).__name__}")
+    return obj
+
+
+def _unpack(payload: bytes, type_: str, fields: set[str]) -> dict[str, Any]:
+    obj = unpack_map(payload, MAX_MESSAGE_BYTES, MAX_ARRAY_LEN, MAX_STR_LEN)
     if type(obj.get("v")) is not int or obj["v"] != WIRE_VERSION:
         raise WireError("version", f"wire version {obj.get('v')!r}, this build speaks {WIRE_VERSION}")
     if obj.get("type") != type_:
