@@ -31,7 +31,7 @@ from typing import Any
 import msgpack
 import numpy as np
 
-from swarm_contract.wire import MAX_DIM, MAX_STR_LEN, WireError, _int, _str, unpack_map
+from swarm_contract.wire import MAX_DIM, WireError, _int, _str, unpack_map
 from swarm_contract.wire import _float as _wire_float
 
 STATE_VERSION = 1
