@@ -3,6 +3,7 @@
     python -m benchmarks.soak                          # 300 robots, Δt = 100 ms, 60 minutes
     python -m benchmarks.soak --minutes 10 --window-min 2   # a shorter soak
     make soak  /  make soak SOAK_MINUTES=10
+    python -m benchmarks.soak --robots 100 --minutes 15 --census /tmp/census   # with heap censuses
 
 While the run goes, every --sample-s seconds: the private memory (USS, smaps_rollup) of the world
 (the `swarm run` process) and of every robot process (the spawner's children, found by the
@@ -10,13 +11,16 @@ run's key prefix). Afterwards, from the record: the share of commands applied in
 period in every window of --window-min minutes, the world's busy time per period (apply, move,
 sense, publish, record) per window, and the record's size per hour. Growth is the last window's
 median against the first's after warm-up (--warmup-min). It prints one table and writes two
-PNGs (memory over time; applied share and world time per window) to --plots.
+PNGs (memory over time; applied share and world time per window) to --plots. With --census DIR,
+six robots write a heap census (robot_agent/memtrace.py) to DIR at each of --census-min minutes
+and, with a full collection, at the end: what their memory holds, not only how much.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -27,6 +31,7 @@ import numpy as np
 
 from benchmarks.common import PYTHON, ROOT, load_note, log, memory_mb, print_table, wait_for_quiet
 from quietswarm.processes.supervisor import processes_mentioning
+from robot_agent import memtrace
 
 
 def _uss(pids: list[int]) -> list[float]:
@@ -39,22 +44,69 @@ def _uss(pids: list[int]) -> list[float]:
     return out
 
 
-def watch(n: int, dt_s: float, minutes: float, sample_s: float, record: Path) -> dict:
+def _parent(pid: int) -> int:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return int(f.read().rsplit(")", 1)[1].split()[1])
+    except OSError:
+        return -1
+
+
+class Census:
+    """Asks six robots for a heap census (robot_agent/memtrace.py) at the given minutes, and for
+    one with a full collection once the run is within `last_s` of its end."""
+
+    def __init__(self, folder: Path | None, at_min: list[float], end_s: float):
+        self.folder, self.at_s, self.end_s = folder, sorted(60 * m for m in at_min), end_s
+        self.robots: list[int] = []
+        self.collected = False
+
+    def env(self) -> dict:
+        return {} if self.folder is None else {memtrace.CENSUS_ENV: str(self.folder)}
+
+    def tick(self, t_s: float, robots: list[int]) -> None:
+        if self.folder is None:
+            return
+        if not self.robots:
+            self.robots = sorted(robots)[:: max(1, len(robots) // 6)][:6]
+        due = [t for t in self.at_s if t <= t_s]
+        self.at_s = self.at_s[len(due):]
+        if t_s >= self.end_s and not self.collected:
+            self.collected = True
+            self._signal(signal.SIGUSR1)
+        elif due:
+            self._signal(signal.SIGUSR2)
+
+    def _signal(self, signum: int) -> None:
+        for pid in self.robots:
+            try:
+                os.kill(pid, signum)
+            except ProcessLookupError:
+                pass
+
+
+def watch(n: int, dt_s: float, minutes: float, sample_s: float, record: Path,
+          census: Census | None = None) -> dict:
     """Run the soak, sampling memory; returns the samples and the run's record path."""
+    census = census or Census(None, [], 0.0)
     steps = int(round(minutes * 60 / dt_s))
     prefix = f"soak{os.getpid()}"
     run = subprocess.Popen([PYTHON, "-m", "quietswarm.cli", "run", "scenarios/scale.toml",
                             "--robots", str(n), "--dt", str(dt_s), "--steps", str(steps),
                             "--prefix", prefix, "--record", str(record), "--quiet"],
-                           cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                           cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                           env={**os.environ, **census.env()})
     samples: list[dict] = []
     t0 = time.monotonic()
     try:
         while run.poll() is None:
             time.sleep(sample_s)
-            robots = [p for p in processes_mentioning(prefix) if p != run.pid]
+            # The robots, not the spawner that forked them (a child of the world's process): a
+            # census signal would end it, and its memory is not a robot's.
+            robots = [p for p in processes_mentioning(prefix) if p != run.pid and _parent(p) != run.pid]
             if samples and len(robots) < samples[0]["robots"]:
                 continue        # the run is ending: robots leave, the world writes its summary
+            census.tick(time.monotonic() - t0, robots)
             robot_uss = _uss(robots)
             world = _uss([run.pid])
             if not world:
@@ -182,15 +234,23 @@ def main(argv=None) -> int:
     p.add_argument("--record", type=Path, help="keep the record here (default: a temporary one)")
     p.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
                    help="first wait up to S seconds for the machine to be idle")
+    p.add_argument("--census", type=Path, metavar="DIR",
+                   help="six robots write heap censuses to DIR/robot-PID.txt (robot_agent/memtrace.py)")
+    p.add_argument("--census-min", type=float, nargs="+", default=[1, 4, 8, 12, 20, 30, 45],
+                   help="minutes of the censuses (a last one, with a full collection, near the end)")
     p.add_argument("--markdown", action="store_true")
     a = p.parse_args(argv)
+    if a.census:
+        a.census.mkdir(parents=True, exist_ok=True)
     if a.wait_quiet > 0:
         wait_for_quiet(a.wait_quiet)
     before = load_note()
     started = time.strftime("%Y-%m-%d %H:%M")
     with tempfile.TemporaryDirectory(prefix="soak-") as tmp:
         record = a.record or Path(tmp) / "soak.qsrec"
-        watched = watch(a.robots, a.dt, a.minutes, a.sample_s, record)
+        census = Census(a.census, [m for m in a.census_min if m < a.minutes],
+                        a.minutes * 60 - 2 * a.sample_s)
+        watched = watch(a.robots, a.dt, a.minutes, a.sample_s, record, census)
         size = record.stat().st_size
         wins = windows(record, a.dt, a.window_min)
     after = load_note()
