@@ -16,7 +16,8 @@ from robot_agent.brain import Brain
 from robot_agent.silence import Silence
 from swarm_contract.drops import DropCounter
 from swarm_contract.specs import FreeClockSpec
-from swarm_contract.wire import RobotParams, Scan, WireError, decode_scan, pack_command, pack_scan
+from swarm_contract.wire import (RobotParams, Scan, WireError, decode_scan, pack_command, pack_scan,
+                                 quantize_ranges)
 
 # Passes of the rehearsal: CPython specializes a function's bytecode only after it has run a
 # few times, so one pass would leave the first real answers on the slow, generic path.
@@ -40,8 +41,10 @@ def rehearse(params: RobotParams, slot: int, lease: int, passes: int = REHEARSAL
     ring = [(0.5 * params.dm * math.cos(i * math.pi / 4), 0.5 * params.dm * math.sin(i * math.pi / 4))
             for i in range(8)]
     points = [[x, y] + [0.0] * (dim - 2) for x, y in ring]
+    walls = params.walls        # a range finder: beams that meet nothing, as in the open
+    ranges = None if walls is None else quantize_ranges([walls.range] * walls.beams, walls.range)
     for seq in range(passes):
-        scan = rehearsal.check(pack_scan(slot, seq, 0.0, points, [0.0] * dim))
+        scan = rehearsal.check(pack_scan(slot, seq, 0.0, points, [0.0] * dim, ranges))
         if scan is not None:
             now = time.monotonic()
             rehearsal.answer(scan, now, now)
@@ -103,7 +106,7 @@ class Responder:
     def check(self, payload: bytes) -> Scan | None:
         """The scan, if it is well formed, ours, and newer than the last one acted on."""
         try:
-            scan = decode_scan(payload, self.dim)
+            scan = decode_scan(payload, self.dim, self.brain.params.walls)
         except WireError as exc:
             self.drops.drop(exc.kind, str(exc))
             return None

@@ -19,6 +19,8 @@ import numpy as np
 from swarm_contract.faults import NO_FAULTS, FaultSpec, parse_faults
 from swarm_contract.specs import (HOST_STALLS, CostSpec, FreeClockSpec, LeaderPathSpec, SpecError,
                                   SwitchPlanSpec, Vector, check_keys, number, vector)
+from swarm_contract.wall_specs import (STEERING_KEYS, AutonomousSpec, ClampNoiseSpec, RangefinderSpec,
+                                       WallSpec, WallSteeringSpec, walls_in_scan)
 from swarm_contract.wire import RobotParams
 
 OCCLUSION_RULES = ("cone", "line_of_sight")
@@ -118,6 +120,10 @@ class Scenario:
     groups: tuple[GroupSpec, ...]
     faults: FaultSpec = NO_FAULTS
     timing: TimingSpec = TimingSpec()
+    rangefinder: RangefinderSpec | None = None      # [rangefinder]: wall readings in the scan
+    wall_steering: WallSteeringSpec = WallSteeringSpec()
+    autonomous: AutonomousSpec | None = None        # [autonomous]: followers switch on their own
+    robust_clamp: bool = False                      # [steering] robust_clamp: (1), (2) under noise
 
     def group_of(self, slot: int) -> GroupSpec:
         return next(g for g in self.groups if slot in g.slots)
@@ -130,7 +136,22 @@ class Scenario:
         return RobotParams(dim=self.dim, dt_s=self.run.dt_s, dm=self.sensing.dm, gamma=self.gamma,
                            costs=dict(self.costs), plan=self.group_of(slot).plan,
                            leader_path=self.leader_path if slot == self.robots.leader else None,
-                           free_clock=self.free_clock(slot))
+                           free_clock=self.free_clock(slot), walls=self.wall_spec(),
+                           autonomous=self.autonomous,
+                           robust_clamp=ClampNoiseSpec(self.sensing.range_error,
+                                                       self.sensing.angle_error_deg)
+                           if self.robust_clamp else None)
+
+    def wall_spec(self) -> WallSpec | None:
+        """What a robot is told of its range finder and the wall term; None without beams."""
+        r = self.rangefinder
+        if r is None:
+            return None
+        s = self.sensing
+        return WallSpec(beams=r.beams, range=r.range, range_error=r.range_error,
+                        robot_radius=s.robot_diameter / 2, margin=self.wall_steering.margin,
+                        slide=self.wall_steering.slide, scan_range_error=s.range_error,
+                        scan_angle_deg=s.angle_error_deg)
 
     def free_clock(self, slot: int) -> FreeClockSpec | None:
         """The slot's own clock in a free-running run, drawn from the seed (stream 4, per slot)."""
@@ -144,7 +165,7 @@ class Scenario:
 
 
 TOP_KEYS = {"name", "description", "run", "sensing", "world", "robots", "leader",
-            "steering", "costs", "groups", "faults", "timing"}
+            "steering", "costs", "groups", "faults", "timing", "rangefinder", "autonomous"}
 
 
 def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
@@ -189,11 +210,14 @@ def parse_scenario(raw: dict, default_name: str = "scenario", dt_s: float | None
     leader_path = LeaderPathSpec.from_dict(raw["leader"], "leader")
     if len(leader_path.waypoints[0]) != dim:
         raise SpecError(f"leader.waypoints: points have {len(leader_path.waypoints[0])} coordinates, the world has {dim}")
-    steering = check_keys(raw.get("steering", {}), "steering", {"gamma"})
+    steering = check_keys(raw.get("steering", {}), "steering", {"gamma"}, STEERING_KEYS)
     gamma = number(steering, "gamma", "steering", 0.0, lo_open=True)
     costs = _costs(raw["costs"], dim)
     groups = _groups(raw["groups"], robots_spec.count, costs)
     _check_trigger_dims(groups, dim)
+    rangefinder, wall_steering, autonomous, robust = walls_in_scan(
+        raw, steering, dim, sensing.dmax, sensing.robot_diameter,
+        [bool(g.plan.switches) for g in groups])
     table = raw.get("faults", {})
     if faults:
         if not isinstance(table, dict):
@@ -206,7 +230,9 @@ def parse_scenario(raw: dict, default_name: str = "scenario", dt_s: float | None
     if not isinstance(name, str) or not isinstance(description, str):
         raise SpecError("name/description: must be strings")
     return Scenario(name, description, run, sensing, dim, walls, robots_spec, leader_path,
-                    gamma, costs, groups, fault_spec, timing_spec)
+                    gamma, costs, groups, fault_spec, timing_spec, rangefinder, wall_steering,
+                    autonomous, robust)
+
 
 
 def _run(table: Any) -> RunSpec:

@@ -7,7 +7,8 @@ whose ``kind`` is a short counter name (``undecodable``, ``version``, ``field``,
 receiver can count it by kind, drop the message and go on.
 
 Vectors travel as lists of floats; a scan's points as a list of such lists (an outside tool can
-read them without knowing numpy).
+read them without knowing numpy). A scan's range-finder readings, where the scenario has beams,
+travel as one bin of little-endian uint16 fractions of the beam range (docs/wire.md, 4.2).
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from typing import Any
 import msgpack
 
 from swarm_contract.specs import CostSpec, FreeClockSpec, LeaderPathSpec, SpecError, SwitchPlanSpec
+from swarm_contract.wall_specs import (AutonomousSpec, ClampNoiseSpec, WallSpec, dequantize_ranges,
+                                       quantize_ranges)
 
 # 2: commands carry the robot's clock readings, joins its boot id
 # 3: the locked bus: a welcome carries the tenancy and its credential, a join may claim a slot
@@ -82,6 +85,9 @@ class RobotParams:
     plan: SwitchPlanSpec           # its group's pre-loaded switch locations
     leader_path: LeaderPathSpec | None   # set for the (hidden) leader only
     free_clock: FreeClockSpec | None = None   # set in free-running runs: the robot's own clock
+    walls: WallSpec | None = None             # set where the scenario has a range finder
+    autonomous: AutonomousSpec | None = None  # set where followers switch on their own
+    robust_clamp: ClampNoiseSpec | None = None  # set where steps are clamped against the noise
 
 
 @dataclass(frozen=True)
@@ -116,6 +122,8 @@ class Scan:
     t_s: float          # world clock at publication, seconds since the run started
     points: tuple[Vector, ...]   # relative positions of sensed robots, robot frame, unlabeled
     fix: Vector         # own world position with bounded noise: for switching and the path only
+    ranges: tuple[float, ...] | None = None   # range-finder readings, beam b at angle 2 pi b / B;
+    #                                           present only where the scenario has beams
 
 
 @dataclass(frozen=True)
@@ -165,6 +173,13 @@ def encode_welcome(m: Welcome) -> bytes:
         "leader_path": None if p.leader_path is None else p.leader_path.to_dict(),
         "free_clock": None if p.free_clock is None else p.free_clock.to_dict(),
     }
+    # Optional: only where the scenario has them, so a welcome without them is as before.
+    if p.walls is not None:
+        params["walls"] = p.walls.to_dict()
+    if p.autonomous is not None:
+        params["autonomous"] = p.autonomous.to_dict()
+    if p.robust_clamp is not None:
+        params["robust_clamp"] = p.robust_clamp.to_dict()
     credential = (None if m.credential is None else
                   {"user": m.credential.user, "password": m.credential.password})
     return _pack("welcome", {"slot": m.slot, "lease": m.lease, "params": params,
@@ -175,13 +190,24 @@ def encode_refusal(m: Refusal) -> bytes:
     return _pack("refusal", {"reason": m.reason})
 
 
-def encode_scan(m: Scan) -> bytes:
-    return pack_scan(m.slot, m.seq, m.t_s, [list(p) for p in m.points], list(m.fix))
+def encode_scan(m: Scan, range_max: float | None = None) -> bytes:
+    """`range_max`: the beam range, needed where the scan has readings (they are quantized)."""
+    ranges = None
+    if m.ranges is not None:
+        if range_max is None:
+            raise ValueError("encode_scan: a scan with readings needs the beam range to quantize them")
+        ranges = quantize_ranges(m.ranges, range_max)
+    return pack_scan(m.slot, m.seq, m.t_s, [list(p) for p in m.points], list(m.fix), ranges)
 
 
-def pack_scan(slot: int, seq: int, t_s: float, points: list[list[float]], fix: list[float]) -> bytes:
-    """A scan straight from lists (the world's hot path: no Scan object, no tuple copies)."""
-    return _pack("scan", {"slot": slot, "seq": seq, "t_s": t_s, "points": points, "fix": fix})
+def pack_scan(slot: int, seq: int, t_s: float, points: list[list[float]], fix: list[float],
+              ranges: bytes | None = None) -> bytes:
+    """A scan straight from lists (the world's hot path: no Scan object, no tuple copies).
+    `ranges`: the readings already quantized (quantize_ranges), or None: no field at all."""
+    body = {"slot": slot, "seq": seq, "t_s": t_s, "points": points, "fix": fix}
+    if ranges is not None:
+        body["ranges"] = ranges
+    return _pack("scan", body)
 
 
 def encode_command(m: Command) -> bytes:
@@ -322,9 +348,10 @@ def decode_reply(payload: bytes) -> Welcome | Refusal:
     if not isinstance(raw, dict):
         raise WireError("field", "'params' must be a map")
     expected = {"dim", "dt_s", "dm", "gamma", "costs", "plan", "leader_path", "free_clock"}
-    if set(raw) != expected:
+    optional = {"walls", "autonomous", "robust_clamp"}
+    if not expected <= set(raw) <= expected | optional:
         raise WireError("field", f"params: missing {sorted(expected - set(raw))}, "
-                                 f"unexpected {sorted(set(raw) - expected)}")
+                                 f"unexpected {sorted(set(raw) - expected - optional)}")
     try:
         if not isinstance(raw["costs"], dict):
             raise SpecError("params.costs must be a map of name -> cost")
@@ -333,11 +360,18 @@ def decode_reply(payload: bytes) -> Welcome | Refusal:
         plan = SwitchPlanSpec.from_dict(raw["plan"], "plan")
         path = None if raw["leader_path"] is None else LeaderPathSpec.from_dict(raw["leader_path"], "leader_path")
         clock = None if raw["free_clock"] is None else FreeClockSpec.from_dict(raw["free_clock"], "free_clock")
+        walls = WallSpec.from_dict(raw["walls"], "walls") if "walls" in raw else None
+        auto = AutonomousSpec.from_dict(raw["autonomous"], "autonomous") if "autonomous" in raw else None
+        if auto is not None and walls is None:
+            raise SpecError("autonomous: needs walls (a range finder) to switch on")
+        robust = (ClampNoiseSpec.from_dict(raw["robust_clamp"], "robust_clamp")
+                  if "robust_clamp" in raw else None)
     except SpecError as exc:
         raise WireError("field", str(exc)) from None
     params = RobotParams(dim=_int(raw, "dim", 1, MAX_DIM), dt_s=_float(raw, "dt_s"),
                          dm=_float(raw, "dm"), gamma=_float(raw, "gamma"),
-                         costs=costs, plan=plan, leader_path=path, free_clock=clock)
+                         costs=costs, plan=plan, leader_path=path, free_clock=clock,
+                         walls=walls, autonomous=auto, robust_clamp=robust)
     unknown = {plan.initial, *(name for _, name in plan.switches)} - set(costs)
     if unknown:
         raise WireError("field", f"plan names costs {sorted(unknown)} that are not in params.costs")
@@ -348,10 +382,22 @@ def decode_reply(payload: bytes) -> Welcome | Refusal:
                    Credential(_str(credential, "user"), _str(credential, "password")))
 
 
-def decode_scan(payload: bytes, dim: int) -> Scan:
-    obj = _unpack(payload, "scan", {"slot", "seq", "t_s", "points", "fix"})
+def decode_scan(payload: bytes, dim: int, walls: WallSpec | None = None) -> Scan:
+    """`walls`: the robot's range finder (from its welcome); the scan must then carry readings
+    for exactly its beams, and without one it must carry none."""
+    fields = {"slot", "seq", "t_s", "points", "fix"}
+    obj = _unpack(payload, "scan", fields if walls is None else fields | {"ranges"})
+    ranges = None
+    if walls is not None:
+        if not isinstance(obj["ranges"], bytes):
+            raise WireError("field", f"'ranges' must be a bin, got {type(obj['ranges']).__name__}")
+        try:
+            ranges = dequantize_ranges(obj["ranges"], walls.beams, walls.range)
+        except ValueError as exc:
+            raise WireError("field", str(exc)) from None
     return Scan(slot=_int(obj, "slot"), seq=_int(obj, "seq"), t_s=_float(obj, "t_s"),
-                points=_points(obj["points"], dim), fix=_vector(obj["fix"], "'fix'", dim))
+                points=_points(obj["points"], dim), fix=_vector(obj["fix"], "'fix'", dim),
+                ranges=ranges)
 
 
 def decode_command(payload: bytes, dim: int) -> Command:

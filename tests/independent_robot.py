@@ -7,7 +7,8 @@ shows that the page, not our Python, is the contract. Section numbers below are 
 
 It steps toward its neighbours, keeping the spacing of its current cost (with spacing 0 that
 is a step to their centroid), or, given a leader path, walks its waypoints; either step is
-clamped by the paper's constraints (1) and (2). Exit status: 0 after the stop, 3 when the
+clamped by the paper's constraints (1) and (2). Range-finder readings (section 4.2), where the
+world sends them, are checked and left unused. Exit status: 0 after the stop, 3 when the
 world is full, 4 when no world answered before the deadline.
 """
 
@@ -26,6 +27,8 @@ import msgpack
 import zenoh
 
 VERSION = 3
+PARAMS = {"dim", "dt_s", "dm", "gamma", "costs", "plan", "leader_path", "free_clock"}
+OPTIONAL_PARAMS = {"walls", "autonomous", "robust_clamp"}    # section 3: only where the scenario has them
 EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD = 0, 3, 4
 LOST = "lost"           # the world's token went without a stop: start again (section 9)
 LIMITS = dict(max_array_len=10_000, max_map_len=64, max_str_len=4096, max_bin_len=4096,
@@ -83,8 +86,11 @@ def read_welcome(payload: bytes) -> dict | None:
     try:
         need(is_int(w["slot"]) and is_int(w["lease"]), "slot, lease")
         p = w["params"]
-        need(type(p) is dict and set(p) == {"dim", "dt_s", "dm", "gamma", "costs", "plan",
-                                            "leader_path", "free_clock"}, "params keys")
+        need(type(p) is dict and PARAMS <= set(p) <= PARAMS | OPTIONAL_PARAMS, "params keys")
+        walls = p.get("walls")      # section 4.2: then every scan carries `ranges`
+        need(walls is None or (type(walls) is dict and is_int(walls.get("beams"))
+                               and walls["beams"] >= 4 and walls["beams"] % 2 == 0
+                               and is_num(walls.get("range")) and walls["range"] > 0), "walls")
         need(type(p["dim"]) is int and 1 <= p["dim"] <= 3, "dim")
         dim = p["dim"]
         need(all(is_num(p[k]) and p[k] > 0 for k in ("dt_s", "dm", "gamma")), "dt_s, dm, gamma")
@@ -210,12 +216,16 @@ class Seat:
 
     def on_scan(self, sample) -> None:
         heard = time.monotonic()
-        scan = unpack(sample.payload.to_bytes(), "scan", {"slot", "seq", "t_s", "points", "fix"})
+        walls = self.params.get("walls")
+        fields = {"slot", "seq", "t_s", "points", "fix"} | ({"ranges"} if walls else set())
+        scan = unpack(sample.payload.to_bytes(), "scan", fields)
         dim = self.params["dim"]
         if scan is None or not (is_int(scan["slot"]) and is_int(scan["seq"]) and is_num(scan["t_s"])
                                 and type(scan["points"]) is list and len(scan["points"]) <= 10_000
                                 and all(is_vec(x, dim) for x in scan["points"])
-                                and is_vec(scan["fix"], dim)):
+                                and is_vec(scan["fix"], dim)
+                                and (not walls or (type(scan["ranges"]) is bytes
+                                                   and len(scan["ranges"]) == 2 * walls["beams"]))):
             self.dropped["malformed"] += 1      # counted and ignored, never acted on
             return
         if scan["slot"] != self.slot or scan["seq"] <= self.last_seq:

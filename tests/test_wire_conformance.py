@@ -30,12 +30,12 @@ def _start_independent(procs, endpoint: str, prefix: str) -> subprocess.Popen:
     return proc
 
 
-def _start_world(procs, tmp_path, name: str):
+def _start_world(procs, tmp_path, name: str, scenario: str = OPEN_FIELD):
     from quietswarm.processes.ports import free_tcp_port
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     record = tmp_path / f"{name}.qsrec"
     prefix = f"conformance-{name}-{time.monotonic_ns()}"     # no other run shares its keys
-    world = procs.start(["world", OPEN_FIELD, "--listen", endpoint, "--record", str(record),
+    world = procs.start(["world", scenario, "--listen", endpoint, "--record", str(record),
                          "--lockstep", "--steps", str(STEPS), "--prefix", prefix, "--quiet"])
     return world, endpoint, prefix, record
 
@@ -97,6 +97,19 @@ def test_robots_written_from_the_page_alone_run_a_world(tmp_path, procs):
     leader = entries["header"][0]["leader"]
     assert last[leader][0] - first[leader][0] > 1.0
     assert all(a != b for a, b in zip(first, last))
+
+
+def test_robots_written_from_the_page_take_range_finder_readings_in_their_stride(tmp_path, procs):
+    """A scenario with beams (docs/wire.md 4.2): every welcome carries params.walls and every
+    scan `ranges`, optional fields a robot written from the page accepts and may leave unused."""
+    scenario = tmp_path / "open_field_beams.toml"
+    scenario.write_text((ROOT / "scenarios" / "open_field.toml").read_text()
+                        + "\n[rangefinder]\nbeams = 36\n")
+    world, endpoint, prefix, record = _start_world(procs, tmp_path, "beams", str(scenario))
+    robots = [_start_independent(procs, endpoint, prefix) for _ in range(N_ROBOTS)]
+    _finish(world, robots)
+    entries = _check(record)
+    assert entries["header"][0]["scenario"]["rangefinder"]["beams"] == 36
 
 
 def _garbage(slot: int) -> list[bytes]:

@@ -3,7 +3,8 @@
 The world server drives this over Zenoh; ``quietswarm.simulate`` drives it in-process for a
 reference run. Both consume the random stream in the same order (sensing noise, then the
 localization fixes, once per period), so a lockstep run over the bus and an in-process run of
-the same scenario and seed produce the same positions.
+the same scenario and seed produce the same positions. A scenario with a range finder draws
+its beams' noise from a stream of its own (5), so stream 2 draws what it drew without one.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 from swarm_contract.scenario import Scenario
 from world_server.motion import MotionResult, apply_steps
 from world_server.placement import initial_positions, sensor_model, walls_array
+from world_server.rangefinder import Rangefinder
 from world_server.sensing import localization_fixes, sense
 
 
@@ -24,6 +26,8 @@ class Observation:
     pairs: np.ndarray           # (m, 2) int, i < j
     scans: list[np.ndarray]     # n arrays (deg_i, dim): noisy relative positions, shuffled
     fixes: np.ndarray           # (n, dim) own position with bounded noise, world frame
+    ranges: np.ndarray | None = None    # (n, B) uint16 range-finder readings as the wire
+    #                                     carries them (world_server/rangefinder.py); None: no beams
 
 
 class WorldCore:
@@ -34,6 +38,11 @@ class WorldCore:
         self.walls = walls_array(scenario)                      # (w, 2, 2)
         self.positions = initial_positions(scenario)            # (n, dim) world frame
         self.rng = np.random.default_rng([scenario.run.seed, 2])  # stream 2: sensing noise
+        self.rangefinder = None
+        if scenario.rangefinder is not None:
+            self.rangefinder = Rangefinder(scenario.rangefinder, self.walls,
+                                           scenario.sensing.robot_diameter)
+            self.beam_rng = np.random.default_rng([scenario.run.seed, 5])  # stream 5: beam noise
         self.max_step = scenario.sensing.dm / 2
         goal = scenario.leader_path
         self._leader_goal = np.array(goal.waypoints[-1], dtype=float)
@@ -44,7 +53,10 @@ class WorldCore:
     def observe(self) -> Observation:
         frame = sense(self.positions, self.model, self.rng)
         fixes = localization_fixes(self.positions, self.scenario.sensing.fix_error, self.rng)
-        return Observation(frame.links, frame.pairs, frame.scans, fixes)
+        ranges = None
+        if self.rangefinder is not None:
+            ranges = self.rangefinder.read(self.positions, self.beam_rng)
+        return Observation(frame.links, frame.pairs, frame.scans, fixes, ranges)
 
     def move(self, steps: np.ndarray) -> MotionResult:
         """Apply (n, dim) displacements: capped at dm/2, stopped at contact."""

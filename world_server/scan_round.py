@@ -66,8 +66,10 @@ class ScanRound:
         start = seq % len(held) if held else 0
         order = held[start:] + held[:start]
         scans, stamps, now = obs.scans, [], time.monotonic
+        ranges = obs.ranges         # (n, B) uint16 readings, None: no range finder (no field)
         for slot in order:
-            payload = pack_scan(slot, seq, t, scans[slot].tolist(), fixes[slot])
+            payload = pack_scan(slot, seq, t, scans[slot].tolist(), fixes[slot],
+                                None if ranges is None else ranges[slot].tobytes())
             publisher = self._publisher(slot, tenants[slot].tenancy)
             stamps.append(now())
             if self._netfaults is None:
