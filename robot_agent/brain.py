@@ -4,22 +4,35 @@ Built once from the parameters the world sent on joining. A follower first lets 
 switch plan pick the active cost (from its localization fix, never from others: there is no
 communication), then takes the gradient step (11) clamped by constraints (1) and (2). The leader
 follows its waypoints under the same clamp. Nobody else can tell it is the leader.
+
+With a range finder (params.walls) the step is first slid off the walls the beams show
+(robot_agent/walls.py, read by robot_agent/beams.py) and then clamped by (1) and (2), the clamp last, so Theorem 1 holds as
+before; with autonomous switching (params.autonomous) a follower picks its cost from its beams
+instead of a plan (robot_agent/autoswitch.py). Without either, the step is what it always was.
 """
 
 from __future__ import annotations
 
+from robot_agent.autoswitch import AutoState, SwitchRule, update
+from robot_agent.constraints import clamp_step, robust_clamp_step
 from robot_agent.costs import LineCost, MaxDistanceCost, SpacingCost
-from robot_agent.steering import LeaderPath, follower_step, leader_step
+from robot_agent.steering import LeaderPath, follower_step, gradient_step, leader_step, leader_target
 from robot_agent.switching import Disk, HalfPlane, SwitchPlan, advance
+from robot_agent.beams import BeamRing, WallView, read_walls
+from robot_agent.walls import wall_term
+from robot_agent.vec import zero
 from swarm_contract.specs import CostSpec, TriggerSpec
 from swarm_contract.wire import RobotParams, Scan
+
+AUTO_LINE = "auto_line"     # the name of the autonomous line cost, as the reference reports it
 
 
 def build_cost(spec: CostSpec, dim: int):
     if spec.kind == "spacing":
         return SpacingCost(d0=spec.d0, dim=dim)
     if spec.kind == "line":
-        return LineCost(d1=spec.d1, beta=spec.beta, direction=spec.direction)
+        return LineCost(d1=spec.d1, beta=spec.beta, direction=spec.direction,
+                        ahead_deg=spec.ahead_deg)
     if spec.kind == "max_distance":
         return MaxDistanceCost(dim=dim)
     raise ValueError(f"unknown cost kind {spec.kind!r}")
@@ -47,6 +60,15 @@ class Brain:
             self.path = LeaderPath(waypoints=lp.waypoints, step_length=lp.step_length,
                                    tolerance=lp.tolerance)
         self.waypoint = 0
+        walls = params.walls
+        self.ring = None if walls is None else BeamRing.of(walls.beams, walls.range)
+        self.view: WallView | None = None      # this period's beams, read
+        auto = params.autonomous
+        self.rule = None if auto is None else SwitchRule(auto.narrow_width, auto.wide_width,
+                                                         auto.enter_periods, auto.leave_periods,
+                                                         auto.lookahead)
+        self.auto = AutoState()
+        self.last_step = zero(params.dim)
 
     @property
     def is_leader(self) -> bool:
@@ -54,6 +76,10 @@ class Brain:
 
     def decide(self, scan: Scan) -> tuple[float, ...]:
         """The step (own frame, world-parallel axes) answering this scan."""
+        if self.ring is not None or self.params.robust_clamp is not None:
+            step = self._decide_with_walls(scan)
+            self.last_step = step
+            return step
         if self.path is not None:
             step, self.waypoint = leader_step(self.path, self.waypoint, scan.fix, scan.points,
                                               self.params.dm)
@@ -61,3 +87,39 @@ class Brain:
         self.cost_name, self.next_switch = advance(self.plan, self.next_switch, scan.fix)
         return tuple(follower_step(self.costs[self.cost_name], scan.points, self.params.gamma,
                                    self.params.dm))
+
+    def _decide_with_walls(self, scan: Scan) -> tuple[float, ...]:
+        """With a range finder and/or the robust clamp: the target slid off the walls, then
+        clamped (the clamp last: Theorem 1)."""
+        walls, p, view = self.params.walls, self.params, None
+        if walls is not None:
+            if scan.ranges is None:
+                raise ValueError("a robot with a range finder got a scan without readings")
+            reach = p.autonomous.wide_width if p.autonomous is not None else walls.range
+            view = read_walls(self.ring, scan.ranges, 2.0 * walls.robot_radius, walls.error_bound,
+                              reach, scan.points, (walls.scan_range_error, walls.scan_angle_deg))
+        self.view = view
+        if self.path is not None:
+            desired, self.waypoint = leader_target(self.path, self.waypoint, scan.fix)
+        else:
+            desired = gradient_step(self._follower_cost(scan, view), scan.points, p.gamma)
+        if walls is not None and walls.slide:
+            radius = walls.robot_radius + walls.margin + walls.error_bound
+            desired = wall_term(desired, view, radius)
+        noise = p.robust_clamp
+        if noise is None:
+            return tuple(clamp_step(desired, scan.points, p.dm))
+        return tuple(robust_clamp_step(desired, scan.points, p.dm, noise.range_error,
+                                       noise.angle_error_deg))
+
+    def _follower_cost(self, scan: Scan, view: WallView | None):
+        if self.rule is None or view is None:
+            self.cost_name, self.next_switch = advance(self.plan, self.next_switch, scan.fix)
+            return self.costs[self.cost_name]
+        self.auto = update(self.auto, self.rule, view, self.last_step)
+        if self.auto.heading is None:
+            self.cost_name = self.plan.initial
+            return self.costs[self.cost_name]
+        self.cost_name = AUTO_LINE
+        a = self.params.autonomous
+        return LineCost(d1=a.d1, beta=a.beta, direction=self.auto.heading, ahead_deg=a.ahead_deg)

@@ -128,3 +128,65 @@ def constraint_violations(step: Sequence[float], neighbours: Neighbours, dm: flo
             out.append(f"neighbour {i} at {tuple(x_k)!r}: moving away, |x| = {length:.6g} > "
                        f"(dm - |x_p|)/2 = {(dm - norm(x_k)) / 2.0:.6g} (constraint (1))")
     return out
+
+
+# ---------------------------------------------------------------- under bounded sensing error
+
+def robust_max_step_length(u: Sequence[float], neighbours: Neighbours, dm: float,
+                           range_error: float, angle_error_deg: float) -> float:
+    """The longest step along unit ``u`` that keeps Theorem 1's argument true for every true
+    position consistent with the measurements, each off by up to ``range_error`` in range and
+    ``angle_error_deg`` in bearing (2-D; the paper's own bounds).
+
+    The proof needs, for each neighbour, either (1) |x| <= (dm - |x_p|) / 2, whichever way the
+    robots go, or that the robot stays inside the disk whose diameter joins it to the
+    neighbour (Thales: then two robots moving toward each other end inside one disk, and the
+    distance cannot grow), which is what (2) says for exact positions. With measured range r
+    and angle a between u and the measured bearing, the true angle is within a +- e and the
+    true range within r +- dr, so:
+      a + e <  90 deg  (toward it, whatever the error): |x| <= (r - dr) cos(a + e), the Thales
+                       bound of the worst consistent position (and below (2)'s r cos a);
+      a <  90 <= a + e (it may truly be behind):       |x| <= min((dm - r) / 2, r cos a);
+      a >= 90 deg     (behind as measured):            |x| <= (dm - r) / 2, as (1).
+    So every step it allows obeys (1) and (2) as the paper writes them, for the measurements,
+    and for the truth either the true (1) (dm = dmax - dr absorbs the range error) or the true
+    Thales bound: a link between two robots that both clamp this way never ends beyond dmax.
+    """
+    _check_dm(dm)
+    if len(u) != 2:
+        raise ValueError("robust_max_step_length: the bearing error model is 2-D")
+    ce, se = math.cos(math.radians(angle_error_deg)), math.sin(math.radians(angle_error_deg))
+    best = dm / 2.0                 # (1) with S_p empty
+    for x_k in neighbours:
+        if len(x_k) != 2:
+            check_same_dim(u, x_k)      # raises
+        r = math.hypot(x_k[0], x_k[1])
+        if r == 0.0:
+            continue
+        cos_a = (u[0] * x_k[0] + u[1] * x_k[1]) / r
+        away = (dm - r) / 2.0
+        if cos_a <= 0.0:
+            bound = away
+        else:
+            sin_a = math.sqrt(max(0.0, 1.0 - cos_a * cos_a))
+            cos_ae = cos_a * ce - sin_a * se            # cos(a + e)
+            bound = (r - range_error) * cos_ae if cos_ae > 0.0 else min(away, r * cos_a)
+        if bound < best:
+            best = bound
+    return max(0.0, best)
+
+
+def robust_clamp_step(step: Sequence[float], neighbours: Neighbours, dm: float,
+                      range_error: float, angle_error_deg: float) -> Vector:
+    """``step`` shortened (same direction) to robust_max_step_length of its direction."""
+    _check_dm(dm)
+    length = norm(step)
+    if length == 0.0:
+        return zero(len(step))
+    u = tuple(c / length for c in step)
+    allowed = robust_max_step_length(u, neighbours, dm, range_error, angle_error_deg)
+    if length <= allowed:
+        return tuple(float(c) for c in step)
+    if allowed == 0.0:
+        return zero(len(step))
+    return scale(u, allowed)

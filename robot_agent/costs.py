@@ -118,11 +118,18 @@ class LineCost:
     offset (or bearing noise) and the leader gets past.
 
     ``direction`` is any non-zero vector; it is stored normalised. Its length fixes ``dim``.
+
+    ``ahead_deg`` (ours; the paper's rule is 90): robot a is the nearest neighbour within
+    ``ahead_deg`` of e_l, x_a . e_l >= |x_a| cos(ahead_deg). With 90 two robots side by side
+    whose directions differ (a V's two arms, robots lining up on their own) can each take the
+    other as the one ahead; each then targets a point behind the other, and the pair drifts
+    backwards together for good (docs/autonomous.md). A narrower cone leaves them out.
     """
 
     d1: float
     beta: float
     direction: Vector
+    ahead_deg: float = 90.0
     dim: int = field(init=False)
 
     def __post_init__(self) -> None:
@@ -133,10 +140,17 @@ class LineCost:
             raise ValueError(f"direction: must not be the zero vector, got {self.direction!r}")
         object.__setattr__(self, "direction", e)
         object.__setattr__(self, "dim", len(e))
+        if not (isinstance(self.ahead_deg, (int, float)) and 0.0 < self.ahead_deg <= 90.0):
+            raise ValueError(f"ahead_deg: must be a number in (0, 90], got {self.ahead_deg!r}")
 
     def target_index(self, neighbours: Neighbours) -> int | None:
         """Index in ``neighbours`` of robot a (eq. 7), or None when nobody is ahead."""
-        ahead = [i for i, x_k in enumerate(neighbours) if dot(x_k, self.direction) >= 0.0]
+        if self.ahead_deg == 90.0:      # the paper's half-plane, exactly
+            ahead = [i for i, x_k in enumerate(neighbours) if dot(x_k, self.direction) >= 0.0]
+        else:
+            c = math.cos(math.radians(self.ahead_deg))
+            ahead = [i for i, x_k in enumerate(neighbours)
+                     if dot(x_k, self.direction) >= c * norm(x_k)]
         if not ahead:
             return None
         return min(ahead, key=lambda i: (norm(neighbours[i]), tuple(neighbours[i])))

@@ -71,6 +71,14 @@ def leader_step(path: LeaderPath, index: int, fix: Sequence[float], neighbours: 
     waypoint, shortened by the same clamp as followers: Theorem 1 needs the leader to obey
     (1) and (2) too, so it moves along its trajectory only as far as s_max allows.
     """
+    desired, index = leader_target(path, index, fix)
+    if index == len(path.waypoints):
+        return desired, index
+    return clamp_step(desired, neighbours, dm), index
+
+
+def leader_target(path: LeaderPath, index: int, fix: Sequence[float]) -> tuple[Vector, int]:
+    """The step the leader asks for before the clamp, and its waypoint index (see leader_step)."""
     count = len(path.waypoints)
     if not (isinstance(index, int) and 0 <= index <= count):
         raise ValueError(f"index: must be an integer in [0, {count}], got {index!r}")
@@ -82,5 +90,4 @@ def leader_step(path: LeaderPath, index: int, fix: Sequence[float], neighbours: 
         return zero(path.dim), index
     to_waypoint = sub(path.waypoints[index], fix)
     distance = norm(to_waypoint)          # > tolerance > 0, so the direction exists
-    desired = scale(to_waypoint, min(path.step_length, distance) / distance)
-    return clamp_step(desired, neighbours, dm), index
+    return scale(to_waypoint, min(path.step_length, distance) / distance), index

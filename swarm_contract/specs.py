@@ -22,6 +22,7 @@ COST_KINDS = {
     "spacing": {"d0"},                              # eq. (6): the amorphous formation
     "line": {"d1", "beta", "direction"},            # eq. (10): line along `direction`
 }
+COST_OPTIONAL = {"line": {"ahead_deg"}}             # ours: the cone "ahead" (robot_agent.costs)
 TRIGGER_KINDS = {
     "halfplane": {"point", "normal"},   # fires once (fix - point) . normal >= 0
     "disk": {"center", "radius"},       # fires once |fix - center| <= radius
@@ -71,13 +72,14 @@ def vector(value: Any, path: str, dim: int | None = None, nonzero: bool = False)
     return tuple(float(x) for x in value)
 
 
-def _kind(table: Any, path: str, kinds: dict[str, set[str]]) -> str:
+def _kind(table: Any, path: str, kinds: dict[str, set[str]],
+          optional: dict[str, set[str]] | None = None) -> str:
     if not isinstance(table, dict):
         raise SpecError(f"{path}: must be a table, got {type(table).__name__}")
     kind = table.get("kind")
     if not isinstance(kind, str) or kind not in kinds:
         raise SpecError(f"{path}.kind: must be one of {', '.join(sorted(kinds))}, got {kind!r}")
-    check_keys(table, path, {"kind"} | kinds[kind])
+    check_keys(table, path, {"kind"} | kinds[kind], (optional or {}).get(kind, set()))
     return kind
 
 
@@ -88,16 +90,19 @@ class CostSpec:
     d1: float = 0.0
     beta: float = 0.0
     direction: Vector = ()
+    ahead_deg: float = 90.0     # line: the cone "ahead" (90: the paper's half-plane)
 
     @staticmethod
     def from_dict(table: Any, path: str) -> "CostSpec":
-        kind = _kind(table, path, COST_KINDS)
+        kind = _kind(table, path, COST_KINDS, COST_OPTIONAL)
         if kind == "spacing":
             return CostSpec(kind, d0=number(table, "d0", path, 0.0, lo_open=True))
         if kind == "line":
             return CostSpec(kind, d1=number(table, "d1", path, 0.0, lo_open=True),
                             beta=number(table, "beta", path, 0.0),
-                            direction=vector(table["direction"], f"{path}.direction", nonzero=True))
+                            direction=vector(table["direction"], f"{path}.direction", nonzero=True),
+                            ahead_deg=number(table, "ahead_deg", path, 0.0, 90.0, lo_open=True)
+                            if "ahead_deg" in table else 90.0)
         return CostSpec(kind)
 
     def to_dict(self) -> dict[str, Any]:
@@ -106,6 +111,8 @@ class CostSpec:
             out["d0"] = self.d0
         elif self.kind == "line":
             out.update(d1=self.d1, beta=self.beta, direction=list(self.direction))
+            if self.ahead_deg != 90.0:      # (a welcome without it is as before)
+                out["ahead_deg"] = self.ahead_deg
         return out
 
 

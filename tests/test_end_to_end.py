@@ -49,6 +49,25 @@ def test_lockstep_runs_repeat_bit_for_bit_and_match_the_reference(tmp_path):
     assert np.array_equal(a, reference)
 
 
+def test_the_corridors_pass_by_autonomous_switching_over_real_processes(tmp_path):
+    """Issue 15's done means: `swarm run scenarios/autonomous_corridors.toml --lockstep` (no
+    pre-loaded switch) gives a record `swarm check --require-leader-end` accepts, never split,
+    and it is bit for bit the in-process reference (range-finder readings on the wire included)."""
+    scenario = str(ROOT / "scenarios" / "autonomous_corridors.toml")
+    path = tmp_path / "autonomous_corridors.qsrec"
+    done = run_swarm(["run", scenario, "--lockstep", "--record", str(path)], timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    checked = run_swarm(["check", str(path), "--require-leader-end"], timeout=300)
+    assert checked.returncode == 0, checked.stdout[-3000:]
+    record = read_record(path)
+    report = _assert_good(record)
+    assert report.counts["connectivity"] == 0 and report.measures["leader_reached_end_step"] is not None
+    reference = simulate(load_scenario(scenario))
+    assert np.array_equal(record.positions(), reference.positions)
+    names = {n for step in reference.cost_names for n in step}
+    assert "auto_line" in names and "amorphous" in names        # it did switch, both ways
+
+
 def test_realtime_run_keeps_every_invariant(tmp_path):
     path = tmp_path / "rt.qsrec"
     # 200 periods: the leader needs 117 of its commands applied to reach its end, which leaves

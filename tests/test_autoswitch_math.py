@@ -1,0 +1,123 @@
+"""The autonomous switching rule (robot_agent/autoswitch.py): its hysteresis by hand and as
+properties, the sign of the line it picks, and a corridor read from exact beams.
+
+Pure functions only; hand-computed cases first, then hypothesis properties.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robot_agent.autoswitch import AutoState, SwitchRule, choose_sign, next_mode, update
+from robot_agent.beams import BeamRing, read_walls
+from tests.test_wall_math import CORRIDOR, D, ring_ranges
+
+RULE = SwitchRule(narrow_width=12.0, wide_width=18.0, enter_periods=3, leave_periods=5)
+
+
+def run(rule: SwitchRule, widths, holds=None):
+    """The mode after each reading, starting open."""
+    narrow, streak, modes = False, 0, []
+    for k, w in enumerate(widths):
+        narrow, streak = next_mode(narrow, streak, w, rule, bool(holds and holds[k]))
+        modes.append(narrow)
+    return modes
+
+
+def flips(modes):
+    return [k for k in range(1, len(modes)) if modes[k] != modes[k - 1]] + ([0] if modes and modes[0] else [])
+
+
+# ---------------------------------------------------------------- by hand
+
+def test_it_lines_up_after_enter_periods_narrow_readings_in_a_row():
+    assert run(RULE, [11, 11, 11]) == [False, False, True]
+    assert run(RULE, [11, 11, 13, 11, 11, 11]) == [False, False, False, False, False, True]
+    assert run(RULE, [12.0] * 3)[-1]                    # <= narrow_width counts
+
+
+def test_it_returns_after_leave_periods_wide_readings_in_a_row():
+    modes = run(RULE, [5] * 3 + [20] * 4 + [15] + [20] * 5)
+    assert modes[:3] == [False, False, True]
+    assert all(modes[3:12])                             # 4 wide, then one in the gap resets
+    assert modes[12] is False                           # the fifth wide in a row
+    assert run(RULE, [5] * 3 + [18.0] * 5)[-1] is False     # >= wide_width counts
+
+
+def test_in_between_readings_change_nothing():
+    assert not any(run(RULE, [15.0] * 50))              # open stays open in the band
+    assert all(run(RULE, [5, 5, 5] + [15.0] * 50)[2:])   # lined up stays lined up
+
+
+def test_hold_delays_the_return_but_never_makes_a_flip():
+    widths, holds = [5] * 3 + [20] * 10, [False] * 3 + [True] * 4 + [False] * 6
+    modes = run(RULE, widths, holds)
+    assert all(modes[2:11]) and modes[11] is False      # counting starts once the hold ends
+
+
+def test_the_line_keeps_its_side_and_else_follows_the_motion():
+    assert choose_sign((1.0, 0.0), (0.9, 0.1), (-1.0, 0.0)) == (1.0, 0.0)     # the side it had
+    assert choose_sign((1.0, 0.0), (-0.9, 0.1), (1.0, 0.0)) == (-1.0, -0.0)
+    assert choose_sign((0.0, 1.0), None, (0.2, -0.5)) == (-0.0, -1.0)         # where it went
+    assert choose_sign((0.0, 1.0), None, (0.0, 0.0)) == (0.0, 1.0)            # a tie: +axis
+
+
+def test_rule_validation():
+    with pytest.raises(ValueError, match="narrow_width < wide_width"):
+        SwitchRule(12.0, 12.0, 1, 1)
+    with pytest.raises(ValueError, match="enter_periods"):
+        SwitchRule(1.0, 2.0, 0, 1)
+
+
+def test_in_a_corridor_a_robot_lines_up_along_it_the_way_it_was_going():
+    """Exact beams inside a 4-wide corridor along x; the robot's own last steps went -x."""
+    ring = BeamRing.of(72, 30.0)
+    view = read_walls(ring, ring_ranges(ring, CORRIDOR), D, 0.0, 18.0)
+    rule = SwitchRule(12.0, 18.0, 2, 5)
+    state = AutoState()
+    for _ in range(40):                         # moving -x in the open builds its motion memory
+        state = update(state, rule, read_walls(ring, [30.0] * 72, D, 0.0, 18.0), (-0.5, 0.0))
+    assert not state.narrow and state.heading is None
+    state = update(state, rule, view, (-0.5, 0.0))
+    assert not state.narrow                     # one narrow reading of the two it needs
+    state = update(state, rule, view, (-0.5, 0.0))
+    assert state.narrow and state.heading == pytest.approx((-1.0, 0.0), abs=1e-6)
+    for _ in range(30):                         # lined up: the side stays, whatever it does
+        state = update(state, rule, view, (0.5, 0.0))
+    assert state.heading == pytest.approx((-1.0, 0.0), abs=1e-6)
+
+
+# ---------------------------------------------------------------- properties
+
+widths = st.lists(st.one_of(st.floats(0.0, 40.0), st.just(math.inf)), max_size=300)
+rules = st.builds(lambda n, gap, e, l: SwitchRule(n, n + gap, e, l),
+                  st.floats(1.0, 20.0), st.floats(0.1, 10.0), st.integers(1, 8), st.integers(1, 40))
+
+
+@settings(max_examples=500)
+@given(rules, widths, st.lists(st.booleans(), min_size=300, max_size=300))
+def test_flips_are_spaced_whatever_the_readings(rule, ws, holds):
+    """(a): a return needs leave_periods wide readings in a row after lining up, a new line-up
+    enter_periods after that: two line-ups are at least enter + leave periods apart."""
+    modes = run(rule, ws, holds)
+    ups = [k for k in range(len(modes)) if modes[k] and (k == 0 or not modes[k - 1])]
+    downs = [k for k in range(1, len(modes)) if not modes[k] and modes[k - 1]]
+    assert all(b - a >= rule.enter_periods + rule.leave_periods for a, b in zip(ups, ups[1:]))
+    assert all(d - u >= rule.leave_periods for u in ups for d in downs if d > u)
+    assert all(ups[0] >= rule.enter_periods - 1 for _ in ups[:1])
+
+
+@settings(max_examples=500)
+@given(rules, st.floats(0.0, 40.0), st.data())
+def test_bounded_noise_flips_the_mode_at_most_once(rule, true_width, data):
+    """(b): the true width stays put, each reading within +-noise of it, and the hysteresis
+    band wider than 2 noise: the mode flips at most once, however long it runs."""
+    noise = 0.499 * (rule.wide_width - rule.narrow_width)
+    readings = data.draw(st.lists(st.floats(-noise, noise), min_size=1, max_size=400))
+    modes = run(rule, [true_width + e for e in readings])
+    changes = sum(1 for a, b in zip([False] + modes, modes) if a != b)
+    assert changes <= 1, (true_width, rule)
