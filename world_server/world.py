@@ -80,6 +80,9 @@ class Progress:
     links: int
     applied: int
     live: int
+    positions: np.ndarray | None = None     # (n, dim) ground truth after step (the world's own:
+    #                                         read it during the call, never keep it)
+    pairs: np.ndarray | None = None         # (m, 2) the step's links
 
 
 class WorldServer:
@@ -220,7 +223,8 @@ class WorldServer:
                       self.core.leader_at_end())
         if self.on_progress:
             self.on_progress(Progress(k, self.scenario.run.steps, len(obs.pairs),
-                                      int(applied.sum()), len(self.slots.held())))
+                                      int(applied.sum()), len(self.slots.held()),
+                                      self.core.positions, obs.pairs))
 
     # ------------------------------------------------------------ the end
     def _summary(self, reason: str) -> dict:

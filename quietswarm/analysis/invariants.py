@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quietswarm.analysis.formation import formation_measures
+from quietswarm.analysis.stall import DEFAULT_PERIODS, leader_stalls
 from swarm_contract.record import Record
 from world_server.graph import components
 from world_server.motion import crosses_wall, overlapping_pairs, wall_clearance
@@ -49,7 +50,9 @@ class Report:
 
 
 def check_record(record: Record, require_leader_end: bool = False,
-                 require_all_joined: bool = True) -> Report:
+                 require_all_joined: bool = True, stall_periods: int = DEFAULT_PERIODS) -> Report:
+    """``stall_periods``: M, the periods without progress short of its goal that make a leader
+    stalled (reported with its cause, quietswarm.analysis.stall; a stall is no violation)."""
     h = record.header
     n, dm, d = record.n_robots, float(h["dm"]), float(h["robot_diameter"])
     walls = np.array(h.get("walls") or [], dtype=float).reshape(-1, 2, 2)
@@ -108,7 +111,8 @@ def check_record(record: Record, require_leader_end: bool = False,
         formation=formation_measures(record),
         links_min=min(link_counts), links_max=max(link_counts),
         max_step=float(moves.max()) if moves.size else 0.0, step_bound=dm / 2,
-        min_wall_clearance=min_clearance, leader_reached_end_step=leader_end)
+        min_wall_clearance=min_clearance, leader_reached_end_step=leader_end,
+        leader_stalls=[s.describe(leader) for s in leader_stalls(record, stall_periods)])
     return report
 
 
@@ -151,6 +155,11 @@ def format_report(report: Report) -> str:
         reached = m.get("leader_reached_end_step")
         lines.append("leader reached its last waypoint at step " + str(reached) if reached is not None
                      else "leader did not reach its last waypoint")
+        stalls = m.get("leader_stalls") or []
+        for text in stalls[:KEEP_PER_KIND]:
+            lines.append(text)
+        if len(stalls) > KEEP_PER_KIND:
+            lines.append(f"... and {len(stalls) - KEEP_PER_KIND} more stalls of the leader")
         lines += format_formation(m.get("formation") or {})
     for kind, count in sorted(report.counts.items()):
         lines.append(f"{kind}: {count} violation(s)")

@@ -10,12 +10,19 @@ def add(sub) -> None:
     check.add_argument("record", type=Path)
     check.add_argument("--require-leader-end", action="store_true",
                        help="also fail if the leader never reached its last waypoint")
+    check.add_argument("--stall-periods", type=int, default=50, metavar="M",
+                       help="report the leader as stalled after M periods without progress short "
+                            "of its goal, with what bounds its step (default 50)")
     check.set_defaults(run=cmd_check)
 
 
 def cmd_check(args) -> int:
     from quietswarm.analysis.invariants import check_record, format_report
     from swarm_contract.record import read_record
-    report = check_record(read_record(args.record), require_leader_end=args.require_leader_end)
+    if args.stall_periods < 1:
+        print(f"swarm check: --stall-periods must be >= 1, got {args.stall_periods}")
+        return 2
+    report = check_record(read_record(args.record), require_leader_end=args.require_leader_end,
+                          stall_periods=args.stall_periods)
     print(format_report(report))
     return 0 if report.ok else 1

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quietswarm.analysis.formation import summary_formation
+from quietswarm.analysis.stall import StallWatch
 from quietswarm.processes.process_faults import ProcessFaults
 from quietswarm.processes.supervisor import RobotFleet
 from swarm_contract.keys import Keys
@@ -40,23 +41,41 @@ ROBOTS_GO_S = 3.0
 
 
 class ProgressLine:
-    """Live progress on a terminal; silence when piped (only the summary is printed then)."""
+    """Live progress on a terminal; silence when piped (only the summary is printed then).
+    With a ``stalls`` watch (quietswarm.analysis.stall.StallWatch) it also says, while the
+    leader has made no progress for M periods short of its goal, what bounds its step."""
 
-    def __init__(self, enabled: bool):
+    def __init__(self, enabled: bool, stalls=None):
         self.enabled = enabled
+        self.stalls = stalls if enabled else None
         self._last = 0.0
+        self._stall = None
 
     def __call__(self, p: Progress) -> None:
+        if self.stalls is not None and p.positions is not None:
+            self._stall = self.stalls.feed(p.step, p.positions, p.pairs)
         now = time.monotonic()
         if not self.enabled or (now - self._last < 0.2 and p.step < p.steps):
             return
         self._last = now
-        print(f"\rstep {p.step}/{p.steps}  links {p.links}  applied {p.applied}/{p.live}   ",
-              end="", file=sys.stderr, flush=True)
+        print(f"\r{progress_text(p, self._stall)}\033[K", end="", file=sys.stderr, flush=True)
 
     def done(self) -> None:
         if self.enabled:
             print(file=sys.stderr)
+
+
+def progress_text(p: Progress, stall=None) -> str:
+    """The live line: the step, links, commands applied; and a stall of the leader's in progress
+    (quietswarm.analysis.stall.Stall) with what bounds its step."""
+    text = f"step {p.step}/{p.steps}  links {p.links}  applied {p.applied}/{p.live}"
+    if stall is not None:
+        b = stall.bound
+        who = f" vs slot {b.slot}" if b.slot is not None else ""
+        what = {"(1)": "constraint (1)", "(2)": "constraint (2)", "wall": "a wall", "disk": "a disk",
+                "step_length": "its noisy scan"}[b.kind]
+        text += f"  leader stalled {stall.periods} periods: {what}{who}, step <= {b.length:.2g}"
+    return text
 
 
 def _sigterm_as_interrupt(*_args) -> None:
@@ -87,7 +106,8 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     """The world server; with `fleet_size` > 0 it also spawns that many robots on this host."""
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     keep_freed_memory()     # the tick's scratch arrays reuse their pages (world_server/heap.py)
-    progress = ProgressLine(sys.stderr.isatty() and not options.quiet)
+    live = sys.stderr.isatty() and not options.quiet
+    progress = ProgressLine(live, StallWatch.of_scenario(scenario) if live else None)
     world = WorldServer(scenario, WorldOptions(options.record_path, options.zenoh, options.keys,
                                                options.lockstep, scenario.faults,
                                                formation=summary_formation, secure=options.secure,
