@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean
+.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean autonomous-study
 
 install: $(STAMP)
 
@@ -79,6 +79,11 @@ bench-state: install
 # The free-running timing study (docs/timing.md): 8 configurations x 2 seeds, about 6 minutes.
 timing-study: install
 	$(BIN)/python -m benchmarks.free_running --seeds 2 --steps 300 --out docs
+
+# The corridor study (docs/autonomous.md): 8 map families x 20 seeds x 3 switching modes,
+# in-process; about half an hour on one core, niced.
+autonomous-study: install
+	nice -n 10 $(BIN)/python -m benchmarks.autonomous_study --seeds 20
 
 clean:
 	rm -rf $(RUNS) .pytest_cache

@@ -1,0 +1,175 @@
+"""The corridor study: every map family x seeds x switching modes, each run in-process with
+``quietswarm.simulate`` (bit for bit a ``--lockstep`` run over Zenoh), measured from ground
+truth, and the table docs/autonomous.md shows (benchmarks/autonomous_study.py writes it).
+
+    rows = run_study(FAMILIES, range(20), MODES, workers=2)
+    print(markdown_table(summarize(rows)))
+
+Per run (``measure``): the leader reached its end; disconnected steps (the link graph split:
+must be 0); the fewest links; wall contacts (robot-periods a disk touched a wall: the world
+stops it there, without sliding); disk contacts (pair-periods two disks touched); the periods
+until the whole group had passed the last exit (every centre at least D beyond the half-plane
+across the exit); how often followers changed cost (switches).
+
+A run ends at its scenario's step cap (3 x the path at the leader's speed), or earlier once
+nothing is left to measure: the leader is at its end and the whole group has passed, or the
+leader has made no progress for STALL_PERIODS periods (quietswarm.analysis.stall: it then
+counts as not reached, with the cause of its stall).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from quietswarm.analysis.stall import StallWatch
+from quietswarm.maps.generator import D, FAMILIES, MODES, CorridorMap, corridor_map
+from quietswarm.reference import SimulationResult, simulate
+from swarm_contract.scenario import Scenario
+from world_server.graph import components
+from world_server.motion import overlapping_pairs, wall_clearance
+
+CONTACT = 1e-6      # touching: within this of contact (the world stops disks 1e-9 short)
+STALL_PERIODS = 400  # no progress for this long (16 s at dt 0.04): the run is over
+
+
+@dataclass(frozen=True)
+class RunMeasure:
+    family: str
+    seed: int
+    mode: str
+    reached: bool
+    reached_step: int | None
+    disconnected_steps: int
+    links_min: int
+    wall_contacts: int
+    disk_contacts: int
+    passed_step: int | None
+    switches: int
+    steps: int
+    stall: str = ""         # why the leader stopped for good, where it did
+
+
+class _Stopper:
+    """simulate's ``stop``: True once the leader is at its end and the group has passed the
+    last exit, or once the leader has stalled for STALL_PERIODS periods."""
+
+    def __init__(self, m: CorridorMap, scenario: Scenario):
+        path = scenario.leader_path
+        self.leader = scenario.robots.leader
+        self.watch = StallWatch(self.leader, path.waypoints, path.tolerance + scenario.sensing.fix_error,
+                                scenario.sensing.dm, D, np.array(m.walls(), dtype=float),
+                                path.step_length, STALL_PERIODS)
+        self.goal = np.array(path.waypoints[-1], dtype=float)
+        self.reach = path.tolerance + scenario.sensing.fix_error
+        self.exit_point, self.axis = (np.array(v, dtype=float) for v in m.last_exit)
+        self.reached = False
+        self.stall = None
+
+    def __call__(self, k: int, positions: np.ndarray, pairs: np.ndarray) -> bool:
+        self.reached = self.reached or bool(np.linalg.norm(positions[self.leader] - self.goal) <= self.reach)
+        stall = self.watch.feed(k, positions, pairs)
+        if stall is not None:
+            self.stall = stall
+            return True
+        return self.reached and bool(((positions - self.exit_point) @ self.axis >= D).all())
+
+
+def measure(m: CorridorMap, mode: str, result: SimulationResult, stall: str = "") -> RunMeasure:
+    positions = result.positions                        # (T, n, 2)
+    n = positions.shape[1]
+    walls = np.array(m.walls(), dtype=float)
+    disconnected = sum(1 for pairs in result.pairs if len(components(n, pairs)) > 1)
+    wall_contacts = int(sum(np.count_nonzero(wall_clearance(p, walls) < D / 2 + CONTACT)
+                            for p in positions))
+    disk_contacts = int(sum(len(overlapping_pairs(p, D, -CONTACT)) for p in positions))
+    exit_point, axis = m.last_exit
+    beyond = (positions - np.array(exit_point)) @ np.array(axis) >= D       # (T, n)
+    everyone = np.flatnonzero(beyond.all(axis=1))
+    names = result.cost_names or []
+    switches = sum(1 for a, b in zip(names, names[1:]) for x, y in zip(a, b) if x != y)
+    return RunMeasure(m.family, m.seed, mode, result.leader_reached_step is not None,
+                      result.leader_reached_step, disconnected, int(result.link_counts.min()),
+                      wall_contacts, disk_contacts, int(everyone[0]) if len(everyone) else None,
+                      switches, len(positions) - 1, stall)
+
+
+def run_map(family: str, seed: int, mode: str, keep: bool = False):
+    """One run: its RunMeasure, and with ``keep`` also (positions, cost names)."""
+    m = corridor_map(family, seed)
+    scenario = m.scenario(mode)
+    stopper = _Stopper(m, scenario)
+    result = simulate(scenario, stop=stopper)
+    stall = "" if stopper.stall is None else stopper.stall.describe(stopper.leader)
+    out = measure(m, mode, result, stall)
+    return (out, result.positions, result.cost_names) if keep else out
+
+
+def _run(job: tuple[str, int, str]) -> RunMeasure:
+    return run_map(*job)
+
+
+def run_study(families=FAMILIES, seeds=range(20), modes=MODES, workers: int | None = None,
+              progress=None) -> list[RunMeasure]:
+    """Every (family, seed, mode), in ``workers`` processes (default: the CPU count)."""
+    jobs = [(f, s, m) for f in families for s in seeds for m in modes]
+    workers = workers or os.cpu_count() or 1
+    rows = []
+    if workers == 1:
+        for job in jobs:
+            rows.append(_run(job))
+            if progress:
+                progress(len(rows), len(jobs), rows[-1])
+        return rows
+    with ProcessPoolExecutor(workers) as pool:
+        for row in pool.map(_run, jobs, chunksize=1):
+            rows.append(row)
+            if progress:
+                progress(len(rows), len(jobs), row)
+    return rows
+
+
+def summarize(rows: list[RunMeasure]) -> list[dict]:
+    """One entry per (family, mode), in FAMILIES and MODES order."""
+    out = []
+    for family in [f for f in FAMILIES if any(r.family == f for r in rows)]:
+        for mode in [m for m in MODES if any(r.mode == m for r in rows)]:
+            group = [r for r in rows if r.family == family and r.mode == mode]
+            if not group:
+                continue
+            passed = [r.passed_step for r in group if r.passed_step is not None]
+            out.append({
+                "family": family, "mode": mode, "runs": len(group),
+                "reached_pct": 100.0 * sum(r.reached for r in group) / len(group),
+                "disconnected_steps": sum(r.disconnected_steps for r in group),
+                "links_min": min(r.links_min for r in group),
+                "wall_contacts_mean": float(np.mean([r.wall_contacts for r in group])),
+                "wall_contact_runs": sum(r.wall_contacts > 0 for r in group),
+                "disk_contacts_mean": float(np.mean([r.disk_contacts for r in group])),
+                "passed_pct": 100.0 * len(passed) / len(group),
+                "passed_median": float(np.median(passed)) if passed else None,
+                "switches_mean": float(np.mean([r.switches for r in group])),
+            })
+    return out
+
+
+def markdown_table(summary: list[dict]) -> str:
+    head = ("| map | switching | runs | leader at end | disconnected steps | links min | "
+            "wall contacts (mean; runs with any) | disk contacts (mean) | whole group passed | "
+            "periods to pass (median) | switches per run |")
+    lines = [head, "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for s in summary:
+        median = "-" if s["passed_median"] is None else f"{s['passed_median']:.0f}"
+        lines.append(f"| {s['family']} | {s['mode']} | {s['runs']} | {s['reached_pct']:.0f} % | "
+                     f"{s['disconnected_steps']} | {s['links_min']} | "
+                     f"{s['wall_contacts_mean']:.1f}; {s['wall_contact_runs']} | "
+                     f"{s['disk_contacts_mean']:.1f} | {s['passed_pct']:.0f} % | {median} | "
+                     f"{s['switches_mean']:.1f} |")
+    return "\n".join(lines)
+
+
+def rows_as_dicts(rows: list[RunMeasure]) -> list[dict]:
+    return [asdict(r) for r in rows]
