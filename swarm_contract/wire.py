@@ -26,7 +26,9 @@ from swarm_contract.wall_specs import (AutonomousSpec, ClampNoiseSpec, WallSpec,
 
 # 2: commands carry the robot's clock readings, joins its boot id
 # 3: the locked bus: a welcome carries the tenancy and its credential, a join may claim a slot
-WIRE_VERSION = 3
+# 4: walls sensed: a scan may carry range-finder readings, a welcome the beams, autonomous
+#    switching and the robust clamp, a line cost its `ahead_deg` (all optional: absent, as in 3)
+WIRE_VERSION = 4
 
 # Hard ceilings, far above any real message: 10,000 neighbours in a scan is already absurd.
 MAX_MESSAGE_BYTES = 1 << 20

@@ -26,7 +26,7 @@ from collections import Counter
 import msgpack
 import zenoh
 
-VERSION = 3
+VERSION = 4
 PARAMS = {"dim", "dt_s", "dm", "gamma", "costs", "plan", "leader_path", "free_clock"}
 OPTIONAL_PARAMS = {"walls", "autonomous", "robust_clamp"}    # section 3: only where the scenario has them
 EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD = 0, 3, 4
