@@ -31,8 +31,8 @@ from typing import Any
 import msgpack
 import numpy as np
 
-from swarm_contract.wire import MAX_DIM, WireError, _int, _str, unpack_map
-from swarm_contract.wire import _float as _wire_float
+from swarm_contract.wire_fields import MAX_DIM, WireError, _int, _str, unpack_map
+from swarm_contract.wire_fields import _float as _wire_float
 
 STATE_VERSION = 1
 MAX_STATE_BYTES = 8 << 20       # 65,535 robots in 3-D and ~1.5 M links still fit
