@@ -104,23 +104,17 @@ def join_world(session, keys: Keys, zid: str, deadline: float, log, quiet: bool 
 def connect(zenoh: ZenohArgs, deadline: float, log):
     """A client session, retried until the deadline (robots may well start before the world);
     or an exit status: EXIT_NO_WORLD, EXIT_REFUSED (the world is up and said no)."""
-    delay, said, refused = 0.1, False, False
+    delay, said = 0.1, False
     while True:
         try:
             return open_session(zenoh)
         except ValueError as exc:       # a bad --config: retrying will not help
             log(str(exc))
             return EXIT_NO_WORLD
-        except SessionRefused as exc:
-            # Refused twice in a row: the same credential will be refused again. Once may be a
-            # world that began to listen while our attempt was failing (it was not up yet).
-            if refused:
-                log(f"refused: {exc}")
-                return EXIT_REFUSED
-            refused = True
-            continue
+        except SessionRefused as exc:   # the same credential will be refused again
+            log(f"refused: {exc}")
+            return EXIT_REFUSED
         except ConnectionError as exc:
-            refused = False
             if time.monotonic() + delay > deadline:
                 log(f"{exc}; giving up")
                 return EXIT_NO_WORLD

@@ -184,6 +184,12 @@ def open_session(args: ZenohArgs) -> zenoh.Session:
         where = ", ".join(args.listen or args.connect) or "default endpoints"
         user = f" as user {args.credential.user!r}" if args.credential else ""
         if args.mode == "client" and args.connect and all(reachable(e) for e in args.connect):
+            # Up now, but maybe not when our attempt failed (a world that began to listen in
+            # between): only a second refusal, with the port known open, is an answer.
+            try:
+                return zenoh.open(make_config(args))
+            except zenoh.ZError:
+                pass
             raise SessionRefused(f"{where} refused a session{user}: a router already full (its "
                                  "transport/unicast/max_sessions), a wrong or old credential, a "
                                  "TLS certificate this side's CA does not trust, or tcp/ to a tls/ listener") from None
