@@ -154,8 +154,8 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     # the robot: its walls are all it sees), or else inside the opening ahead; elsewhere the
     # walls in reach are faces and arena sides, and the axis is kept as it was.
     a = 1.0 - AXIS_GAIN
-    doubled, length = passage_axis(view.pieces)
-    if length > 0.0 and width <= rule.narrow_width:     # as a unit doubled angle x coherence
+    doubled, length = passage_axis(view.pieces) if width <= rule.narrow_width else ((0.0, 0.0), 0.0)
+    if length > 0.0:                                    # as a unit doubled angle x coherence
         smoothed = (a * smoothed[0] + AXIS_GAIN * doubled[0] / length,
                     a * smoothed[1] + AXIS_GAIN * doubled[1] / length)
     elif ahead_width <= rule.narrow_width:

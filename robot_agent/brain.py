@@ -62,7 +62,6 @@ class Brain:
         self.waypoint = 0
         walls = params.walls
         self.ring = None if walls is None else BeamRing.of(walls.beams, walls.range)
-        self.view: WallView | None = None      # this period's beams, read
         auto = params.autonomous
         self.rule = None if auto is None else SwitchRule(auto.narrow_width, auto.wide_width,
                                                          auto.enter_periods, auto.leave_periods,
@@ -92,13 +91,12 @@ class Brain:
         """With a range finder and/or the robust clamp: the target slid off the walls, then
         clamped (the clamp last: Theorem 1)."""
         walls, p, view = self.params.walls, self.params, None
-        if walls is not None:
-            if scan.ranges is None:
-                raise ValueError("a robot with a range finder got a scan without readings")
+        if walls is not None and scan.ranges is None:
+            raise ValueError("a robot with a range finder got a scan without readings")
+        if walls is not None and (walls.slide or self.rule is not None):   # someone reads the view
             reach = p.autonomous.wide_width if p.autonomous is not None else walls.range
             view = read_walls(self.ring, scan.ranges, 2.0 * walls.robot_radius, walls.error_bound,
                               reach, scan.points, (walls.scan_range_error, walls.scan_angle_deg))
-        self.view = view
         if self.path is not None:
             desired, self.waypoint = leader_target(self.path, self.waypoint, scan.fix)
         else:

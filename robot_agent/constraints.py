@@ -63,12 +63,18 @@ def clamp_step(step: Sequence[float], neighbours: Neighbours, dm: float) -> Vect
 
     A zero step stays zero; a step already short enough is returned unchanged (as a tuple).
     """
+    return _clamp_along(step, lambda u: max_step_length(u, neighbours, dm), dm)
+
+
+def _clamp_along(step: Sequence[float], allowed_along, dm: float) -> Vector:
+    """``step`` shortened (same direction) to ``allowed_along(direction)``: the one clamp both
+    bounds, the paper's and the robust one, use."""
     _check_dm(dm)
     length = norm(step)
     if length == 0.0:
         return zero(len(step))
     u = tuple(c / length for c in step)     # divide: 1/length overflows for subnormal steps
-    allowed = max_step_length(u, neighbours, dm)
+    allowed = allowed_along(u)
     if length <= allowed:
         return tuple(float(c) for c in step)
     if allowed == 0.0:
@@ -179,14 +185,5 @@ def robust_max_step_length(u: Sequence[float], neighbours: Neighbours, dm: float
 def robust_clamp_step(step: Sequence[float], neighbours: Neighbours, dm: float,
                       range_error: float, angle_error_deg: float) -> Vector:
     """``step`` shortened (same direction) to robust_max_step_length of its direction."""
-    _check_dm(dm)
-    length = norm(step)
-    if length == 0.0:
-        return zero(len(step))
-    u = tuple(c / length for c in step)
-    allowed = robust_max_step_length(u, neighbours, dm, range_error, angle_error_deg)
-    if length <= allowed:
-        return tuple(float(c) for c in step)
-    if allowed == 0.0:
-        return zero(len(step))
-    return scale(u, allowed)
+    return _clamp_along(step, lambda u: robust_max_step_length(u, neighbours, dm, range_error,
+                                                               angle_error_deg), dm)

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_contract.wall_specs import RANGE_STEPS, RangefinderSpec
-from world_server.contact import check_walls, close_pairs, point_segment_offset
+from world_server.contact import check_walls, close_pairs
 
 # Elements per block of (robots, beams, walls) tests: bounded scratch memory for big swarms.
 _BLOCK_ELEMENTS = 1 << 18
@@ -51,20 +51,16 @@ def _wall_hits(x: np.ndarray, dirs: np.ndarray, walls: np.ndarray, reach: float)
     for lo in range(0, n, rows):
         o = x[lo:lo + rows]                                          # (m, 2)
         f = a[None] - o[:, None]                                     # (m, w, 2)
-        m, w = f.shape[:2]
-        # Walls out of reach cannot be hit within it: leave them out.
-        off = point_segment_offset(np.repeat(o, w, axis=0), np.tile(walls[:, 0], (m, 1)),
-                                   np.tile(walls[:, 1], (m, 1)))
-        near = (np.hypot(off[:, 0], off[:, 1]) <= reach).reshape(m, w)   # (m, w)
         f_x_d = f[..., 0] * d[None, :, 1] - f[..., 1] * d[None, :, 0]     # (m, w)
         f_x_u = (f[:, None, :, 0] * dirs[None, :, 1, None]
                  - f[:, None, :, 1] * dirs[None, :, 0, None])             # (m, B, w)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t = f_x_d[:, None, :] / den[None]
             s = f_x_u / den[None]
-        hit = (den[None] != 0.0) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0) & near[:, None, :]
+        hit = (den[None] != 0.0) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
         out[lo:lo + rows] = np.where(hit, t, np.inf).min(axis=2)
-    return out
+    # A hit beyond reach is no return (a wall that far cannot be hit nearer: t >= its distance).
+    return np.where(out <= reach, out, np.inf)
 
 
 def _disk_hits(x: np.ndarray, dirs: np.ndarray, radius: float, reach: float) -> np.ndarray:
@@ -97,8 +93,12 @@ def true_ranges(positions: np.ndarray, spec: RangefinderSpec, walls: np.ndarray,
     x = np.asarray(positions, dtype=np.float64)
     if x.ndim != 2 or x.shape[1] != 2:
         raise ValueError(f"a range finder needs (n, 2) positions, got {x.shape}")
-    dirs = beam_directions(spec.beams)
-    t = _wall_hits(x, dirs, check_walls(walls, 2), spec.range)
+    return _first_hits(x, beam_directions(spec.beams), spec, check_walls(walls, 2), diameter)
+
+
+def _first_hits(x: np.ndarray, dirs: np.ndarray, spec: RangefinderSpec, walls: np.ndarray,
+                diameter: float) -> np.ndarray:
+    t = _wall_hits(x, dirs, walls, spec.range)
     if spec.disks_block:
         t = np.minimum(t, _disk_hits(x, dirs, diameter / 2.0, spec.range))
     return t
@@ -123,8 +123,10 @@ class Rangefinder:
         self.spec = spec
         self.walls = check_walls(walls, 2)
         self.diameter = float(diameter)
+        self.dirs = beam_directions(spec.beams)
 
     def read(self, positions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """(n, B) uint16 readings as the wire carries them."""
-        true = true_ranges(positions, self.spec, self.walls, self.diameter)
+        true = _first_hits(np.asarray(positions, dtype=np.float64), self.dirs, self.spec,
+                           self.walls, self.diameter)
         return quantize(noisy_readings(true, self.spec, rng), self.spec.range)

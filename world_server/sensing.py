@@ -261,7 +261,8 @@ def visible(positions: np.ndarray, model: SensorModel) -> np.ndarray:
     pairs = _close_pairs(x, reach)
     if not los and r > 0 and _cone_kernel is not None:
         ia, ib, dist = pairs    # all within dmax
-        _cone_kernel(np.ascontiguousarray(x), ia.astype(np.int64), ib.astype(np.int64),
+        _cone_kernel(np.ascontiguousarray(x), np.ascontiguousarray(ia, dtype=np.int64),
+                     np.ascontiguousarray(ib, dtype=np.int64),
                      np.ascontiguousarray(dist, dtype=np.float64), out, n, dim, ia.size, r)
         return out
     viewers, idx, dist, width = _padded(n, *pairs)
