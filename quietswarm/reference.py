@@ -15,8 +15,7 @@ import numpy as np
 
 from robot_agent.brain import Brain
 from swarm_contract.scenario import Scenario
-from swarm_contract.wire import (Command, Scan, decode_command, decode_scan, encode_command, encode_scan,
-                                 pack_scan)
+from swarm_contract.wire import (Command, decode_command, decode_scan, encode_command, pack_scan)
 from world_server.core import WorldCore
 
 
@@ -32,11 +31,8 @@ class SimulationResult:
 
 def _scan_bytes(obs, slot: int, seq: int) -> bytes:
     """Scan `seq` for `slot` as the world puts it on the wire (world_server/scan_round.py)."""
-    if obs.ranges is None:
-        return encode_scan(Scan(slot, seq, 0.0, tuple(map(tuple, obs.scans[slot].tolist())),
-                                tuple(obs.fixes[slot].tolist())))
     return pack_scan(slot, seq, 0.0, obs.scans[slot].tolist(), obs.fixes[slot].tolist(),
-                     obs.ranges[slot].tobytes())
+                     None if obs.ranges is None else obs.ranges[slot].tobytes())
 
 
 def simulate(scenario: Scenario, steps: int | None = None,

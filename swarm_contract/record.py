@@ -107,8 +107,15 @@ def read_header(path: str | Path) -> dict[str, Any]:
             header = next(iter(_Entries(msgpack.Unpacker(f, raw=False, strict_map_key=False))), None)
     except FileNotFoundError:
         raise RecordError(f"{path}: no such record file") from None
+    return _checked_header(path, header)
+
+
+def _checked_header(path: Path, header: dict | None) -> dict[str, Any]:
+    """The first entry, if it is a header this reader knows; else RecordError in one line."""
     if not header or header.get("type") != "header" or header.get("format") != FORMAT:
         raise RecordError(f"{path}: not a quietswarm record (no header entry first)")
+    if header.get("version") != VERSION:
+        raise RecordError(f"{path}: record version {header.get('version')!r}, this reader knows {VERSION}")
     return header
 
 
@@ -122,12 +129,7 @@ def read_record(path: str | Path) -> Record:
     unpacker.feed(data)
     reader = _Entries(unpacker)
     entries = iter(reader)
-    header = next(entries, None)
-    if not header or header.get("type") != "header" or header.get("format") != FORMAT:
-        raise RecordError(f"{path}: not a quietswarm record (no header entry first)")
-    if header.get("version") != VERSION:
-        raise RecordError(f"{path}: record version {header.get('version')!r}, this reader knows {VERSION}")
-    record = Record(header=header)
+    record = Record(header=_checked_header(path, next(entries, None)))
     for entry in entries:
         kind = entry.get("type")
         if kind == "step":
