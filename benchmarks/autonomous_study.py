@@ -18,11 +18,11 @@ import sys
 import time
 from pathlib import Path
 
+from benchmarks.common import ROOT
 from quietswarm.maps.figures import draw_families
 from quietswarm.maps.generator import FAMILIES, MODES
 from quietswarm.maps.study import markdown_table, rows_as_dicts, run_study, summarize
 
-ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- study:begin -->", "<!-- study:end -->"
 
 

@@ -19,15 +19,14 @@ import argparse
 import copy
 import sys
 import tomllib
-from pathlib import Path
 
 import numpy as np
 
+from benchmarks.common import ROOT
 from quietswarm.analysis.stall import StallWatch
 from quietswarm.reference import simulate
 from swarm_contract.scenario import parse_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "stalled_v.toml"
 STALL_PERIODS = 400
 WAYS = ("paper", "cone 25", "autonomous")
@@ -80,9 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                 cells.append(f"at its end, step {r['reached']} (links min {r['links_min']})")
             else:
                 s = r["stall"]
-                b = s.bound
-                who = f" vs slot {b.slot}" if b.slot is not None else ""
-                cells.append(f"stalled from step {s.first_step}: {b.kind}{who}, "
+                cells.append(f"stalled from step {s.first_step}: {s.bound.short()}, "
                              f"{s.remaining:.0f} short")
         print(f"| {seed} | " + " | ".join(cells) + " |", flush=True)
     print("| leader at its end | " + " | ".join(f"{reached[w]} of {args.seeds}" for w in WAYS) + " |")

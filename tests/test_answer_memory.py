@@ -12,7 +12,7 @@ import gc
 import math
 import sys
 
-from robot_agent.answer import Responder, rehearse
+from robot_agent.answer import Responder, _Discard, rehearse
 from robot_agent.brain import Brain
 from swarm_contract.drops import DropCounter
 from swarm_contract.scenario import load_scenario
@@ -22,11 +22,6 @@ from swarm_contract.wire import pack_scan
 # below 20): that list fills to 2,000 (400 kB) whatever builds the tuples, so 20-point scans
 # would measure the interpreter, not us.
 SIZES = [k for k in range(0, 41) if k != 20]
-
-
-class _Nowhere:
-    def put(self, _payload: bytes) -> None:
-        pass
 
 
 def _scans(slot: int, count: int, first_seq: int) -> list[bytes]:
@@ -42,7 +37,7 @@ def _scans(slot: int, count: int, first_seq: int) -> list[bytes]:
 def test_answers_to_scans_of_every_size_keep_no_blocks():
     params = load_scenario("scenarios/scale.toml", robots=50).robot_params(3)
     rehearse(params, 3, 1)
-    responder = Responder(Brain(params), _Nowhere(), 3, 1, params.dim, DropCounter("test"))
+    responder = Responder(Brain(params), _Discard(), 3, 1, params.dim, DropCounter("test"))
     warm, measured = _scans(3, 2 * len(SIZES), 0), _scans(3, 100 * len(SIZES), 2 * len(SIZES))
     # No collection while measuring: a full one empties the free lists, and hides what they
     # keep; what lives in cycles would show as growth too.

@@ -253,12 +253,10 @@ def test_swarm_check_exit_status(tmp_path):
 def test_free_running_bounds_a_period_by_the_commands_it_took(tmp_path):
     """Free running, a body that took two commands in one period may move up to twice dm/2;
     one that took none or one, still dm/2 (the step entry's `moves`)."""
-    from swarm_contract.record import RecordWriter, read_record as read
-    from quietswarm.analysis.invariants import check_record as check
     path = tmp_path / "free.qsrec"
     w = RecordWriter(path)
     dm = 10.0
-    w.write({"type": "header", "format": "quietswarm-record", "version": 1, "n_robots": 2, "leader": 1,
+    w.write({"type": "header", "format": FORMAT, "version": VERSION, "n_robots": 2, "leader": 1,
              "dim": 2, "dm": dm, "robot_diameter": 1.0, "leader_path": [[100.0, 0.0]], "walls": []})
     for slot in range(2):
         w.write({"type": "join", "slot": slot, "pid": 10 + slot, "host": "h", "t": 0.0})
@@ -269,6 +267,6 @@ def test_free_running_bounds_a_period_by_the_commands_it_took(tmp_path):
     w.write({"type": "step", "step": 2, "positions": [[14.0, 0.0], [5.0, 4.0]], "applied": [True, False],
              "links": links, "moves": [1, 0]})       # slot 0: 6 > 5 with one command
     w.close()
-    report = check(read(path))
+    report = check_record(read_record(path))
     assert report.counts["step_bound"] == 1
     assert [v.step for v in report.examples if v.kind == "step_bound"] == [2]

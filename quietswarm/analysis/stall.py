@@ -45,8 +45,15 @@ class Bound:
                     f"what held it was in its own noisy scan)")
         who = f" against slot {self.slot}" if self.slot is not None else ""
         names = {"(1)": "constraint (1)", "(2)": "constraint (2)", "wall": "a wall",
-                 "disk": "another disk", "step_length": "its own step length"}
+                 "disk": "another disk"}
         return f"{names[self.kind]}{who} ({self.detail}): at most {self.length:.3g} a period"
+
+    def short(self) -> str:
+        """What bounds the step, in a few words (the live line, a table cell)."""
+        who = f" vs slot {self.slot}" if self.slot is not None else ""
+        names = {"(1)": "constraint (1)", "(2)": "constraint (2)", "wall": "a wall", "disk": "a disk",
+                 "step_length": "its noisy scan"}
+        return f"{names[self.kind]}{who}"
 
 
 @dataclass(frozen=True)

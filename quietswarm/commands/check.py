@@ -20,8 +20,7 @@ def cmd_check(args) -> int:
     from quietswarm.analysis.invariants import check_record, format_report
     from swarm_contract.record import read_record
     if args.stall_periods < 1:
-        print(f"swarm check: --stall-periods must be >= 1, got {args.stall_periods}")
-        return 2
+        raise ValueError(f"--stall-periods must be >= 1, got {args.stall_periods}")
     report = check_record(read_record(args.record), require_leader_end=args.require_leader_end,
                           stall_periods=args.stall_periods)
     print(format_report(report))

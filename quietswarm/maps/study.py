@@ -58,13 +58,8 @@ class _Stopper:
     last exit, or once the leader has stalled for STALL_PERIODS periods."""
 
     def __init__(self, m: CorridorMap, scenario: Scenario):
-        path = scenario.leader_path
-        self.leader = scenario.robots.leader
-        self.watch = StallWatch(self.leader, path.waypoints, path.tolerance + scenario.sensing.fix_error,
-                                scenario.sensing.dm, D, np.array(m.walls(), dtype=float),
-                                path.step_length, STALL_PERIODS)
-        self.goal = np.array(path.waypoints[-1], dtype=float)
-        self.reach = path.tolerance + scenario.sensing.fix_error
+        self.watch = StallWatch.of_scenario(scenario, STALL_PERIODS)
+        self.leader, self.goal, self.reach = self.watch.leader, self.watch.path[-1], self.watch.reach
         self.exit_point, self.axis = (np.array(v, dtype=float) for v in m.last_exit)
         self.reached = False
         self.stall = None

@@ -71,10 +71,7 @@ def progress_text(p: Progress, stall=None) -> str:
     text = f"step {p.step}/{p.steps}  links {p.links}  applied {p.applied}/{p.live}"
     if stall is not None:
         b = stall.bound
-        who = f" vs slot {b.slot}" if b.slot is not None else ""
-        what = {"(1)": "constraint (1)", "(2)": "constraint (2)", "wall": "a wall", "disk": "a disk",
-                "step_length": "its noisy scan"}[b.kind]
-        text += f"  leader stalled {stall.periods} periods: {what}{who}, step <= {b.length:.2g}"
+        text += f"  leader stalled {stall.periods} periods: {b.short()}, step <= {b.length:.2g}"
     return text
 
 
