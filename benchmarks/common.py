@@ -131,6 +131,32 @@ def memory_mb(pid: int) -> dict[str, float]:
             "pss_mb": s.get("Pss", 0) * kb, "rss_mb": s.get("Rss", 0) * kb}
 
 
+def uss_mb(pids: Iterable[int]) -> list[float]:
+    """USS of each process still there (one that ended between listing and reading is left out)."""
+    out = []
+    for pid in pids:
+        try:
+            out.append(memory_mb(pid)["uss_mb"])
+        except OSError:
+            pass
+    return out
+
+
+def _parent(pid: int) -> int:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return int(f.read().rsplit(")", 1)[1].split()[1])
+    except OSError:
+        return -1
+
+
+def robot_pids(prefix: str, run_pid: int) -> list[int]:
+    """The robot processes of a `swarm run --prefix PREFIX`: not the run itself, nor the spawner
+    that forked them (a child of the run: its memory is not a robot's)."""
+    from quietswarm.processes.supervisor import processes_mentioning
+    return [p for p in processes_mentioning(prefix) if p != run_pid and _parent(p) != run_pid]
+
+
 def cpu_seconds(pid: int) -> float:
     """CPU time of a process so far, all its threads, seconds (nanosecond resolution).
 

@@ -29,27 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import PYTHON, ROOT, load_note, log, memory_mb, print_table, wait_for_quiet
-from quietswarm.processes.supervisor import processes_mentioning
+from benchmarks.common import PYTHON, ROOT, load_note, log, print_table, robot_pids, uss_mb, wait_for_quiet
 from robot_agent import memtrace
-
-
-def _uss(pids: list[int]) -> list[float]:
-    out = []
-    for pid in pids:
-        try:
-            out.append(memory_mb(pid)["uss_mb"])
-        except OSError:     # one that ended between listing and reading
-            pass
-    return out
-
-
-def _parent(pid: int) -> int:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return int(f.read().rsplit(")", 1)[1].split()[1])
-    except OSError:
-        return -1
 
 
 class Census:
@@ -103,12 +84,12 @@ def watch(n: int, dt_s: float, minutes: float, sample_s: float, record: Path,
             time.sleep(sample_s)
             # The robots, not the spawner that forked them (a child of the world's process): a
             # census signal would end it, and its memory is not a robot's.
-            robots = [p for p in processes_mentioning(prefix) if p != run.pid and _parent(p) != run.pid]
+            robots = robot_pids(prefix, run.pid)
             if samples and len(robots) < samples[0]["robots"]:
                 continue        # the run is ending: robots leave, the world writes its summary
             census.tick(time.monotonic() - t0, robots)
-            robot_uss = _uss(robots)
-            world = _uss([run.pid])
+            robot_uss = uss_mb(robots)
+            world = uss_mb([run.pid])
             if not world:
                 break
             samples.append({"t_s": time.monotonic() - t0, "world_mb": world[0],

@@ -39,20 +39,13 @@ def _robot_memory(run: subprocess.Popen, prefix: str, at_s: float, out: dict) ->
     """Median and largest USS of the run's robot processes, once, `at_s` after its start."""
     import statistics
 
-    from benchmarks.common import memory_mb
-    from quietswarm.processes.supervisor import processes_mentioning
+    from benchmarks.common import robot_pids, uss_mb
     try:
         run.wait(timeout=at_s)
         return                          # ended before: nothing to sample
     except subprocess.TimeoutExpired:
         pass
-    uss = []
-    for pid in processes_mentioning(prefix):
-        if pid != run.pid:
-            try:
-                uss.append(memory_mb(pid)["uss_mb"])
-            except OSError:
-                pass
+    uss = uss_mb(robot_pids(prefix, run.pid))
     if uss:
         out.update(robot_uss_mb=statistics.median(uss), robot_uss_max_mb=max(uss), processes=len(uss))
 
