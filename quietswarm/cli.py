@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 from quietswarm.commands import FAMILIES
@@ -30,6 +31,10 @@ def main(argv: list[str] | None = None) -> int:
         from robot_agent.main import main as robot_main
         exit_process(robot_main(argv[1:]))
     args = build_parser().parse_args(argv)
+    # A shell starts a background job (`swarm run ... &` in a script) with SIGINT ignored, and
+    # Python then never raises KeyboardInterrupt: a run sent SIGINT went on for ever. Ctrl-C
+    # and SIGINT stop every swarm tool, however it was started.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return args.run(args)
     except (ValueError, ConnectionError) as exc:    # ScenarioError, SpecError, RecordError too

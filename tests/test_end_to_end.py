@@ -125,10 +125,6 @@ def test_world_and_robots_run_apart(tmp_path, procs):
     assert len(record.steps) == 61
 
 
-# Known and open: in a fresh clone's first full suite (3 of 3) the interrupted world does not
-# stop even in 90 s; it passes alone (3 s) and in every later suite. Not traced yet (CHANGELOG).
-@pytest.mark.xfail(reason="open: an interrupted world does not stop in a fresh clone's first suite",
-                   strict=False)
 def test_ctrl_c_leaves_no_orphans_and_a_closed_record(tmp_path, procs):
     path = tmp_path / "int.qsrec"
     run = procs.start(["run", OPEN_FIELD, "--steps", "100000", "--record", str(path)])
