@@ -22,6 +22,7 @@ run: install
 	$(BIN)/swarm plot $(RUNS)/paper_corridor.qsrec
 
 test: install
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 # Long end-to-end runs, not part of `make test`.

@@ -4,7 +4,7 @@ swarm really gets, answered 36,000 times (an hour at Δt = 100 ms) by one Respon
     python -m benchmarks.answer_memory                     # 300 robots, 1,500 periods, 36,000 answers
     python -m benchmarks.answer_memory --scans 12000 --markdown
 
-First the world core and one Brain per slot run --steps periods in-process (the reference run's
+First the world core and one Controller per slot run --steps periods in-process (the reference run's
 loop, scenarios/scale.toml at --robots), keeping the scan payloads of one slot; then a Responder
 (rehearsed, as a robot's is) answers them in turn, round and round, into a publisher that
 publishes nothing. Every --every answers it prints this process's private memory (USS,
@@ -25,26 +25,26 @@ import numpy as np
 
 import swarm_contract.wire as wire
 from benchmarks.common import load_note, log, print_table
-from robot_agent.answer import Responder, _Discard, rehearse
-from robot_agent.brain import Brain
+from robot_agent.responder import Responder, _Discard, rehearse
+from robot_agent.controller import Controller
 from robot_agent.memtrace import free_lists, uss_kb
-from swarm_contract.drops import DropCounter
+from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.scenario import load_scenario
-from world_server.core import WorldCore
+from world_server.ground_truth import WorldCore
 
 
 def soak_scans(robots: int, steps: int, slot: int) -> tuple[list[list], list[list]]:
     """(points, fix) of `slot`'s scans over `steps` periods of a reference run."""
     scenario = load_scenario("scenarios/scale.toml", robots=robots, dt_s=0.1, steps=steps)
     core = WorldCore(scenario)
-    brains = [Brain(scenario.robot_params(s)) for s in range(core.n)]
+    controllers = [Controller(scenario.robot_params(s)) for s in range(core.n)]
     points, fixes = [], []
     obs = core.observe()
     for seq in range(steps):
         moves = np.zeros_like(core.positions)
-        for s, brain in enumerate(brains):
+        for s, controller in enumerate(controllers):
             payload = wire.pack_scan(s, seq, 0.1 * seq, obs.scans[s].tolist(), obs.fixes[s].tolist())
-            moves[s] = brain.decide(wire.decode_scan(payload, scenario.dim))
+            moves[s] = controller.decide(wire.decode_scan(payload, scenario.dim))
         points.append(obs.scans[slot].tolist())
         fixes.append(obs.fixes[slot].tolist())
         core.move(moves)
@@ -60,7 +60,7 @@ def free_tuples() -> int:
 def answer_all(params, slot: int, points: list, fixes: list, scans: int, every: int) -> list[dict]:
     gc.collect()
     rehearse(params, slot, 1)
-    responder = Responder(Brain(params), _Discard(), slot, 1, params.dim, DropCounter("bench"))
+    responder = Responder(Controller(params), _Discard(), slot, 1, params.dim, DropCounter("bench"))
     rows = []
     for seq in range(scans + 1):
         if seq % every == 0:

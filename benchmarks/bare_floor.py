@@ -308,7 +308,7 @@ def main(argv=None) -> int:
                    help="start the clients in one session of their own (benchmarks.spawner): one "
                         "scheduler autogroup for the whole fleet, another for this router")
     p.add_argument("--client-import", action="append", default=[], metavar="MODULE",
-                   help="clients import MODULE first (e.g. numpy, robot_agent.agent): start-up cost")
+                   help="clients import MODULE first (e.g. numpy, robot_agent.robot_process): start-up cost")
     p.add_argument("--switch-interval", type=float,
                    help="sys.setswitchinterval of this (router) process, seconds (default 0.005)")
     p.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",

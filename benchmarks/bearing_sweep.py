@@ -1,6 +1,6 @@
 """What the paper does not show: links and contacts as the bearing error grows (0, 6, 12, 24 deg).
 
-Runs the in-process reference (`quietswarm.simulate`: the same WorldCore and Brain as the
+Runs the in-process reference (`quietswarm.simulate`: the same WorldCore and Controller as the
 distributed run, and bit for bit what a `--lockstep` run over Zenoh gives; tests check that) of
 a scenario for several seeds per bearing error, and counts from ground truth: the fewest links,
 links broken by range (what Theorem 1 forbids; a 12 deg error can move a neighbour sideways by
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from quietswarm.analysis.linkstats import link_stats_of
-from quietswarm.reference import simulate
+from quietswarm.simulation import simulate
 from swarm_contract.scenario import parse_scenario
 from world_server.motion import overlapping_pairs, wall_clearance
 from world_server.placement import walls_array

@@ -15,7 +15,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON = sys.executable
@@ -235,7 +235,7 @@ def self_cpu_seconds() -> float:
 
 def zenoh_config(mode: str, *, listen: Sequence[str] = (), connect: Sequence[str] = ()):
     """The bare floor's config: Zenoh's defaults with multicast scouting off (a star), nothing
-    else tuned (swarm_contract.zenoh_config.STAR_DEFAULTS also turns shared memory off)."""
+    else tuned (swarm_runtime.zenoh_session.STAR_DEFAULTS also turns shared memory off)."""
     import json
 
     import zenoh

@@ -17,7 +17,7 @@ Kinds:
   import zenoh+msgpack   python + the bare client's imports, no session
   bare client            benchmarks.bare_client: session open, one publisher, one subscriber
   bare client + numpy    the same with ``--import numpy``
-  import robot_agent     python + robot_agent.main and robot_agent.agent (the robot's imports)
+  import robot_agent     python + robot_agent.cli and robot_agent.robot_process (the robot's imports)
   robot (idle)           ``python -m robot_agent --connect ...`` (a robot started by hand,
                          or in a container): session, liveliness token, join loop
   robot (forked)         the same robot forked by ``quietswarm.processes.spawner`` (what `swarm run`
@@ -69,7 +69,7 @@ def kinds(endpoint: str) -> list[tuple[str, str, object]]:
     """(name, how ready is seen, argv builder(index, ready_file, parent pid)); the name of a forked kind
     ends in "(forked)" and its measured process is the one its command forks."""
     robot = ["--connect", endpoint, "--prefix", PREFIX, "--join-timeout", "3600"]
-    robot_np = ("import numpy, sys; from robot_agent.main import main; "
+    robot_np = ("import numpy, sys; from robot_agent.cli import main; "
                 f"sys.exit(main([{', '.join(repr(a) for a in robot)}]))")
     client = [PYTHON, "-m", "benchmarks.bare_client", "--connect", endpoint, "--prefix", PREFIX]
     return [
@@ -79,7 +79,7 @@ def kinds(endpoint: str) -> list[tuple[str, str, object]]:
         ("bare client", "hello", lambda i, f, parent: [*client, "--slot", str(i)]),
         ("bare client + numpy", "hello", lambda i, f, parent: [*client, "--slot", str(100 + i), "--import", "numpy"]),
         ("import robot_agent", "file",
-         lambda i, f, parent: [*_import_only("import robot_agent.main, robot_agent.agent"), f]),
+         lambda i, f, parent: [*_import_only("import robot_agent.cli, robot_agent.robot_process"), f]),
         ("robot (idle)", "token", lambda i, f, parent: [PYTHON, "-m", "robot_agent", *robot]),
         ("robot (forked)", "token",
          lambda i, f, parent: [PYTHON, "-m", "quietswarm.processes.spawner", str(parent), "1", *robot]),

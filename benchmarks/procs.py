@@ -11,7 +11,7 @@ import subprocess
 import tempfile
 import time
 from pathlib import Path
-from typing import Sequence
+from collections.abc import Sequence
 
 from benchmarks.common import PYTHON, ROOT, wait_until
 from quietswarm.processes.supervisor import end_spawner
@@ -146,7 +146,7 @@ class ProcessGroup:
             return ""
         return "\n".join(text[-lines:])
 
-    def __enter__(self) -> "ProcessGroup":
+    def __enter__(self) -> ProcessGroup:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -19,16 +19,15 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def make_record(n: int, steps: int, path: Path) -> float:
-    from quietswarm.reference import simulate
+    from quietswarm.simulation import simulate
     from swarm_contract.record import RecordWriter
     from swarm_contract.scenario import load_scenario
-    from world_server.header import record_header
+    from world_server.record_header import record_header
     scenario = load_scenario(ROOT / "scenarios" / "scale.toml", robots=n, steps=steps)
     started = time.perf_counter()
     result = simulate(scenario)

@@ -5,20 +5,20 @@
     .venv/bin/python benchmarks/scenario_sweep.py scenarios/paper_corridor.toml --seeds 0-19 --drop 0.05
     .venv/bin/python benchmarks/scenario_sweep.py scenarios/paper_v.toml --seeds 0-9
 
-The loop is ``quietswarm.reference.simulate`` written out (WorldCore for ground truth, one Brain
+The loop is ``quietswarm.simulation.simulate`` written out (WorldCore for ground truth, one Controller
 per slot, the same wire encoding), so with ``--drop 0`` it reproduces simulate() bit for bit
 (``--self-check`` asserts that). ``--drop F`` emulates the asynchronous run, where some
 commands miss their period: each period each robot independently, with probability F, does not
 move (the world applies nothing for it, as it does for a missing or stale command). With
 ``--drop-mode command`` (default) the robot did compute its step (its switch plan / waypoint
 index advanced) but the command was lost; with ``--drop-mode scan`` the robot never saw the scan
-(its brain does not run that period). The drop stream is its own generator (seed, 7), so drops
+(its controller does not run that period). The drop stream is its own generator (seed, 7), so drops
 never shift the world's sensing noise stream.
 
 Columns (per seed):
   reached    leader_reached_step: the first step WorldCore.leader_at_end() holds (the leader
              near its last waypoint, see end_err), '-' if never
-  done       first step after which the leader's own brain considers its path complete (its
+  done       first step after which the leader's own controller considers its path complete (its
              noisy fix within tolerance of the last waypoint); it then stays put
   end_err    true distance from the leader to its last waypoint at the end of the run.
              The leader stops once its noisy fix is within tolerance, i.e. up to
@@ -29,7 +29,7 @@ Columns (per seed):
              whichever version of leader_at_end is installed.
   margin     1 - reached / steps: the fraction of the run left after the leader arrived
   links_min  fewest mutual links over the run (Fig. 4; >= n - 1 is needed to be connected)
-  conn       connected at every step (world_server.graph.is_connected)
+  conn       connected at every step (world_server.connectivity.is_connected)
   stuck      robots that were held by a wall for >= STUCK_PERIODS consecutive periods while
              their cost asked them to move (a disk stopped at wall contact does not slide)
   stuck_max  the longest such run, periods
@@ -59,12 +59,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from robot_agent.brain import Brain  # noqa: E402
+from robot_agent.controller import Controller  # noqa: E402
 from swarm_contract.scenario import Scenario, load_scenario  # noqa: E402
 from swarm_contract.wire import (Command, Scan, decode_command, decode_scan, encode_command,  # noqa: E402
                                  encode_scan)
-from world_server.core import WorldCore  # noqa: E402
-from world_server.graph import is_connected  # noqa: E402
+from world_server.ground_truth import WorldCore  # noqa: E402
+from world_server.connectivity import is_connected  # noqa: E402
 from world_server.motion import wall_clearance  # noqa: E402
 
 STUCK_PERIODS = 25          # 1 s at dt_s = 0.04
@@ -128,7 +128,7 @@ class RunStats:
     seed: int
     steps: int
     reached: int | None
-    done: int | None            # first step after which the leader's own brain called its path complete
+    done: int | None            # first step after which the leader's own controller called its path complete
     end_err: float              # true distance leader -> last waypoint at the end of the run
     links: np.ndarray
     connected: bool
@@ -149,7 +149,7 @@ def run(scenario: Scenario, drop: float = 0.0, drop_mode: str = "command",
     core = WorldCore(scenario)
     n, dim = core.n, scenario.dim
     leader = scenario.robots.leader
-    brains = [Brain(scenario.robot_params(slot)) for slot in range(n)]
+    controllers = [Controller(scenario.robot_params(slot)) for slot in range(n)]
     drop_rng = np.random.default_rng([scenario.run.seed, 7])
     d_half = scenario.sensing.robot_diameter / 2
     walls = core.walls
@@ -173,12 +173,12 @@ def run(scenario: Scenario, drop: float = 0.0, drop_mode: str = "command",
     for k in range(1, steps + 1):
         moves = np.zeros_like(core.positions)
         skip = drop_rng.random(n) < drop if drop > 0 else np.zeros(n, dtype=bool)
-        for slot, brain in enumerate(brains):
+        for slot, controller in enumerate(controllers):
             if skip[slot] and drop_mode == "scan":
                 continue
             scan = Scan(slot, k - 1, 0.0, tuple(map(tuple, obs.scans[slot].tolist())),
                         tuple(obs.fixes[slot].tolist()))
-            step = brain.decide(decode_scan(encode_scan(scan), dim))
+            step = controller.decide(decode_scan(encode_scan(scan), dim))
             cmd = decode_command(encode_command(Command(slot, 0, k - 1, step)), dim)
             if not skip[slot]:
                 moves[slot] = cmd.step
@@ -191,7 +191,7 @@ def run(scenario: Scenario, drop: float = 0.0, drop_mode: str = "command",
             connected, first_bad = False, k
         if reached is None and core.leader_at_end():
             reached = k
-        if done is None and brains[leader].waypoint == n_wp:
+        if done is None and controllers[leader].waypoint == n_wp:
             done = k
         # walls holding robots
         want = np.minimum(np.linalg.norm(moves, axis=1), core.max_step)      # the capped command
@@ -313,7 +313,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# {args.scenario}: {n} robots, {steps} steps (dt_s {base.run.dt_s}: "
           f"{steps * base.run.dt_s:.0f} s real time), drop {args.drop} ({args.drop_mode})")
     has_v = len(line_groups(base)) == 2
-    head = (f"{'seed':>4} {'reached':>7} {'done':>5} {'end_err':>7} {'margin':>6} {'links_min':>9} {'conn':>5} {'stuck':>5} "
+    head = (f"{'seed':>4} {'reached':>7} {'done':>5} {'end_err':>7} {'margin':>6} {'links_min':>9} "
+            f"{'conn':>5} {'stuck':>5} "
             f"{'stuck_max':>9} {'wall_min':>8} {'disk_hits':>9} {'lead_stall':>10} {'lead_run':>8}")
     if has_v:
         head += f" {'v_angle':>7} {'v_moving':>8} {'vertex_ok':>9} {'arm_resid':>9}"
@@ -325,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.scenario, seed=seed, steps=steps)
         stats = run(scenario, args.drop, args.drop_mode)
         if args.self_check and args.drop == 0:
-            from quietswarm.reference import simulate
+            from quietswarm.simulation import simulate
             ref = simulate(scenario)
             assert np.array_equal(ref.positions, stats.positions), f"seed {seed}: loop differs from simulate()"
             assert ref.leader_reached_step == stats.reached
@@ -371,7 +372,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.plot:
             args.plot.mkdir(parents=True, exist_ok=True)
             plot(scenario, stats, args.plot / f"{scenario.name}_seed{seed}.png")
-    summary = f"# {len(seeds) - fails}/{len(seeds)} seeds ok (leader reached with margin >= {args.min_margin:.0%}, connected, links >= {n - 1})"
+    summary = (f"# {len(seeds) - fails}/{len(seeds)} seeds ok (leader reached with margin >= "
+               f"{args.min_margin:.0%}, connected, links >= {n - 1})")
     if angles:
         a = np.array(angles)
         summary += f"; V angle mean {a.mean():.1f}, min {a.min():.1f}, max {a.max():.1f}"

@@ -190,7 +190,8 @@ def plot(samples: list[dict], wins: list[dict], out: Path, title: str) -> list[P
     ax[0].axhline(99.9, color="grey", ls="--", lw=1, label="target 99.9 %")
     ax[0].set_ylim(min([99.0, *shares]) - 1.0, 100.05)
     ax[0].legend(loc="lower right")
-    _panel(ax[1], mid, [([w["busy_p50_ms"] for w in wins], "p50", "o-"), ([w["busy_p99_ms"] for w in wins], "p99", "o-")],
+    _panel(ax[1], mid, [([w["busy_p50_ms"] for w in wins], "p50", "o-"),
+                        ([w["busy_p99_ms"] for w in wins], "p99", "o-")],
            "world busy per period, ms", "minutes (window midpoint)")
     share = _save(fig, out / "soak-applied.png", f"{title}: per window", plt)
     return [mem, share]

@@ -24,7 +24,7 @@ import numpy as np
 
 from benchmarks.common import ROOT
 from quietswarm.analysis.stall import StallWatch
-from quietswarm.reference import simulate
+from quietswarm.simulation import simulate
 from swarm_contract.scenario import parse_scenario
 
 SCENARIO = ROOT / "scenarios" / "stalled_v.toml"

@@ -1,4 +1,4 @@
-"""What the world's public state (world_server/state_out.py) costs its tick, at 300 robots.
+"""What the world's public state (world_server/public_state.py) costs its tick, at 300 robots.
 
     python -m benchmarks.state_cost                  # both parts, 300 robots
     python -m benchmarks.state_cost --no-swarm       # the in-process part only (a minute)
@@ -43,13 +43,12 @@ def _load(n: int):
 
 
 def in_process(n: int, budget_s: float) -> dict:
-    import zenoh
 
     from quietswarm.processes.ports import free_tcp_port
     from swarm_contract.keys import Keys
-    from swarm_contract.zenoh_config import ZenohArgs, open_session
-    from world_server.core import WorldCore
-    from world_server.state_out import StateOut
+    from swarm_runtime.zenoh_session import ZenohArgs, open_session
+    from world_server.ground_truth import WorldCore
+    from world_server.public_state import StateOut
 
     scenario = _load(n)
     core = WorldCore(scenario)
@@ -116,7 +115,7 @@ def in_process(n: int, budget_s: float) -> dict:
 def _observer(prefix: str, port: int, stop: threading.Event, counts: list) -> None:
     """A bare subscriber to the state key, connecting until the world is up."""
     from swarm_contract.keys import Keys
-    from swarm_contract.zenoh_config import ZenohArgs, open_session
+    from swarm_runtime.zenoh_session import ZenohArgs, open_session
     while not stop.is_set():
         try:
             session = open_session(ZenohArgs("client", connect=(f"tcp/127.0.0.1:{port}",)))
@@ -182,7 +181,8 @@ def main(argv=None) -> int:
     tick = r["tick_s"]
     print(f"\nin process, {r['n']} robots, {r['links']} links (medians):")
     print("| what | time | / tick |\n| --- | --: | --: |")
-    for key, label in (("tick_s", "tick: sense + move"), ("state_alone_s", "state, nobody listening (the mode tracker)"),
+    for key, label in (("tick_s", "tick: sense + move"),
+                       ("state_alone_s", "state, nobody listening (the mode tracker)"),
                        ("state_observed_s", "state on the loop, one observer (modes + hand-off)"),
                        ("thread_s", "state on its own thread: encode + put"),
                        ("modes_s", "  of which: the mode tracker"), ("encode_s", "  of which: encoding")):

@@ -8,7 +8,8 @@ join), scan-to-command latency p50 / p99, world overruns; beside them the bare Z
 (benchmarks.bare_floor: same star, same N, no steering, a strict clock) measured just before,
 at the same N and Δt, so every ratio comes from runs minutes apart.
 
-    python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 300] [--repeat 1] [--no-bare] [--no-strict] [--markdown]
+    python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 300] [--repeat 1]
+        [--no-bare] [--no-strict] [--markdown]
     python -m benchmarks.swarm_scale --pairs 1000:500 1000:250 2000:1000 --no-strict --bare-max 1000 --memory
 
 --pairs N:MS runs those (N, Δt) only, instead of every size at every period; --bare-max leaves

@@ -40,7 +40,7 @@ import numpy as np
 
 from benchmarks.common import (load_note, log, machine_cpu_seconds, median, print_table, time_calls,
                                wait_for_quiet)
-from world_server.heap import keep_freed_memory
+from world_server.memory_policy import keep_freed_memory
 
 SIZES = (10, 30, 100, 300, 1000)
 DMAX, RANGE_ERROR, ANGLE_ERROR_DEG, DIAMETER = 30.0, 0.9, 12.0, 1.5
@@ -197,12 +197,14 @@ def dense_rows(sizes=DENSE_SIZES, *, seed: int = 0, budget_s: float = 1.0) -> li
         row = {"n": n, "candidates": float(sensing._padded(n, *sensing._close_pairs(x, DMAX))[3].mean()),
                "deg": float(sensing.mutual_links(x, model).sum(axis=1).mean())}
         shipped = sensing.visible(x, model)
-        row["two_stage_ms"] = median(time_calls(lambda: sensing.sense(x, model, noise), budget_s=budget_s)) * 1e3
+        row["two_stage_ms"] = median(time_calls(lambda: sensing.sense(x, model, noise),  # noqa: B023 (timed at once)
+                                                  budget_s=budget_s)) * 1e3
         saved = sensing._TWO_STAGE_MIN_WIDTH
         sensing._TWO_STAGE_MIN_WIDTH = math.inf
         try:
             row["agree"] = bool(np.array_equal(shipped, sensing.visible(x, model)))
-            row["one_stage_ms"] = median(time_calls(lambda: sensing.sense(x, model, noise), budget_s=budget_s)) * 1e3
+            row["one_stage_ms"] = median(time_calls(lambda: sensing.sense(x, model, noise),  # noqa: B023 (timed at once)
+                                                  budget_s=budget_s)) * 1e3
         finally:
             sensing._TWO_STAGE_MIN_WIDTH = saved
         row["one_over_two"] = row["one_stage_ms"] / row["two_stage_ms"]
@@ -242,12 +244,12 @@ def main(argv=None) -> int:
                    help="first wait up to S seconds for the machine to be idle (shared machines)")
     p.add_argument("--markdown", action="store_true")
     p.add_argument("--default-allocator", action="store_true",
-                   help="leave malloc as it is instead of as the world sets it (world_server/heap.py)")
+                   help="leave malloc as it is instead of as the world sets it (world_server/memory_policy.py)")
     a = p.parse_args(argv)
     if a.default_allocator:
         allocator = "the allocator's defaults (--default-allocator)"
     elif keep_freed_memory():
-        allocator = "glibc keeps freed memory, as in the world process (world_server/heap.py)"
+        allocator = "glibc keeps freed memory, as in the world process (world_server/memory_policy.py)"
     else:
         allocator = "the allocator's defaults (not glibc)"
     if a.wait_quiet > 0:

@@ -5,7 +5,7 @@
 scenarios/scale.toml starts at one robot per 36 area units and contracts (amorphous cost, d0 8)
 to about one per 14 within a few dozen periods: at 1,000 robots about 190 are in range of
 each. benchmarks.tick's first table places robots at the paper's sparse density; this one runs
-the scenario itself in-process (quietswarm.simulate: the same WorldCore and Brain as a lockstep
+the scenario itself in-process (quietswarm.simulate: the same WorldCore and Controller as a lockstep
 run over the bus, seeded) and times the world's work on the positions it reaches after each of
 --steps periods: motion, sensing (the C cone test as shipped, and the numpy one it replaced,
 on the same positions in the same run), the localization fixes, packing the round of scans as
@@ -26,7 +26,7 @@ from benchmarks.common import load_note, log, machine_cpu_seconds, median, print
 
 def contracted(n: int, steps: list[int], seed: int | None = None) -> dict[int, np.ndarray]:
     """Positions of scenarios/scale.toml with n robots after each of `steps` periods."""
-    from quietswarm.reference import simulate
+    from quietswarm.simulation import simulate
     from swarm_contract.scenario import load_scenario
     from benchmarks.common import ROOT
     scenario = load_scenario(ROOT / "scenarios" / "scale.toml", robots=n, steps=max(steps),
@@ -38,7 +38,7 @@ def contracted(n: int, steps: list[int], seed: int | None = None) -> dict[int, n
 def measure(x: np.ndarray, scenario, budget_s: float) -> dict:
     from swarm_contract.wire import pack_scan
     from world_server import sensing
-    from world_server.core import WorldCore
+    from world_server.ground_truth import WorldCore
     core = WorldCore(scenario)
     core.positions = x.copy()
     model, n = core.model, len(x)
@@ -109,7 +109,7 @@ def rows(n: int, steps: list[int], budget_s: float = 1.0) -> list[dict]:
 
 
 NOTES = ["observe = sense + localization fixes (WorldCore.observe, what the world calls each "
-         "period); pack scans = msgpack of the round as world_server/scan_round.py packs it (no "
+         "period); pack scans = msgpack of the round as world_server/scan_publishers.py packs it (no "
          "Zenoh put); tick = move + observe + pack, timed apart.",
          "numpy: the cone test this replaced (sensing.py without world_server/_cone), same "
          "positions; agree: the same visibility, bit for bit.",

@@ -21,6 +21,7 @@ RUN deps=$(python3 -c "import tomllib; p = tomllib.load(open('pyproject.toml', '
     then pip install --no-cache-dir --no-index --find-links /tmp/wheels $deps; \
     else pip install --no-cache-dir $deps; fi
 COPY swarm_contract swarm_contract
+COPY swarm_runtime swarm_runtime
 COPY robot_agent robot_agent
 COPY world_server world_server
 COPY quietswarm quietswarm

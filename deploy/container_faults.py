@@ -201,7 +201,8 @@ def verdict(r: dict) -> list[str]:
 
 QUOTA_COLUMNS: list[Column] = [
     ("cpus", "CPU share", "g"), ("period_ms", "quota period ms", "d"),
-    ("join_after_s", "its join after the first s", ".1f"), ("slow_pct", "its applied %", ".1f"), ("others_pct", "others' applied %", ".1f"),
+    ("join_after_s", "its join after the first s", ".1f"), ("slow_pct", "its applied %", ".1f"),
+    ("others_pct", "others' applied %", ".1f"),
     ("slow_refused", "its answers refused as stale", "d"), ("slow_p50_ms", "its latency p50 ms", ".1f"),
     ("slow_p99_ms", "its latency p99 ms", ".1f"), ("slow_compute_ms", "its compute p50 ms", ".2f"),
     ("all_p50_ms", "everyone's p50 ms", ".1f"),

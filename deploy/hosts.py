@@ -86,7 +86,7 @@ class Deployment:
     busy_samples: list[tuple[float, float]] = field(default_factory=list)  # (unix time, machine busy s)
     _sampling: threading.Event = field(default_factory=threading.Event)
 
-    def __enter__(self) -> "Deployment":
+    def __enter__(self) -> Deployment:
         self.logs.mkdir(parents=True, exist_ok=True)
         self.hosts = Hosts(self.layout.host_names()).__enter__()
         return self

@@ -48,7 +48,7 @@ class Hosts:
     switch: str = ""
     _made: list[str] = field(default_factory=list)
 
-    def __enter__(self) -> "Hosts":
+    def __enter__(self) -> Hosts:
         atexit.register(self.remove)
         self._previous_term = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
         try:

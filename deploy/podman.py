@@ -54,7 +54,8 @@ def podman(*args: str, check: bool = True, timeout: float = 120) -> subprocess.C
 def build_image(tag: str, base: str = BASE) -> float:
     """The base image (made once), the wheels, the image; the seconds it all took."""
     t0 = time.monotonic()
-    for script in (["deploy/base-image.sh", base], ["deploy/wheelhouse.sh", str(Path(sys.executable).with_name("pip"))]):
+    pip = str(Path(sys.executable).with_name("pip"))
+    for script in (["deploy/base-image.sh", base], ["deploy/wheelhouse.sh", pip]):
         subprocess.run(script, cwd=ROOT, env=env(), check=True, capture_output=True, timeout=600)
     previous = podman("image", "inspect", "--format", "{{.Id}}", tag, check=False).stdout.strip()
     podman("build", "--quiet", "-f", "deploy/Dockerfile", "--build-arg", f"BASE={base}", "-t", tag, str(ROOT),
@@ -104,7 +105,7 @@ class Project:
                                f"{done.stderr.strip()[-800:]}")
         return done
 
-    def __enter__(self) -> "Project":
+    def __enter__(self) -> Project:
         self.runs.mkdir(parents=True, exist_ok=True)
         self.record.unlink(missing_ok=True)
         if self.secure:

@@ -18,9 +18,9 @@ import importlib
 _API = {
     "load_record": "quietswarm.analysis.run_data",
     "RunData": "quietswarm.analysis.run_data",
-    "run_scenario": "quietswarm.runs",
-    "RunFailed": "quietswarm.runs",
-    "simulate": "quietswarm.reference",
+    "run_scenario": "quietswarm.scenario_run",
+    "RunFailed": "quietswarm.scenario_run",
+    "simulate": "quietswarm.simulation",
     "load_scenario": "swarm_contract.scenario",
     "check_record": "quietswarm.analysis.invariants",
 }

@@ -150,7 +150,8 @@ def run_campaign(scenario: Path, runs: int, seed: int, steps: int, dt_s: float,
             echo(f"run {i + 1:4d}/{runs}  seed {r.seed:6d}  steps {r.steps:4d}  faults {sum(r.faults.values()):5d}  "
                  f"stale {r.stale:4d}  violations {sum(r.violations.values()):3d}  {status}")
             if r.failed:
-                echo(f"    {r.problem or dict(r.violations)}\n    replay: {replay_command(scenario, r, steps, dt_s, secure)}")
+                echo(f"    {r.problem or dict(r.violations)}\n"
+                     f"    replay: {replay_command(scenario, r, steps, dt_s, secure)}")
     return results
 
 

@@ -27,8 +27,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["robot"]:      # a robot process loads no more than it needs (no numpy)
-        from robot_agent.main import exit_process
-        from robot_agent.main import main as robot_main
+        from robot_agent.cli import exit_process
+        from robot_agent.cli import main as robot_main
         exit_process(robot_main(argv[1:]))
     args = build_parser().parse_args(argv)
     # A shell starts a background job (`swarm run ... &` in a script) with SIGINT ignored, and

@@ -6,7 +6,7 @@ and its steering (no numpy, no scenario loader), so hundreds of them fit on one 
 
 import sys
 
-from robot_agent.main import exit_process, main
+from robot_agent.cli import exit_process, main
 
 if __name__ == "__main__":
     exit_process(main(sys.argv[1:]))

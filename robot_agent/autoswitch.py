@@ -33,7 +33,7 @@ The rule (docs/autonomous.md says why each part is there):
   doubled angles: an axis has no sign), read only where the robot is in a passage (or across
   the opening ahead: elsewhere the walls in reach are faces and arena sides), and keeps the
   side of the e_l before (e_l . e_l_before >= 0): it turns with a bend and never reverses.
-Every step is still clamped by (1) and (2) afterwards (robot_agent/brain.py): which cost the
+Every step is still clamped by (1) and (2) afterwards (robot_agent/controller.py): which cost the
 rule picks changes where a robot wants to go, never how far the clamp lets it.
 """
 

@@ -44,7 +44,7 @@ class BeamRing:
     range: float
 
     @staticmethod
-    def of(beams: int, range_max: float) -> "BeamRing":
+    def of(beams: int, range_max: float) -> BeamRing:
         if not (isinstance(beams, int) and beams >= 4 and beams % 2 == 0):
             raise ValueError(f"beams: must be an even integer >= 4, got {beams!r}")
         if not (math.isfinite(range_max) and range_max > 0.0):
@@ -82,7 +82,7 @@ class WallView:
     width_beam: int | None              # the beam b of that chord (its pair is b + B/2)
     pieces: tuple[Vector, ...]          # t = p_{b+1} - p_b of neighbouring wall returns near
     #                                     the robot: what a passage's axis is read from
-    gaps: tuple["Gap", ...] = ()        # openings between walls (see find_gaps)
+    gaps: tuple[Gap, ...] = ()        # openings between walls (see find_gaps)
     surfaces: tuple[tuple[int, ...], ...] = ()   # wall surfaces: beam indices, counter-clockwise
     ranges: tuple[float, ...] = ()      # the readings
 

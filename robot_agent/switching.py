@@ -108,6 +108,6 @@ class SwitchState:
 
     next_index: int = 0
 
-    def advance(self, plan: SwitchPlan, fix: Sequence[float]) -> tuple[str, "SwitchState"]:
+    def advance(self, plan: SwitchPlan, fix: Sequence[float]) -> tuple[str, SwitchState]:
         name, next_index = advance(plan, self.next_index, fix)
         return name, SwitchState(next_index)

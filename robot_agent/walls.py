@@ -156,5 +156,5 @@ def slide(step: Sequence[float], points: Sequence[Vector], radius: float) -> Vec
 def wall_term(step: Sequence[float], view: WallView, radius: float) -> Vector:
     """The step a robot asks for before its clamp, kept off its walls: turned toward an opening
     or round a corner where a wall blocks it (route), then slid along what it would touch
-    (slide). Never longer than ``step``; the clamp of (1) and (2) comes after (brain.py)."""
+    (slide). Never longer than ``step``; the clamp of (1) and (2) comes after (controller.py)."""
     return slide(route(step, view, radius), view.obstacles, radius)

@@ -10,10 +10,12 @@ bus by opening this package (docs/wire.md is the same contract for readers of ot
     scenario.py      scenario files (TOML) into frozen dataclasses          (numpy: world side only)
     faults.py        the [faults] table and the seeded dice that inject them
     record.py        the run record's format: writer and reader             (numpy: world side only)
-    zenoh_config.py  Zenoh flags into a config, sessions opened and closed one way
-    drops.py         counting what is dropped, by kind
-    hostclock.py     which processes share one monotonic clock
-    parent_death.py  children that die with their parent
+    state.py         the world's public state, once a period (docs/wire.md, section 12)
+    mode_replay.py   which cost each robot is in, replayed from its switch plan
+    clock_domain.py  which processes share one monotonic clock (the join's boot id)
+
+How a process runs (Zenoh sessions and threads, dying with the parent, drop counting) is not
+the contract: it is in ``swarm_runtime``, one layer up.
 
 Importing this package imports none of its modules: a robot process loads only what it uses
 (no numpy).

@@ -66,7 +66,7 @@ class FaultSpec:
 
     @property
     def late_count(self) -> int:
-        return sum(l.count for l in self.late)
+        return sum(late.count for late in self.late)
 
     def to_dict(self) -> dict[str, Any]:
         import dataclasses
@@ -126,7 +126,7 @@ def parse_faults(table: Any, n_robots: int, path: str = "faults") -> FaultSpec:
         check_keys(item, where, {"step", "count"})
         items.append(Late(_int(item, "step", where, 1), _int(item, "count", where, 1)))
     values["late"] = tuple(items)
-    if sum(l.count for l in items) >= n_robots:
+    if sum(late.count for late in items) >= n_robots:
         raise SpecError(f"{path}.late: at least one robot must start on time")
     items = []
     for i, item in enumerate(_list(table, "crash", path)):

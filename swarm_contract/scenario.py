@@ -74,7 +74,8 @@ def parse_scenario(raw: dict, default_name: str = "scenario", dt_s: float | None
     robots_spec = _robots(raw["robots"], dim, robots)
     leader_path = LeaderPathSpec.from_dict(raw["leader"], "leader")
     if len(leader_path.waypoints[0]) != dim:
-        raise SpecError(f"leader.waypoints: points have {len(leader_path.waypoints[0])} coordinates, the world has {dim}")
+        raise SpecError(f"leader.waypoints: points have {len(leader_path.waypoints[0])} coordinates, "
+                        f"the world has {dim}")
     steering = check_keys(raw.get("steering", {}), "steering", {"gamma"}, STEERING_KEYS)
     gamma = number(steering, "gamma", "steering", 0.0, lo_open=True)
     costs = _costs(raw["costs"], dim)

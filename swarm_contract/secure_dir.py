@@ -76,7 +76,7 @@ def check_client_ca(path: Path) -> None:
         ca = x509.load_pem_x509_certificate(pem)
     except ValueError:
         raise SecureError(f"{path}: its CA is not a PEM certificate") from None
-    now = datetime.datetime.now(datetime.timezone.utc)
+    now = datetime.datetime.now(datetime.UTC)
     if not ca.not_valid_before_utc <= now <= ca.not_valid_after_utc:
         raise SecureError(f"{path}: its CA is valid from {ca.not_valid_before_utc:%Y-%m-%d} to "
                           f"{ca.not_valid_after_utc:%Y-%m-%d}, not now (new material: swarm secure init)")

@@ -3,7 +3,7 @@
 A spec is plain data. The scenario loader builds specs from TOML tables and the world sends them
 to robots inside the welcome; both read them through the same ``from_dict`` so a cost or a
 trigger is validated by one piece of code. Errors name the offending key by its dotted path.
-The robot turns specs into its steering objects (``robot_agent.brain``).
+The robot turns specs into its steering objects (``robot_agent.controller``).
 """
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ class CostSpec:
     ahead_deg: float = 90.0     # line: the cone "ahead" (90: the paper's half-plane)
 
     @staticmethod
-    def from_dict(table: Any, path: str) -> "CostSpec":
+    def from_dict(table: Any, path: str) -> CostSpec:
         kind = _kind(table, path, COST_KINDS, COST_OPTIONAL)
         if kind == "spacing":
             return CostSpec(kind, d0=number(table, "d0", path, 0.0, lo_open=True))
@@ -125,7 +125,7 @@ class TriggerSpec:
     radius: float = 0.0     # disk
 
     @staticmethod
-    def from_dict(table: Any, path: str) -> "TriggerSpec":
+    def from_dict(table: Any, path: str) -> TriggerSpec:
         kind = _kind(table, path, TRIGGER_KINDS)
         if kind == "halfplane":
             return TriggerSpec(kind, point=vector(table["point"], f"{path}.point"),
@@ -146,7 +146,7 @@ class SwitchPlanSpec:
     switches: tuple[tuple[TriggerSpec, str], ...] = ()
 
     @staticmethod
-    def from_dict(table: Any, path: str) -> "SwitchPlanSpec":
+    def from_dict(table: Any, path: str) -> SwitchPlanSpec:
         check_keys(table, path, {"initial"}, {"switches"})
         if not isinstance(table["initial"], str):
             raise SpecError(f"{path}.initial: must be a cost name")
@@ -174,7 +174,7 @@ class LeaderPathSpec:
     tolerance: float        # a waypoint counts as reached within this distance
 
     @staticmethod
-    def from_dict(table: Any, path: str) -> "LeaderPathSpec":
+    def from_dict(table: Any, path: str) -> LeaderPathSpec:
         check_keys(table, path, {"waypoints", "step_length", "tolerance"})
         raw = table["waypoints"]
         if not isinstance(raw, list) or not raw:
@@ -201,7 +201,7 @@ class FreeClockSpec:
     seed: int
 
     @staticmethod
-    def from_dict(table: Any, path: str) -> "FreeClockSpec":
+    def from_dict(table: Any, path: str) -> FreeClockSpec:
         check_keys(table, path, {"period_s", "phase_s", "jitter_s", "seed"})
         seed = table["seed"]
         if type(seed) is not int or seed < 0:

@@ -7,7 +7,7 @@ independent of the robots' WIRE_VERSION) and a ``type``:
             waypoints, the cost names a mode index refers to. Sent once a second, so an
             observer that comes late has it within a second.
     state   one period: positions, links, who moved, who holds a slot, each robot's mode
-            (the cost its plan gives on its true track: swarm_contract/modes.py), each slot's
+            (the cost its plan gives on its true track: swarm_contract/mode_replay.py), each slot's
             scan-to-command latency and the world's own times.
     end     the run is over, and why.
 
@@ -37,7 +37,7 @@ from swarm_contract.wire_fields import _float as _wire_float
 STATE_VERSION = 1
 MAX_STATE_BYTES = 8 << 20       # 65,535 robots in 3-D and ~1.5 M links still fit
 MAX_ROBOTS = 65_535             # link ends travel as uint16
-MAX_NAMES = 254                 # mode 255 means "no plan" (swarm_contract.modes.UNKNOWN)
+MAX_NAMES = 254                 # mode 255 means "no plan" (swarm_contract.mode_replay.UNKNOWN)
 # The world's own times of one period, seconds (docs/record-format.md, `timing`).
 TIMING_KEYS = ("wait_s", "late_s", "woke_s", "held_s", "stall_s", "apply_s", "move_s",
                "sense_s", "publish_s", "slip_s")

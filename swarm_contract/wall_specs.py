@@ -77,7 +77,7 @@ class RangefinderSpec:
     disks_block: bool = True
 
     @staticmethod
-    def from_dict(table: Any, path: str, default_range: float) -> "RangefinderSpec":
+    def from_dict(table: Any, path: str, default_range: float) -> RangefinderSpec:
         check_keys(table, path, set(), {"beams", "range", "range_error", "disks_block"})
         d = RangefinderSpec()
         beams = _integer(table, "beams", path, 4, MAX_BEAMS) if "beams" in table else d.beams
@@ -110,7 +110,7 @@ class WallSpec:
     scan_angle_deg: float = 0.0
 
     @staticmethod
-    def from_dict(table: Any, path: str) -> "WallSpec":
+    def from_dict(table: Any, path: str) -> WallSpec:
         check_keys(table, path, {"beams", "range", "range_error", "robot_radius", "margin", "slide",
                                  "scan_range_error", "scan_angle_deg"})
         beams = _integer(table, "beams", path, 4, MAX_BEAMS)
@@ -156,7 +156,7 @@ class ClampNoiseSpec:
     angle_error_deg: float
 
     @staticmethod
-    def from_dict(table: Any, path: str) -> "ClampNoiseSpec":
+    def from_dict(table: Any, path: str) -> ClampNoiseSpec:
         check_keys(table, path, {"range_error", "angle_error_deg"})
         return ClampNoiseSpec(number(table, "range_error", path, 0.0),
                               number(table, "angle_error_deg", path, 0.0, 90.0))
@@ -172,8 +172,9 @@ AUTONOMOUS_KEYS = ("d1", "beta", "ahead_deg", "narrow_width", "wide_width", "ent
 @dataclass(frozen=True)
 class AutonomousSpec:
     """Autonomous switching (robot_agent/autoswitch.py): a follower lines up, with the line
-    cost (10) of spacing `d1` and weight `beta` (robot a: the nearest within `ahead_deg` of e_l), once what its beams read (the narrowest chord
-    through it, or an opening within `lookahead` ahead) has been <= `narrow_width` for
+    cost (10) of spacing `d1` and weight `beta` (robot a: the nearest within `ahead_deg` of e_l),
+    once what its beams read (the narrowest chord through it, or an opening within `lookahead`
+    ahead) has been <= `narrow_width` for
     `enter_periods` periods in a row; it returns to its group's initial cost once it has read
     >= `wide_width` for `leave_periods` periods in a row. Lengths in world units."""
     d1: float = 4.0
@@ -186,7 +187,7 @@ class AutonomousSpec:
     lookahead: float = 24.0
 
     @staticmethod
-    def from_dict(table: Any, path: str) -> "AutonomousSpec":
+    def from_dict(table: Any, path: str) -> AutonomousSpec:
         check_keys(table, path, set(), set(AUTONOMOUS_KEYS))
         d = AutonomousSpec()
         values = {k: getattr(d, k) for k in AUTONOMOUS_KEYS}

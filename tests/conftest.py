@@ -65,7 +65,7 @@ def run_swarm(args: list[str], timeout: float = 120) -> subprocess.CompletedProc
     except subprocess.TimeoutExpired:
         _kill_group(proc)
         out, err = proc.communicate()
-        raise AssertionError(f"swarm {' '.join(args)} timed out\n{err.decode()[-3000:]}")
+        raise AssertionError(f"swarm {' '.join(args)} timed out\n{err.decode()[-3000:]}") from None
     return subprocess.CompletedProcess(proc.args, proc.returncode, out.decode(), err.decode())
 
 

@@ -12,9 +12,9 @@ import gc
 import math
 import sys
 
-from robot_agent.answer import Responder, _Discard, rehearse
-from robot_agent.brain import Brain
-from swarm_contract.drops import DropCounter
+from robot_agent.responder import Responder, _Discard, rehearse
+from robot_agent.controller import Controller
+from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.scenario import load_scenario
 from swarm_contract.wire import pack_scan
 
@@ -37,7 +37,7 @@ def _scans(slot: int, count: int, first_seq: int) -> list[bytes]:
 def test_answers_to_scans_of_every_size_keep_no_blocks():
     params = load_scenario("scenarios/scale.toml", robots=50).robot_params(3)
     rehearse(params, 3, 1)
-    responder = Responder(Brain(params), _Discard(), 3, 1, params.dim, DropCounter("test"))
+    responder = Responder(Controller(params), _Discard(), 3, 1, params.dim, DropCounter("test"))
     warm, measured = _scans(3, 2 * len(SIZES), 0), _scans(3, 100 * len(SIZES), 2 * len(SIZES))
     # No collection while measuring: a full one empties the free lists, and hides what they
     # keep; what lives in cycles would show as growth too.

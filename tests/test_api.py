@@ -59,4 +59,4 @@ def test_importing_the_package_loads_nothing_heavy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert out.stdout.strip() == "[]", out.stderr
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
-        quietswarm.nope
+        _ = quietswarm.nope

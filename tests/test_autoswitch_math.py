@@ -94,7 +94,7 @@ def test_in_a_corridor_a_robot_lines_up_along_it_the_way_it_was_going():
 # ---------------------------------------------------------------- properties
 
 widths = st.lists(st.one_of(st.floats(0.0, 40.0), st.just(math.inf)), max_size=300)
-rules = st.builds(lambda n, gap, e, l: SwitchRule(n, n + gap, e, l),
+rules = st.builds(lambda n, gap, e, hold: SwitchRule(n, n + gap, e, hold),
                   st.floats(1.0, 20.0), st.floats(0.1, 10.0), st.integers(1, 8), st.integers(1, 40))
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from quietswarm.analysis.invariants import check_record, format_report
-from quietswarm.reference import simulate
+from quietswarm.simulation import simulate
 from swarm_contract.record import read_record
 from swarm_contract.scenario import load_scenario
 from tests.conftest import ROOT, pid_alive, recorded_steps, run_swarm, wait_until

@@ -43,9 +43,9 @@ def build(tmp_path: Path, positions: np.ndarray | None = None, links=None, numbe
         w.write({"type": "join", "t": 0.0, **j})
     for e in leaves:
         w.write({"type": "leave", "reason": "liveliness lost", **e})
-    for k, (number, p, l) in enumerate(zip(numbers, positions, links)):
+    for k, (number, p, pairs) in enumerate(zip(numbers, positions, links)):
         w.write({"type": "step", "step": number, "t": 0.1 * k, "positions": p.tolist(),
-                 "applied": [k > 0] * N, "links": l})
+                 "applied": [k > 0] * N, "links": pairs})
     w.write({"type": "summary", "reason": "completed", "steps": numbers[-1] if numbers else 0})
     w.close()
     return path
@@ -261,7 +261,8 @@ def test_free_running_bounds_a_period_by_the_commands_it_took(tmp_path):
     for slot in range(2):
         w.write({"type": "join", "slot": slot, "pid": 10 + slot, "host": "h", "t": 0.0})
     links = [[0, 1]]
-    w.write({"type": "step", "step": 0, "positions": [[0.0, 0.0], [5.0, 0.0]], "applied": [False, False], "links": links})
+    w.write({"type": "step", "step": 0, "positions": [[0.0, 0.0], [5.0, 0.0]], "applied": [False, False],
+             "links": links})
     w.write({"type": "step", "step": 1, "positions": [[8.0, 0.0], [5.0, 4.0]], "applied": [True, True],
              "links": links, "moves": [2, 1]})       # slot 0: 8 <= 2 x 5; slot 1: 4 <= 5
     w.write({"type": "step", "step": 2, "positions": [[14.0, 0.0], [5.0, 4.0]], "applied": [True, False],

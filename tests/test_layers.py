@@ -10,13 +10,14 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("swarm_contract", "robot_agent", "world_server", "quietswarm", "benchmarks", "deploy")
+PACKAGES = ("swarm_contract", "swarm_runtime", "robot_agent", "world_server", "quietswarm", "benchmarks", "deploy")
 # What each package may import of ours (itself included).
 ALLOWED = {
     "swarm_contract": {"swarm_contract"},
-    "robot_agent": {"swarm_contract", "robot_agent"},
-    "world_server": {"swarm_contract", "world_server"},
-    "quietswarm": {"swarm_contract", "robot_agent", "world_server", "quietswarm"},
+    "swarm_runtime": {"swarm_contract", "swarm_runtime"},   # process plumbing, beside the contract
+    "robot_agent": {"swarm_contract", "swarm_runtime", "robot_agent"},
+    "world_server": {"swarm_contract", "swarm_runtime", "world_server"},
+    "quietswarm": {"swarm_contract", "swarm_runtime", "robot_agent", "world_server", "quietswarm"},
     "benchmarks": set(PACKAGES),
     "deploy": set(PACKAGES),        # the deployment demos and their faults, on top of everything
 }
@@ -83,7 +84,7 @@ def test_no_import_circle_between_modules():
 def test_the_contract_is_self_contained():
     """The bottom package names what it holds, and a robot's path through it needs no numpy."""
     robot_side = {"swarm_contract.wire", "swarm_contract.keys", "swarm_contract.specs",
-                  "swarm_contract.zenoh_config", "swarm_contract.drops"}
+                  "swarm_runtime.zenoh_session", "swarm_runtime.zenoh_threads", "swarm_runtime.drop_counter"}
     for module in robot_side:
         text = _modules()[module].read_text()
         assert "import numpy" not in text, f"{module} imports numpy: robots load no numpy"

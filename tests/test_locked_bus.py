@@ -14,7 +14,6 @@ import time
 from collections import Counter
 
 import pytest
-import zenoh
 
 from quietswarm.processes.ports import free_tcp_port
 from quietswarm.security.host_router import locked_router
@@ -23,7 +22,7 @@ from swarm_contract import secure_dir as sd
 from swarm_contract.scenario import load_scenario
 from swarm_contract.wire import (Command, JoinRequest, Refusal, Welcome, decode_bus_table, decode_reply, encode_command,
                                  encode_join_request, encode_welcome)
-from swarm_contract.zenoh_config import SessionRefused, ZenohArgs, close_session, open_session, undeclare_all
+from swarm_runtime.zenoh_session import SessionRefused, ZenohArgs, close_session, open_session, undeclare_all
 from tests.conftest import ROOT, wait_until
 from world_server.locked_bus import UserTable
 from world_server.world import WorldOptions, WorldServer

@@ -404,7 +404,7 @@ def test_many_periods_in_a_crowded_box_stay_safe_and_do_not_creep():
     box = np.array([[[lo, lo], [hi, lo]], [[hi, lo], [hi, hi]],
                     [[hi, hi], [lo, hi]], [[lo, hi], [lo, lo]]])
     goal = rng.uniform(lo, hi, (1, 2))
-    for period in range(150):
+    for _ in range(150):
         steps = (goal - p) * 0.5 + rng.normal(scale=0.3, size=p.shape)
         res = apply_steps(p, steps, D, 1.0, box)
         assert_invariants(p, steps, 1.0, box, res)

@@ -16,7 +16,7 @@ import pytest
 from quietswarm.processes.ports import free_tcp_port
 from swarm_contract import secure_dir as sd
 from swarm_contract.record import read_record
-from swarm_contract.zenoh_config import SessionRefused, ZenohArgs, close_session, open_session, reachable
+from swarm_runtime.zenoh_session import SessionRefused, ZenohArgs, close_session, open_session, reachable
 from tests.conftest import ROOT, SWARM, recorded_steps, run_swarm, wait_until
 
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
@@ -146,7 +146,7 @@ def test_an_expired_or_foreign_ca_is_one_line(material, tmp_path):
     shutil.copytree(material, expired)
     key = ec.generate_private_key(ec.SECP256R1())
     name = x509.Name([x509.NameAttribute(x509.NameOID.COMMON_NAME, "old CA")])
-    past = datetime.datetime(2020, 1, 1, tzinfo=datetime.timezone.utc)
+    past = datetime.datetime(2020, 1, 1, tzinfo=datetime.UTC)
     old = (x509.CertificateBuilder().subject_name(name).issuer_name(name).public_key(key.public_key())
            .serial_number(1).not_valid_before(past).not_valid_after(past + datetime.timedelta(days=1))
            .sign(key, hashes.SHA256()))

@@ -12,7 +12,7 @@ import subprocess
 import sys
 
 from quietswarm.processes.ports import free_tcp_port
-from robot_agent.agent import EXIT_NO_WORLD
+from robot_agent.robot_process import EXIT_NO_WORLD
 from swarm_contract.keys import DEFAULT_PREFIX
 from tests.conftest import ROOT
 

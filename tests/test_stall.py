@@ -10,7 +10,7 @@ import pytest
 from quietswarm.analysis.invariants import check_record, format_report
 from quietswarm.analysis.stall import Bound, StallWatch, binding_bound, leader_stalls
 from quietswarm.processes.launch import progress_text
-from quietswarm.reference import simulate
+from quietswarm.simulation import simulate
 from swarm_contract.record import FORMAT, VERSION, RecordWriter, read_record
 from swarm_contract.scenario import load_scenario
 from tests.conftest import ROOT

@@ -5,7 +5,6 @@ a whole swarm frozen by hand for 150 ms."""
 from __future__ import annotations
 
 import os
-import random
 import signal
 import time
 

@@ -1,4 +1,4 @@
-"""The public state message (swarm_contract/state.py) and the mode replay (swarm_contract/modes.py):
+"""The public state message (swarm_contract/state.py) and the mode replay (swarm_contract/mode_replay.py):
 round trips, every malformed form refused with its counter name, modes equal to the analysis's."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from quietswarm.analysis.formation import replay_plan
-from swarm_contract.modes import UNKNOWN, ModeTracker, cost_names, replay_modes
+from swarm_contract.mode_replay import UNKNOWN, ModeTracker, cost_names, replay_modes
 from swarm_contract.specs import SwitchPlanSpec, TriggerSpec
 from swarm_contract.state import (STATE_VERSION, TIMING_KEYS, End, Scene, State, decode_observation,
                                   encode_end, encode_scene, encode_state)

@@ -275,7 +275,7 @@ def test_no_command_at_all_gives_dashes_and_still_draws(tmp_path):
     assert stats["distributions"]["latency"] == {"n": 0, "p50": None, "p90": None, "p99": None,
                                                  "max": None, "mean": None}
     assert stats["deadline_misses"] == 12 and stats["applied_share"] == 0.0
-    line = next(l for l in format_timing(stats).splitlines() if l.startswith("scan"))
+    line = next(row for row in format_timing(stats).splitlines() if row.startswith("scan"))
     assert line.split()[-6:] == ["0", "-", "-", "-", "-", "-"]
     assert len(plot_timing(record, rec)) == 2
 

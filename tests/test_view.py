@@ -11,7 +11,6 @@ import threading
 import time
 import urllib.request
 
-import pytest
 
 from quietswarm.processes.ports import free_tcp_port
 from tests.conftest import ROOT, run_swarm, wait_until

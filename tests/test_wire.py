@@ -10,10 +10,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from swarm_contract import wire
 from swarm_contract.keys import Keys
 from swarm_contract.specs import CostSpec, LeaderPathSpec, SwitchPlanSpec, TriggerSpec
-from swarm_contract.wire import (BusTable, Claim, Credential, decode_bus_table, encode_bus_table, MAX_ARRAY_LEN, MAX_MESSAGE_BYTES, WIRE_VERSION, Command, JoinRequest,
+from swarm_contract.wire import (BusTable, Claim, Credential, decode_bus_table, encode_bus_table, MAX_ARRAY_LEN,
+                                 MAX_MESSAGE_BYTES, WIRE_VERSION, Command, JoinRequest,
                                  Refusal, RobotParams, Scan, Stop, Welcome, WireError, decode_command,
                                  decode_join_request, decode_reply, decode_scan, decode_stop, encode_command,
                                  encode_join_request, encode_refusal, encode_scan, encode_stop,
@@ -431,7 +431,7 @@ def test_slot_of_cmd_parses_only_command_keys(prefix):
         assert k.slot_of_cmd(k.cmd(slot)) == slot
     for key in (k.scan(3), k.join, k.stop, k.world_alive, k.robot_alive("z"),
                 f"{prefix}/slot/x/cmd", f"{prefix}/slot/-1/cmd", f"{prefix}/slot//cmd",
-                f"{prefix}/slot/3/cmd/more", f"{prefix}/slot/3", f"other/slot/3/cmd",
+                f"{prefix}/slot/3/cmd/more", f"{prefix}/slot/3", "other/slot/3/cmd",
                 f"{prefix}x/slot/3/cmd", f"x/{prefix}/slot/3/cmd", f"{prefix}/slot/1.5/cmd"):
         assert k.slot_of_cmd(key) is None, key
 
@@ -446,7 +446,7 @@ def test_zid_of_robot_alive_parses_only_liveliness_keys(prefix):
     k = Keys(prefix)
     assert k.zid_of_robot_alive(k.robot_alive("5f2a")) == "5f2a"
     for key in (f"{prefix}/robot/alive/", f"{prefix}/robot/alive/a/b", f"{prefix}/robot/alive",
-                k.world_alive, k.cmd(1), k.scan(1), f"other/robot/alive/z",
+                k.world_alive, k.cmd(1), k.scan(1), "other/robot/alive/z",
                 f"{prefix}x/robot/alive/z"):
         assert k.zid_of_robot_alive(key) is None, key
 

@@ -9,7 +9,8 @@ from quietswarm.processes.ports import free_tcp_port
 from swarm_contract.keys import Keys
 from swarm_contract.record import read_record
 from swarm_contract.scenario import load_scenario
-from swarm_contract.zenoh_config import ZenohArgs, on_network_thread
+from swarm_runtime.zenoh_session import ZenohArgs
+from swarm_runtime.zenoh_threads import on_network_thread
 from world_server.world import WorldOptions, WorldServer
 
 OPEN_FIELD = Path(__file__).resolve().parents[1] / "scenarios" / "open_field.toml"

@@ -12,7 +12,7 @@ import time
 import msgpack
 import pytest
 
-from swarm_contract.drops import DropCounter
+from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.wire import WIRE_VERSION, Command, encode_command
 from world_server.clock import PeriodClock
 from world_server.inbox import CommandInbox

@@ -11,7 +11,7 @@ from __future__ import annotations
 import threading
 import time
 
-from swarm_contract.drops import DropCounter
+from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.wire import Command, WireError, decode_command
 
 

@@ -6,8 +6,10 @@ Credentials are made as the world starts, from a random secret held in memory on
 reads them from a file private to the world (a 0700 folder, a 0600 file) as its session opens,
 and the file is removed at once (`router_open`): not even a world killed outright leaves it.
 A robot host's router (`swarm router --secure`) asks the world for the run's table (the secret,
-by the router credential, over TLS) and enforces the same list for the robots behind it. Each slot may be given out `tenancies` times in a run: each time under a user
-of its own, allowed on that tenancy's keys only, so a slot's old credential reaches nothing of
+by the router credential, over TLS) and enforces the same list for the robots behind it. Each slot
+may be given out `tenancies` times in a
+run: each time under a user of its own, allowed on that tenancy's keys only, so a slot's old
+credential reaches nothing of
 the slot's next tenant.
 """
 
@@ -64,7 +66,7 @@ def check_material(folder: Path, listen: tuple[str, ...]) -> tuple[Path, Path]:
             certs[name] = x509.load_pem_x509_certificate(paths[name].read_bytes())
         except ValueError:
             raise sd.SecureError(f"{paths[name]}: not a PEM certificate") from None
-    now = datetime.datetime.now(datetime.timezone.utc)
+    now = datetime.datetime.now(datetime.UTC)
     for name, cert in certs.items():
         if not cert.not_valid_before_utc <= now <= cert.not_valid_after_utc:
             raise sd.SecureError(f"{paths[name]}: valid from {cert.not_valid_before_utc:%Y-%m-%d} to "

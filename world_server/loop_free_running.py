@@ -12,7 +12,7 @@ import numpy as np
 
 from world_server import period
 from world_server.clock import PeriodClock
-from world_server.core import Observation
+from world_server.ground_truth import Observation
 from world_server.timing_entry import ARRIVAL_TIMES
 
 

@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import queue
 import threading
-from typing import Callable
+from collections.abc import Callable
 
-from swarm_contract.drops import DropCounter
-from swarm_contract.hostclock import boot_id, same_clock
+from swarm_runtime.drop_counter import DropCounter
+from swarm_contract.clock_domain import boot_id, same_clock
 from swarm_contract.keys import Keys
 from swarm_contract.scenario import Scenario
 from swarm_contract.wire import (JoinRequest, Refusal, Welcome, WireError, decode_join_request,
@@ -32,7 +32,7 @@ RESERVATION_S = 15.0
 
 class Membership:
     def __init__(self, scenario: Scenario, keys: Keys, drops: DropCounter,
-                 events: "queue.SimpleQueue[dict]", now: Callable[[], float],
+                 events: queue.SimpleQueue[dict], now: Callable[[], float],
                  on_leave: Callable[[int], None], bus=None):
         self.scenario = scenario
         self.keys = keys

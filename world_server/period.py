@@ -6,7 +6,7 @@ loop_lockstep.py, loop_free_running.py).
     apply_answers    the world's clock: the commands that answered the scan of the period now
                      closing move their bodies (stale and missing ones move nobody); then sense
     end              process faults due now, the next scan out, the public state out
-                     (world_server/state_out.py), the step recorded
+                     (world_server/public_state.py), the step recorded
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ import time
 import numpy as np
 
 from world_server.clock import PeriodClock
-from world_server.core import Observation
-from world_server.heap import freeze_setup_objects
+from world_server.ground_truth import Observation
+from world_server.memory_policy import freeze_setup_objects
 from world_server.timing_entry import refused_row
 
 

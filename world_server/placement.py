@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_contract.scenario import Scenario, ScenarioError
-from world_server.graph import components
+from world_server.connectivity import components
 from world_server.motion import overlapping_pairs, wall_clearance
 from world_server.sensing import SensorModel, link_pairs, mutual_links
 
@@ -47,7 +47,8 @@ def start_problem(scenario: Scenario, positions: np.ndarray) -> str | None:
     clash = overlapping_pairs(positions, d, 0.0)
     if len(clash):
         i, j = clash[0]
-        return f"slots {i} and {j} overlap (centres {np.linalg.norm(positions[i] - positions[j]):.3g} apart, diameter {d})"
+        gap = np.linalg.norm(positions[i] - positions[j])
+        return f"slots {i} and {j} overlap (centres {gap:.3g} apart, diameter {d})"
     walls = walls_array(scenario)
     if len(walls):
         clearance = wall_clearance(positions, walls)

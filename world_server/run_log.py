@@ -10,7 +10,7 @@ import queue
 import time
 from collections import Counter
 from pathlib import Path
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

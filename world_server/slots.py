@@ -18,7 +18,7 @@ import secrets
 import threading
 import time
 from dataclasses import dataclass
-from typing import Callable
+from collections.abc import Callable
 
 
 @dataclass(frozen=True)
@@ -27,7 +27,7 @@ class Tenant:
     pid: int
     host: str
     lease: int
-    same_clock: bool = False    # its monotonic clock is the world's (swarm_contract/hostclock.py)
+    same_clock: bool = False    # its monotonic clock is the world's (swarm_contract/clock_domain.py)
     tenancy: int | None = None  # locked bus: which time the slot is given out
     reserved_at: float | None = None    # locked bus: reserved then (monotonic), not held yet
 

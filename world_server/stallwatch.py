@@ -31,7 +31,7 @@ import tempfile
 import time
 from collections.abc import Iterable
 
-from swarm_contract.parent_death import die_with_parent
+from swarm_runtime.parent_death import die_with_parent
 
 TICK_S = 0.005     # each watcher's sleep: 200 wake-ups a second, about 2 % of a core
 STALL_MIN_S = 0.005     # later than this is a stall: above the guest's own wake-up noise

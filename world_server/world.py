@@ -20,28 +20,29 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
-from swarm_contract.drops import DropCounter
+from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.faults import NO_FAULTS, FaultSpec
 from swarm_contract.keys import Keys
 from swarm_contract.scenario import Scenario
 from swarm_contract.wire import Stop, encode_bus_table, encode_stop
-from swarm_contract.zenoh_config import ZenohArgs, on_network_thread, open_session, undeclare_all
+from swarm_runtime.zenoh_session import ZenohArgs, open_session, undeclare_all
+from swarm_runtime.zenoh_threads import on_network_thread
 from world_server import loop_free_running, loop_lockstep, loop_realtime, period
 from world_server.clock import PeriodClock, real_time_factor
-from world_server.core import Observation, WorldCore
-from world_server.header import record_header
+from world_server.ground_truth import Observation, WorldCore
+from world_server.record_header import record_header
 from world_server.host_stalls import HostStalls
 from world_server.inbox import CommandInbox
 from world_server.locked_bus import DEFAULT_TENANCIES, LockedBus
 from world_server.membership import Membership
 from world_server.netfaults import NetworkFaults
 from world_server.run_log import RunLog
-from world_server.scan_round import ScanRound
-from world_server.state_out import StateOut
+from world_server.scan_publishers import ScanRound
+from world_server.public_state import StateOut
 
 LOOPS = {"realtime": loop_realtime.run_periods, "lockstep": loop_lockstep.run_periods,
          "free_running": loop_free_running.run_periods}

@@ -10,7 +10,7 @@ replay page, the animation and the exports draw or write, from one reading.
 Step 0 has no timing (nothing was commanded yet): its latencies are NaN and its slots count as
 held as at step 1. A record cut short gives the steps up to its last whole entry; a step whose
 timing entry was cut off has NaN latencies and is held as its applied flags say. The mode of a
-robot is its plan replayed on its true track (swarm_contract/modes.py).
+robot is its plan replayed on its true track (swarm_contract/mode_replay.py).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 
 from quietswarm.analysis.formation import plans_from_header
 from quietswarm.analysis.run_data import RunData
-from swarm_contract.modes import cost_names, replay_modes
+from swarm_contract.mode_replay import cost_names, replay_modes
 
 LEADER_MODE = "leader"      # the leader's plan is replayed too; this names the leader itself
 

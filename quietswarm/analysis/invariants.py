@@ -15,7 +15,7 @@ import numpy as np
 from quietswarm.analysis.formation import formation_measures
 from quietswarm.analysis.stall import DEFAULT_PERIODS, leader_stalls
 from swarm_contract.record import Record
-from world_server.graph import components
+from world_server.connectivity import components
 from world_server.motion import crosses_wall, overlapping_pairs, wall_clearance
 
 # Floating-point slack: positions travel as float64, the world keeps a 1e-9 safety gap.
@@ -64,7 +64,8 @@ def check_record(record: Record, require_leader_end: bool = False,
     numbers = [s["step"] for s in record.steps]
     if numbers != list(range(len(numbers))):
         first = next(i for i, k in enumerate(numbers) if k != i)
-        report.add(Violation("contiguity", first, f"steps are not 0, 1, 2, ...: entry {first} is step {numbers[first]}"))
+        report.add(Violation("contiguity", first,
+                             f"steps are not 0, 1, 2, ...: entry {first} is step {numbers[first]}"))
     _check_joins(record, report, require_all_joined)
     link_counts = []
     for k, entry in enumerate(record.steps):
@@ -86,7 +87,8 @@ def check_record(record: Record, require_leader_end: bool = False,
     commands = np.array([np.maximum(1, s.get("moves") or np.ones(n)) for s in record.steps[1:]],
                         dtype=float).reshape(moves.shape)
     for k, i in zip(*np.nonzero(moves > commands * dm / 2 + TOLERANCE)):
-        bound = f"{commands[k, i]:g} x dm/2 = {commands[k, i] * dm / 2:.6g}" if commands[k, i] > 1 else f"dm/2 = {dm / 2:.6g}"
+        bound = (f"{commands[k, i]:g} x dm/2 = {commands[k, i] * dm / 2:.6g}" if commands[k, i] > 1
+                 else f"dm/2 = {dm / 2:.6g}")
         report.add(Violation("step_bound", int(k) + 1, f"slot {i} moved {moves[k, i]:.6g} > {bound}"))
     min_clearance = None
     if len(walls):
@@ -134,7 +136,8 @@ def _check_joins(record: Record, report: Report, require_all_joined: bool) -> No
         if e.get("pid") == world_pid and world_host in (None, e.get("host")):
             report.add(Violation("joins", None, f"slot {e.get('slot')} joined from the world's own process"))
         if key in holding:
-            report.add(Violation("joins", None, f"slots {holding[key]} and {e.get('slot')} held at once by one process {key}"))
+            report.add(Violation("joins", None,
+                                 f"slots {holding[key]} and {e.get('slot')} held at once by one process {key}"))
         holding[key] = e.get("slot")
     slots = {j.get("slot") for j in record.joins}
     if require_all_joined and len(slots) < record.n_robots:

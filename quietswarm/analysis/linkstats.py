@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from world_server.graph import is_connected
+from world_server.connectivity import is_connected
 
 
 @dataclass(frozen=True)

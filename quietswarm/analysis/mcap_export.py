@@ -107,7 +107,8 @@ def write_mcap(frames: Frames, events: list[dict], path: Path) -> Path:
                                                size=m.Vector3(x=size, y=size, z=size), color=fill)],
                     metadata=[m.KeyValuePair(key="mode", value=names[mode] if mode < len(names) else "no plan"),
                               m.KeyValuePair(key="applied", value=str(bool(applied[i])).lower()),
-                              m.KeyValuePair(key="latency_ms", value="" if not math.isfinite(lat[i]) else f"{1e3 * lat[i]:.3f}"),
+                              m.KeyValuePair(key="latency_ms",
+                                             value="" if not math.isfinite(lat[i]) else f"{1e3 * lat[i]:.3f}"),
                               m.KeyValuePair(key="leader", value=str(i == leader).lower())]))
             robots.log(m.SceneUpdate(entities=entities), log_time=stamp_ns[k])
             pairs = frames.run.links[k]

@@ -128,7 +128,7 @@ class StallWatch:
         self.stalls: list[Stall] = []
 
     @staticmethod
-    def of_scenario(scenario, periods: int = DEFAULT_PERIODS) -> "StallWatch":
+    def of_scenario(scenario, periods: int = DEFAULT_PERIODS) -> StallWatch:
         """For a run of ``scenario`` (swarm_contract.scenario.Scenario) as it goes."""
         path, s = scenario.leader_path, scenario.sensing
         return StallWatch(scenario.robots.leader, path.waypoints, path.tolerance + s.fix_error,
@@ -136,7 +136,7 @@ class StallWatch:
                           path.step_length, periods)
 
     @staticmethod
-    def of_header(header: dict, periods: int = DEFAULT_PERIODS) -> "StallWatch":
+    def of_header(header: dict, periods: int = DEFAULT_PERIODS) -> StallWatch:
         scenario = header.get("scenario") or {}
         step = (scenario.get("leader_path") or {}).get("step_length", float(header["dm"]) / 2)
         reach = float(header.get("leader_tolerance", header["robot_diameter"])) + float(header.get("fix_error", 0.0))

@@ -25,7 +25,7 @@ Definitions:
 * An **overrun** is a period whose deadline had passed before the world was ready
   (``late_s > 0``, real time only; a lockstep run has none). ``woke_s`` is how long after the
   deadline the tick really began: an overrun, or the machine waking the world late.
-* For a robot on the world's own clock (the same kernel: swarm_contract/hostclock.py) a command's
+* For a robot on the world's own clock (the same kernel: swarm_contract/clock_domain.py) a command's
   latency splits into the **scan out** (publication to the robot's callback, ``out_s``), the
   **robot compute** (callback to its put, ``compute_s``) and the **command back** (its put to
   the world's callback, ``back_s``). Free running, a robot also holds the newest scan until its
@@ -170,7 +170,7 @@ def timing_series(record: Record) -> dict:
     phase = {p: np.array([float(e.get(f"{p}_s") or 0.0) for e in timing]) for p in PHASES}
     latency = np.array([_per_slot(e.get("latency_s"), n) for e in timing]).reshape(-1, n)
     compute = np.array([_per_slot(e.get("compute_s"), n) for e in timing]).reshape(-1, n)
-    # On the world's clock only (swarm_contract/hostclock.py): where a command's latency went.
+    # On the world's clock only (swarm_contract/clock_domain.py): where a command's latency went.
     out = np.array([_per_slot(e.get("out_s"), n) for e in timing]).reshape(-1, n)
     back = np.array([_per_slot(e.get("back_s"), n) for e in timing]).reshape(-1, n)
     applied = np.zeros((len(timing), n), dtype=bool)

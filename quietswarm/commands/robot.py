@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from robot_agent.main import add_robot_args, run_from_args
+from robot_agent.cli import add_robot_args, run_from_args
 
 
 def add(sub) -> None:

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
-from swarm_contract.zenoh_config import ZenohArgs, add_zenoh_args, close_session, open_session, zenoh_args_from
+from swarm_runtime.zenoh_session import ZenohArgs, add_zenoh_args, close_session, open_session, zenoh_args_from
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
 

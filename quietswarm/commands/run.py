@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 from quietswarm.commands.fault_flags import add_fault_args, fault_overrides
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
 from swarm_contract.specs import HOST_STALLS
-from swarm_contract.zenoh_config import add_zenoh_args, zenoh_args_from
+from swarm_runtime.zenoh_session import add_zenoh_args, zenoh_args_from
 from world_server.locked_bus import DEFAULT_TENANCIES
 
 if TYPE_CHECKING:
@@ -75,7 +75,7 @@ def _timing_overrides(args) -> dict:
     return out
 
 
-def load(args) -> "Scenario":
+def load(args) -> Scenario:
     """The scenario file with every override the flags make."""
     from swarm_contract.scenario import ScenarioError, load_scenario  # numpy: not for `swarm robot`
     scenario = load_scenario(args.scenario, dt_s=args.dt, steps=args.steps, seed=args.seed,
@@ -100,7 +100,7 @@ def cmd_world(args, spawn_robots: bool) -> int:
     return _run_world(args, scenario, Path(args.secure) if args.secure else None, spawn_robots)
 
 
-def _run_world(args, scenario: "Scenario", secure: Path | None, spawn_robots: bool,
+def _run_world(args, scenario: Scenario, secure: Path | None, spawn_robots: bool,
                remove_at_end: Path | None = None) -> int:
     from quietswarm.processes.launch import LaunchOptions, run_world
     from quietswarm.processes.ports import free_tcp_port

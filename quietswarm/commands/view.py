@@ -11,7 +11,7 @@ from pathlib import Path
 
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
 from swarm_contract.secure_dir import OBSERVER_CONFIG, credential_of, material_file
-from swarm_contract.zenoh_config import ZenohArgs, add_zenoh_args, zenoh_args_from
+from swarm_runtime.zenoh_session import ZenohArgs, add_zenoh_args, zenoh_args_from
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"     # swarm world's default
 DEFAULT_PORT = 8470

@@ -27,9 +27,9 @@ import numpy as np
 
 from quietswarm.analysis.stall import StallWatch
 from quietswarm.maps.generator import D, FAMILIES, MODES, CorridorMap, corridor_map
-from quietswarm.reference import SimulationResult, simulate
+from quietswarm.simulation import SimulationResult, simulate
 from swarm_contract.scenario import Scenario
-from world_server.graph import components
+from world_server.connectivity import components
 from world_server.motion import overlapping_pairs, wall_clearance
 
 CONTACT = 1e-6      # touching: within this of contact (the world stops disks 1e-9 short)

@@ -2,7 +2,7 @@
 
 It imports the robot's code (Zenoh, msgpack, the steering; no numpy) once and opens no Zenoh
 session, then forks one child per robot; each child opens its own session and runs
-`robot_agent.main` exactly as `python -m robot_agent` would. A robot started this way costs
+`robot_agent.cli` exactly as `python -m robot_agent` would. A robot started this way costs
 a fork (a few ms of CPU) instead of an interpreter start and its imports (~90 ms of CPU), which
 is what lets hundreds of robots join within seconds on two cores. The rule that matters for
 Zenoh holds: no session, and no thread, exists in this process when it forks.
@@ -35,9 +35,9 @@ import sys
 import traceback
 
 # Imported here, once, for every child: main itself imports the agent only when it runs.
-import robot_agent.agent  # noqa: F401
-from robot_agent.main import parse_args, run_from_args
-from swarm_contract.parent_death import die_with_parent
+import robot_agent.robot_process  # noqa: F401
+from robot_agent.cli import parse_args, run_from_args
+from swarm_runtime.parent_death import die_with_parent
 
 
 def _parsed_once(robot_args: list[str]):

@@ -17,7 +17,8 @@ import signal
 import subprocess
 import sys
 import threading
-from typing import Callable, Sequence, TextIO
+from typing import TextIO
+from collections.abc import Callable, Sequence
 
 _TAGGED = re.compile(r"^\[(\d+)\] ?(.*)$")
 

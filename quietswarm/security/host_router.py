@@ -17,7 +17,7 @@ from pathlib import Path
 from swarm_contract import secure_dir as sd
 from swarm_contract.keys import Keys
 from swarm_contract.wire import BusTable, Credential, WireError, decode_bus_table
-from swarm_contract.zenoh_config import SessionRefused, ZenohArgs, close_session, open_session
+from swarm_runtime.zenoh_session import SessionRefused, ZenohArgs, close_session, open_session
 from world_server.access import world_subject
 from world_server.locked_bus import UserTable
 

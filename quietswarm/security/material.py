@@ -46,7 +46,7 @@ def _alt_name(host: str) -> x509.GeneralName:
 
 def _certificate(subject: x509.Name, key, issuer: x509.Name, signer, days: int,
                  extensions: list[tuple[x509.ExtensionType, bool]]) -> x509.Certificate:
-    now = datetime.datetime.now(datetime.timezone.utc)
+    now = datetime.datetime.now(datetime.UTC)
     builder = (x509.CertificateBuilder().subject_name(subject).issuer_name(issuer)
                .public_key(key.public_key()).serial_number(x509.random_serial_number())
                .not_valid_before(now - datetime.timedelta(minutes=5))

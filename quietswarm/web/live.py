@@ -33,11 +33,11 @@ import numpy as np
 from quietswarm.analysis.frames import period_figures
 from quietswarm.analysis.plots import _xy      # the x-y plane, as swarm plot draws it
 from quietswarm.web.page import inline_json, render
-from swarm_contract.drops import DropCounter
+from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.keys import Keys
 from swarm_contract.state import End, Scene, State, decode_observation
 from swarm_contract.wire import WireError
-from swarm_contract.zenoh_config import ZenohArgs, close_session, open_session
+from swarm_runtime.zenoh_session import ZenohArgs, close_session, open_session
 
 SCRIPTS = ["core.js", "app.js", "live.js"]
 BACKLOG = 600           # periods a newly opened page is sent at once
@@ -235,8 +235,9 @@ class _Handler(BaseHTTPRequestHandler):
             self.wfile.write(b"retry: 1000\n\n")
             while True:
                 with feed.cond:
-                    feed.cond.wait_for(lambda: feed.seq != sent_seq or feed.status_seq != sent_status
-                                       or feed.scene != sent_scene, timeout=10.0)
+                    feed.cond.wait_for(lambda: feed.seq != sent_seq or feed.status_seq != sent_status  # noqa: B023
+                                       or feed.scene != sent_scene,  # noqa: B023 (called here)
+                                       timeout=10.0)
                     status, status_seq, scene = feed.status, feed.status_seq, feed.scene
                     fresh = [(s, text) for s, text in feed.periods if s > sent_seq]
                     newest = feed.seq

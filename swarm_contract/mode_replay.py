@@ -12,7 +12,7 @@ numpy, no IO: one vector test per (plan, switch index) a period, not one per rob
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 

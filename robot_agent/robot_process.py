@@ -23,17 +23,17 @@ import threading
 import time
 from dataclasses import dataclass
 
-from robot_agent.answer import LatestScan, Responder, answer_on_own_clock, rehearse
-from robot_agent.brain import Brain
+from robot_agent.responder import LatestScan, Responder, answer_on_own_clock, rehearse
+from robot_agent.controller import Controller
 from robot_agent.memtrace import trace_on_request
-from swarm_contract.drops import DropCounter
-from swarm_contract.hostclock import boot_id
+from swarm_runtime.drop_counter import DropCounter
+from swarm_contract.clock_domain import boot_id
 from swarm_contract.keys import Keys
-from swarm_contract.parent_death import die_with_parent
+from swarm_runtime.parent_death import die_with_parent
 from swarm_contract.wire import (Claim, JoinRequest, Refusal, Welcome, WireError, decode_reply,
                                  encode_join_request)
-from swarm_contract.zenoh_config import (SessionRefused, ZenohArgs, close_session, on_network_thread,
-                                         open_session, undeclare_all, use_one_runtime_thread)
+from swarm_runtime.zenoh_session import SessionRefused, ZenohArgs, close_session, open_session, undeclare_all
+from swarm_runtime.zenoh_threads import on_network_thread, use_one_runtime_thread
 
 # 3: every slot is held; 4: no world answered within the join timeout; 5: the world refused
 # this robot's session (a wrong or old credential, an untrusted certificate) or is not the bus
@@ -159,13 +159,13 @@ def run_robot(options: RobotOptions) -> int:
 
 def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: threading.Event,
           first_scan_grace_s: float):
-    """Take the slot a welcome gives: a brain, the command publisher (matched before the scan
+    """Take the slot a welcome gives: a controller, the command publisher (matched before the scan
     subscription, so the first command is not lost), a responder (rehearsed), the scan
     subscription. A first scan not come within `first_scan_grace_s` is a silence to ask about.
     Returns (responder, the newest-scan holder when free running or None, entities)."""
-    brain = Brain(welcome.params)
+    controller = Controller(welcome.params)
     prefix[0] = f"robot slot {welcome.slot} (pid {os.getpid()})"
-    log("joined" + (" as the leader" if brain.is_leader else ""))
+    log("joined" + (" as the leader" if controller.is_leader else ""))
     # Command route first, then the scan subscription: the world starts a run
     # once every scan publisher matches a subscriber, and by then our first command must not be
     # lost to a publisher that has not yet learnt of the world's subscription.
@@ -173,7 +173,7 @@ def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: 
     matched_by = time.monotonic() + 5.0
     while not publisher.matching_status.matching and time.monotonic() < matched_by and not ended.is_set():
         time.sleep(0.01)
-    responder = Responder(brain, publisher, welcome.slot, welcome.lease, welcome.params.dim,
+    responder = Responder(controller, publisher, welcome.slot, welcome.lease, welcome.params.dim,
                           DropCounter(prefix[0]), first_scan_grace_s)
     rehearse(welcome.params, welcome.slot, welcome.lease)    # the first real answer as fast as later ones
     latest = None
@@ -274,7 +274,7 @@ def _answer(session, keys: Keys, welcome: Welcome, watch: WorldWatch, held: list
     with `reseat` off, the welcome to another slot. A world that is gone without a word
     (killed: Zenoh tells no robot that came after its token of that token's end) leaves only
     silence, so a silence that no world answers for `join_timeout_s` ends the robot too; before
-    the first scan, a silence counts only once it has lasted that long (robot_agent/silence.py)."""
+    the first scan, a silence counts only once it has lasted that long (robot_agent/world_silence.py)."""
     ended = watch.ended
     clock = welcome.params.free_clock
     responder, latest, entities = _seat(session, keys, welcome, log, prefix, ended, join_timeout_s)

@@ -12,9 +12,9 @@ import random
 import threading
 import time
 
-from robot_agent.brain import Brain
-from robot_agent.silence import Silence
-from swarm_contract.drops import DropCounter
+from robot_agent.controller import Controller
+from robot_agent.world_silence import Silence
+from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.specs import FreeClockSpec
 from swarm_contract.wire import (RobotParams, Scan, WireError, decode_scan, pack_command, pack_scan,
                                  quantize_ranges)
@@ -26,7 +26,7 @@ REHEARSALS = 10
 
 def rehearse(params: RobotParams, slot: int, lease: int, passes: int = REHEARSALS) -> None:
     """Answer made-up scans before the first real one, through the same path (decode, check,
-    decide, encode) and throw the commands away: a responder of its own, with a brain of its
+    decide, encode) and throw the commands away: a responder of its own, with a controller of its
     own, so the robot's switch plan, waypoint and last scan stay where they were.
 
     Why: a robot's first answer costs about 10x a later one (0.6-0.9 ms against 0.08 ms,
@@ -35,7 +35,7 @@ def rehearse(params: RobotParams, slot: int, lease: int, passes: int = REHEARSAL
     100-160 ms of CPU in period 1 alone, and up to half of a run's late commands.
     """
     dim = params.dim
-    rehearsal = Responder(Brain(params), _Discard(), slot, lease, dim, DropCounter("rehearsal"))
+    rehearsal = Responder(Controller(params), _Discard(), slot, lease, dim, DropCounter("rehearsal"))
     # Eight neighbours on a ring at half the constraint radius: every cost has a gradient and
     # the clamp has links to keep.
     ring = [(0.5 * params.dm * math.cos(i * math.pi / 4), 0.5 * params.dm * math.sin(i * math.pi / 4))
@@ -88,16 +88,16 @@ class LatestScan:
 
 
 class Responder:
-    def __init__(self, brain: Brain, publisher, slot: int, lease: int, dim: int, drops: DropCounter,
+    def __init__(self, controller: Controller, publisher, slot: int, lease: int, dim: int, drops: DropCounter,
                  first_scan_grace_s: float = math.inf):
-        self.brain, self.publisher = brain, publisher
+        self.controller, self.publisher = controller, publisher
         self.slot, self.lease, self.dim = slot, lease, dim
         self.drops = drops
         self.last_seq = -1
         self.silence = Silence(first_scan_grace_s)
 
     def silent_for(self) -> float:
-        """Seconds of silence from the world that count (robot_agent/silence.py)."""
+        """Seconds of silence from the world that count (robot_agent/world_silence.py)."""
         return self.silence.length()
 
     def heard_now(self) -> None:
@@ -106,7 +106,7 @@ class Responder:
     def check(self, payload: bytes) -> Scan | None:
         """The scan, if it is well formed, ours, and newer than the last one acted on."""
         try:
-            scan = decode_scan(payload, self.dim, self.brain.params.walls)
+            scan = decode_scan(payload, self.dim, self.controller.params.walls)
         except WireError as exc:
             self.drops.drop(exc.kind, str(exc))
             return None
@@ -132,7 +132,7 @@ class Responder:
         the scan arrived. With the send time, the world can tell (on one machine) how long
         the scan took to come and the command to go back."""
         self.last_seq = scan.seq
-        step = self.brain.decide(scan)
+        step = self.controller.decide(scan)
         sent_at = time.monotonic()
         try:
             self.publisher.put(pack_command(self.slot, self.lease, scan.seq, step,

@@ -8,7 +8,8 @@ import threading
 import pytest
 
 from quietswarm.processes.ports import free_tcp_port
-from swarm_contract.zenoh_config import ZenohArgs, close_session, make_config, on_network_thread, open_session
+from swarm_runtime.zenoh_session import ZenohArgs, close_session, make_config, open_session
+from swarm_runtime.zenoh_threads import on_network_thread
 
 
 def _setting(config, key: str):

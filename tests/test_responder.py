@@ -9,9 +9,9 @@ import time
 
 import pytest
 
-from robot_agent.answer import LatestScan, Responder, answer_on_own_clock, rehearse
-from robot_agent.brain import Brain
-from swarm_contract.drops import DropCounter
+from robot_agent.responder import LatestScan, Responder, answer_on_own_clock, rehearse
+from robot_agent.controller import Controller
+from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.scenario import load_scenario
 from swarm_contract.specs import FreeClockSpec
 from swarm_contract.wire import pack_scan
@@ -20,8 +20,8 @@ CLOCK = FreeClockSpec(period_s=0.05, phase_s=0.0, jitter_s=0.0, seed=1)
 
 
 def _responder() -> Responder:
-    # No brain and no publisher: these loops never get a scan to answer.
-    return Responder(brain=None, publisher=None, slot=0, lease=1, dim=2, drops=DropCounter("test"))
+    # No controller and no publisher: these loops never get a scan to answer.
+    return Responder(controller=None, publisher=None, slot=0, lease=1, dim=2, drops=DropCounter("test"))
 
 
 def test_latest_scan_keeps_only_the_newest():
@@ -69,13 +69,13 @@ def test_rehearsal_publishes_nothing_and_leaves_the_robot_as_it_was(scenario, sl
     slot = slot % spec.robots.count
     params = spec.robot_params(slot)
     publisher = _Kept()
-    responder = Responder(Brain(params), publisher, slot, 7, params.dim, DropCounter("test"))
-    before = (responder.last_seq, responder.brain.next_switch, responder.brain.waypoint,
-              responder.brain.cost_name)
+    responder = Responder(Controller(params), publisher, slot, 7, params.dim, DropCounter("test"))
+    before = (responder.last_seq, responder.controller.next_switch, responder.controller.waypoint,
+              responder.controller.cost_name)
     rehearse(params, slot, 7)
     assert publisher.payloads == []
-    assert (responder.last_seq, responder.brain.next_switch, responder.brain.waypoint,
-            responder.brain.cost_name) == before
+    assert (responder.last_seq, responder.controller.next_switch, responder.controller.waypoint,
+            responder.controller.cost_name) == before
     # ... and the robot still answers its first real scan, scan 0.
     assert responder.check(pack_scan(slot, 0, 0.0, [[3.0, 0.0]], [0.0, 0.0])) is not None
 

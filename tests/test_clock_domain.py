@@ -1,16 +1,16 @@
-"""swarm_contract.hostclock: which robots read the world's own monotonic clock."""
+"""swarm_contract.clock_domain: which robots read the world's own monotonic clock."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 
-from swarm_contract.hostclock import boot_id, same_clock
+from swarm_contract.clock_domain import boot_id, same_clock
 
 
 def test_processes_on_one_kernel_share_a_boot_id():
     mine = boot_id()
-    child = subprocess.run([sys.executable, "-c", "from swarm_contract.hostclock import boot_id; "
+    child = subprocess.run([sys.executable, "-c", "from swarm_contract.clock_domain import boot_id; "
                             "print(boot_id())"], capture_output=True, text=True, check=True)
     assert child.stdout.strip() == mine
     if sys.platform.startswith("linux"):

@@ -10,14 +10,15 @@ and a scan dropped on purpose excuses its slot from answering in lockstep.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from functools import partial
+from collections.abc import Callable
 
 import numpy as np
 
 from swarm_contract.keys import Keys
 from swarm_contract.wire import pack_scan
-from swarm_contract.zenoh_config import undeclare_all
-from world_server.core import Observation
+from swarm_runtime.zenoh_session import undeclare_all
+from world_server.ground_truth import Observation
 from world_server.slots import Tenant
 
 SCAN_TIMES_KEPT = 1000      # free running: ages beyond 1000 periods are moot
@@ -74,7 +75,7 @@ class ScanRound:
             stamps.append(now())
             if self._netfaults is None:
                 publisher.put(payload)
-            elif not self._netfaults.deliver("scan", slot, seq, lambda: publisher.put(payload)):
+            elif not self._netfaults.deliver("scan", slot, seq, partial(publisher.put, payload)):
                 self._excuse(slot, seq)
         self.published_at[order] = stamps      # one numpy write, not one per slot
         # On this thread's CPU: the rest of the wall time was spent waiting for a CPU (the

@@ -5,8 +5,9 @@ it writes the record, and hands the period to a thread of its own that encodes a
 (a put gives up the GIL, and on a busy world getting it back, with hundreds of commands
 decoding on Zenoh's threads, took up to 26 ms of the loop's time at 300 robots). The thread
 keeps only the newest period: one it has not sent yet when the next comes is dropped. The
-publisher is of low priority and drops rather than blocks: a slow observer loses states. Nobody listening (Zenoh's matching
-listener says so), nothing is encoded: only the mode tracker runs, since switches fire in order and a
+publisher is of low priority and drops rather than blocks: a slow observer loses states.
+Nobody listening (Zenoh's matching listener says so), nothing is encoded: only the mode tracker
+runs, since switches fire in order and a
 tracker that skipped periods would fall behind. The scene goes out with the first state an
 observer can get and then once a second, for observers that come late.
 """
@@ -21,10 +22,10 @@ import numpy as np
 import zenoh
 
 from swarm_contract.keys import Keys
-from swarm_contract.modes import ModeTracker, cost_names
+from swarm_contract.mode_replay import ModeTracker, cost_names
 from swarm_contract.scenario import Scenario
 from swarm_contract.state import TIMING_KEYS, End, Scene, encode_end, encode_scene, pack_state
-from swarm_contract.zenoh_config import on_network_thread
+from swarm_runtime.zenoh_threads import on_network_thread
 
 
 class StateOut:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 
 def components(n: int, pairs: Iterable[Iterable[int]]) -> list[list[int]]:

@@ -7,7 +7,8 @@ import sys
 import threading
 import time
 from collections import Counter
-from typing import Callable, TextIO
+from typing import TextIO
+from collections.abc import Callable
 
 
 class DropCounter:

@@ -1,8 +1,8 @@
-"""An in-process reference run: the world core and one Brain per slot, no bus, no clock.
+"""An in-process reference run: the world core and one Controller per slot, no bus, no clock.
 
 It is what a lockstep run over Zenoh must reproduce step for step (tests compare the two), and a
 quick way to tune a scenario before spending real processes on it. It shares every piece of
-logic with the distributed run: ``WorldCore`` for ground truth, ``Brain`` for the robots, and
+logic with the distributed run: ``WorldCore`` for ground truth, ``Controller`` for the robots, and
 the same wire encoding of scans and commands (so float rounding is the same too).
 """
 
@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_agent.brain import Brain
+from robot_agent.controller import Controller
 from swarm_contract.scenario import Scenario
 from swarm_contract.wire import (Command, decode_command, decode_scan, encode_command, pack_scan)
-from world_server.core import WorldCore
+from world_server.ground_truth import WorldCore
 
 
 @dataclass
@@ -30,7 +30,7 @@ class SimulationResult:
 
 
 def _scan_bytes(obs, slot: int, seq: int) -> bytes:
-    """Scan `seq` for `slot` as the world puts it on the wire (world_server/scan_round.py)."""
+    """Scan `seq` for `slot` as the world puts it on the wire (world_server/scan_publishers.py)."""
     return pack_scan(slot, seq, 0.0, obs.scans[slot].tolist(), obs.fixes[slot].tolist(),
                      None if obs.ranges is None else obs.ranges[slot].tobytes())
 
@@ -42,7 +42,7 @@ def simulate(scenario: Scenario, steps: int | None = None,
     measured all it needs); the result then holds steps 0..k."""
     steps = scenario.run.steps if steps is None else steps
     core = WorldCore(scenario)
-    brains = [Brain(scenario.robot_params(slot)) for slot in range(core.n)]
+    controllers = [Controller(scenario.robot_params(slot)) for slot in range(core.n)]
     dim = scenario.dim
     walls = scenario.wall_spec()
     history, pairs, reached, names = [core.positions.copy()], [], None, []
@@ -50,11 +50,11 @@ def simulate(scenario: Scenario, steps: int | None = None,
     pairs.append(obs.pairs)
     for k in range(1, steps + 1):
         moves = np.zeros_like(core.positions)
-        for slot, brain in enumerate(brains):
-            step = brain.decide(decode_scan(_scan_bytes(obs, slot, k - 1), dim, walls))
+        for slot, controller in enumerate(controllers):
+            step = controller.decide(decode_scan(_scan_bytes(obs, slot, k - 1), dim, walls))
             cmd = decode_command(encode_command(Command(slot, 0, k - 1, step)), dim)
             moves[slot] = cmd.step
-        names.append(["" if b.is_leader else b.cost_name for b in brains])
+        names.append(["" if b.is_leader else b.cost_name for b in controllers])
         core.move(moves)
         obs = core.observe()
         history.append(core.positions.copy())

@@ -1,4 +1,4 @@
-"""world_server.heap: with freed memory kept, a tick's scratch arrays stop faulting pages in; with
+"""world_server.memory_policy: with freed memory kept, a tick's scratch arrays stop faulting pages in; with
 the set-up frozen, collections leave it alone. Measured in fresh processes (both settings are
 process-wide)."""
 
@@ -13,7 +13,7 @@ import pytest
 PROGRAM = """
 import resource, sys
 import numpy as np
-from world_server.heap import keep_freed_memory
+from world_server.memory_policy import keep_freed_memory
 from world_server.sensing import SensorModel, sense
 if sys.argv[1] == "keep":
     assert keep_freed_memory()
@@ -47,7 +47,7 @@ def test_kept_memory_is_reused_without_page_faults():
 def test_freezing_the_setup_leaves_only_the_runs_objects_to_collect():
     program = """
 import gc
-from world_server.heap import freeze_setup_objects
+from world_server.memory_policy import freeze_setup_objects
 setup = [[i] for i in range(50_000)]      # lives as long as the run, like a session's tables
 freeze_setup_objects()
 print(gc.get_freeze_count(), len(gc.get_objects()))

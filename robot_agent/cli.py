@@ -11,7 +11,7 @@ from typing import NoReturn
 
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
 from swarm_contract.secure_dir import ROBOT_CONFIG, check_client_ca, credential_of, material_file
-from swarm_contract.zenoh_config import add_zenoh_args, zenoh_args_from
+from swarm_runtime.zenoh_session import add_zenoh_args, zenoh_args_from
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
@@ -28,7 +28,7 @@ def add_robot_args(parser: argparse.ArgumentParser) -> None:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    from robot_agent.agent import RobotOptions, run_robot
+    from robot_agent.robot_process import RobotOptions, run_robot
     zargs = zenoh_args_from(args)
     try:
         keys = Keys(args.prefix)
@@ -49,7 +49,7 @@ def run_from_args(args: argparse.Namespace) -> int:
 
 def exit_process(code: int) -> NoReturn:
     """End a robot process at once, skipping interpreter finalization: Zenoh's threads keep
-    Python thread states (swarm_contract.zenoh_config.on_network_thread), and a session whose
+    Python thread states (swarm_runtime.zenoh_session.on_network_thread), and a session whose
     close timed out could still call back into an interpreter being torn down."""
     sys.stdout.flush()
     sys.stderr.flush()

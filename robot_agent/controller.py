@@ -6,8 +6,9 @@ communication), then takes the gradient step (11) clamped by constraints (1) and
 follows its waypoints under the same clamp. Nobody else can tell it is the leader.
 
 With a range finder (params.walls) the step is first slid off the walls the beams show
-(robot_agent/walls.py, read by robot_agent/beams.py) and then clamped by (1) and (2), the clamp last, so Theorem 1 holds as
-before; with autonomous switching (params.autonomous) a follower picks its cost from its beams
+(robot_agent/walls.py, read by robot_agent/beams.py) and then clamped by (1) and (2), the clamp
+last, so Theorem 1 holds as before; with autonomous switching (params.autonomous) a follower picks
+its cost from its beams
 instead of a plan (robot_agent/autoswitch.py). Without either, the step is what it always was.
 """
 
@@ -46,7 +47,7 @@ def build_trigger(spec: TriggerSpec):
     raise ValueError(f"unknown trigger kind {spec.kind!r}")
 
 
-class Brain:
+class Controller:
     def __init__(self, params: RobotParams):
         self.params = params
         self.costs = {name: build_cost(spec, params.dim) for name, spec in params.costs.items()}

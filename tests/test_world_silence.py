@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from robot_agent.silence import Silence
+from robot_agent.world_silence import Silence
 
 
 def test_after_a_scan_the_silence_counts_from_it():

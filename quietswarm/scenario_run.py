@@ -36,8 +36,7 @@ def run_scenario(scenario: str | Path, record: str | Path | None = None, *, lock
     for flag, value in (("--steps", steps), ("--dt", dt_s), ("--seed", seed), ("--robots", robots)):
         if value is not None:
             argv += [flag, str(value)]
-    done = subprocess.run([*argv, *flags], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True, timeout=timeout_s)
+    done = subprocess.run([*argv, *flags], stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=timeout_s)
     if done.returncode != 0:
         said = (done.stderr.strip() or done.stdout.strip()).splitlines()
         raise RunFailed(f"swarm run {scenario} ended with status {done.returncode}: "
