@@ -14,12 +14,13 @@ from collections.abc import Iterator
 
 import msgpack
 import numpy as np
+from swarm_contract.errors import BadInput
 
 FORMAT = "quietswarm-record"
 VERSION = 1
 
 
-class RecordError(ValueError):
+class RecordError(BadInput):
     pass
 
 

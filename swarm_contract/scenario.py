@@ -20,12 +20,13 @@ from swarm_contract.scenario_types import (GroupSpec, RandomPlacement, RobotsSpe
 from swarm_contract.specs import (HOST_STALLS, CostSpec, LeaderPathSpec, SpecError,
                                   SwitchPlanSpec, Vector, check_keys, number, vector)
 from swarm_contract.wall_specs import STEERING_KEYS, walls_in_scan
+from swarm_contract.errors import BadInput
 
 OCCLUSION_RULES = ("cone", "line_of_sight")
 MAX_ROBOTS = 5_000
 
 
-class ScenarioError(ValueError):
+class ScenarioError(BadInput):
     """One line naming the key and what is wrong with it."""
 
 

@@ -21,6 +21,7 @@ import os
 from pathlib import Path
 
 from swarm_contract.wire import Credential
+from swarm_contract.errors import BadInput
 
 CA, CA_KEY, WORLD_CERT, WORLD_KEY = "ca.pem", "ca.key", "world.pem", "world.key"
 ROBOT_CONFIG, OBSERVER_CONFIG, ROUTER_CONFIG = "robot.json5", "observer.json5", "router.json5"
@@ -31,7 +32,7 @@ SECRET_FILES = (CA_KEY, WORLD_KEY, ROBOT_CONFIG, OBSERVER_CONFIG, ROUTER_CONFIG)
 WORLD_NAME = "quietswarm world"
 
 
-class SecureError(ValueError):
+class SecureError(BadInput):
     """One line naming the file (or the endpoint) and what is wrong with it."""
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Any
+from swarm_contract.errors import BadInput
 
 # [timing] host_stalls: what the world does with time the host held a CPU (swarm_contract.scenario).
 HOST_STALLS = ("give-back", "record", "off")
@@ -29,7 +30,7 @@ TRIGGER_KINDS = {
 }
 
 
-class SpecError(ValueError):
+class SpecError(BadInput):
     """A malformed spec; the message starts with the dotted key path."""
 
 

@@ -9,6 +9,7 @@ import math
 from typing import Any
 
 import msgpack
+from swarm_contract.errors import BadInput
 
 # Hard ceilings, far above any real message: 10,000 neighbours in a scan is already absurd.
 MAX_MESSAGE_BYTES = 1 << 20
@@ -18,7 +19,7 @@ MAX_STR_LEN = 4_096
 MAX_DIM = 3
 
 
-class WireError(ValueError):
+class WireError(BadInput):
     """A message that must be dropped; ``kind`` names the counter it belongs to."""
 
     def __init__(self, kind: str, message: str):

@@ -55,6 +55,7 @@ import numpy as np
 
 from swarm_contract.record import Record
 from world_server.clock import real_time_factor
+from swarm_contract.errors import BadInput
 
 PERCENTILES = (50, 90, 99)
 STAT_KEYS = ("p50", "p90", "p99", "max", "mean")
@@ -83,7 +84,7 @@ ROWS = (("apply", "world: apply commands"),
         ("refused_sent", "refused: answer sent at"))
 
 
-class NoTimingError(ValueError):
+class NoTimingError(BadInput):
     """The record holds no ``timing`` entry (written by an older world, or cut before step 1)."""
 
 
