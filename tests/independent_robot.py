@@ -31,6 +31,7 @@ PARAMS = {"dim", "dt_s", "dm", "gamma", "costs", "plan", "leader_path", "free_cl
 OPTIONAL_PARAMS = {"walls", "autonomous", "robust_clamp"}    # section 3: only where the scenario has them
 EXIT_OK, EXIT_NO_SLOT, EXIT_NO_WORLD = 0, 3, 4
 LOST = "lost"           # the world's token went without a stop: start again (section 9)
+LINK_BACK_S = 5.0       # section 9: how long a DELETE of the world's token waits for its PUT
 LIMITS = dict(max_array_len=10_000, max_map_len=64, max_str_len=4096, max_bin_len=4096,
               max_ext_len=0)
 
@@ -207,6 +208,14 @@ class Seat:
         while not self.publisher.matching_status.matching and time.monotonic() < until \
                 and not ended.is_set():
             time.sleep(0.01)
+        # Section 5 step 8: the callback only keeps the newest payload; a thread of our own
+        # answers what it holds, so a burst of queued scans after a stall costs one answer.
+        self.newest: bytes | None = None
+        self.arrived = 0.0
+        self.newest_lock, self.wake, self.closed = threading.Lock(), threading.Event(), False
+        self.overwritten = 0
+        self.answerer = threading.Thread(target=self.answer_newest, daemon=True)
+        self.answerer.start()
         self.scans = session.declare_subscriber(f"{prefix}/slot/{self.slot}/scan", self.on_scan)
 
     def silent_for(self) -> float:
@@ -215,10 +224,27 @@ class Seat:
         return quiet if self.heard_any else max(0.0, quiet - self.grace_s)
 
     def on_scan(self, sample) -> None:
-        heard = time.monotonic()
+        with self.newest_lock:
+            if self.newest is not None:
+                self.overwritten += 1           # never answered: a newer scan came first
+            self.newest, self.arrived = sample.payload.to_bytes(), time.monotonic()
+        self.wake.set()
+
+    def answer_newest(self) -> None:
+        while True:
+            self.wake.wait()
+            with self.newest_lock:
+                payload, heard, self.newest = self.newest, self.arrived, None
+                self.wake.clear()
+            if self.closed:
+                return
+            if payload is not None:
+                self.answer(payload, heard)
+
+    def answer(self, payload: bytes, heard: float) -> None:
         walls = self.params.get("walls")
         fields = {"slot", "seq", "t_s", "points", "fix"} | ({"ranges"} if walls else set())
-        scan = unpack(sample.payload.to_bytes(), "scan", fields)
+        scan = unpack(payload, "scan", fields)
         dim = self.params["dim"]
         if scan is None or not (is_int(scan["slot"]) and is_int(scan["seq"]) and is_num(scan["t_s"])
                                 and type(scan["points"]) is list and len(scan["points"]) <= 10_000
@@ -243,6 +269,14 @@ class Seat:
     def leave(self) -> None:
         for entity in (self.scans, self.publisher):
             entity.undeclare()
+        self.stop_answering()
+
+    def stop_answering(self) -> None:
+        self.closed = True
+        self.wake.set()
+        if self.overwritten:
+            self.dropped["backlog (not answered: a newer scan came)"] += self.overwritten
+            self.overwritten = 0
 
 
 # ---------------------------------------------------------------- a robot's life (sections 5, 9)
@@ -304,7 +338,7 @@ class Robot:
     def life(self, session, deadline: float, held: list):
         P = self.prefix
         zid = str(session.info.zid())
-        ended, world_gone = threading.Event(), threading.Event()
+        ended, world_gone, world_back = threading.Event(), threading.Event(), threading.Event()
 
         def on_stop(sample) -> None:
             stop = unpack(sample.payload.to_bytes(), "stop", {"reason"})
@@ -313,7 +347,10 @@ class Robot:
 
         def on_world(sample) -> None:
             if sample.kind == zenoh.SampleKind.DELETE:
+                world_back.clear()
                 world_gone.set()
+            elif world_gone.is_set():       # a PUT after a DELETE: our link is back (section 9)
+                world_back.set()
 
         held.append(session.liveliness().declare_token(f"{P}/robot/alive/{zid}"))
         held.append(session.declare_subscriber(f"{P}/ctl/stop", on_stop))
@@ -334,8 +371,16 @@ class Robot:
                 if world_gone.is_set():
                     # The stop is sent before the token goes, but on another subscription it
                     # may come second: give it a moment.
-                    return EXIT_OK if ended.wait(1.0) else LOST
-                if seat.silent_for() < silence_s:
+                    if ended.wait(1.0):
+                        return EXIT_OK
+                    # Section 9: a PUT soon after means our own link lapsed and came back (same
+                    # session): ask, do not start over. No PUT: the world went.
+                    if not world_back.wait(LINK_BACK_S):
+                        return LOST
+                    world_gone.clear()
+                    world_back.clear()
+                    log("the world's token went and came back: our link lapsed; asking for our slot")
+                elif seat.silent_for() < silence_s:
                     continue
                 asked_at = time.monotonic()
                 again = self.join(session, zid, asked_at + 5.0, ended)
@@ -350,11 +395,12 @@ class Robot:
                     unanswered_since = None
                 if isinstance(again, dict) and (again["slot"], again["lease"]) != (seat.slot, seat.lease):
                     log(f"slot {seat.slot} was vacated while we heard nothing; now slot {again['slot']}")
-                    self.dropped.update(seat.dropped)
                     seat.leave()
+                    self.dropped.update(seat.dropped)
                     seat = Seat(session, P, again, ended, self.join_timeout_s)
                 seat.since = time.monotonic()   # count the silence again from this ask
         finally:
+            seat.stop_answering()
             self.dropped.update(seat.dropped)
             held.extend([seat.publisher, seat.scans])
 

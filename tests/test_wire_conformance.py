@@ -6,11 +6,14 @@ processes, with garbage on every scan key mid-run (both kinds of robot must igno
 from __future__ import annotations
 
 import ast
+import os
+import signal
 import subprocess
 import sys
 import time
 
 import msgpack
+import pytest
 
 from swarm_contract.wire import WIRE_VERSION
 from tests.conftest import ROOT, recorded_steps, run_swarm, wait_until
@@ -30,13 +33,14 @@ def _start_independent(procs, endpoint: str, prefix: str) -> subprocess.Popen:
     return proc
 
 
-def _start_world(procs, tmp_path, name: str, scenario: str = OPEN_FIELD):
+def _start_world(procs, tmp_path, name: str, scenario: str = OPEN_FIELD, clock: tuple[str, ...] = ("--lockstep",),
+                 steps: int = STEPS):
     from quietswarm.processes.ports import free_tcp_port
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     record = tmp_path / f"{name}.qsrec"
     prefix = f"conformance-{name}-{time.monotonic_ns()}"     # no other run shares its keys
     world = procs.start(["world", scenario, "--listen", endpoint, "--record", str(record),
-                         "--lockstep", "--steps", str(STEPS), "--prefix", prefix, "--quiet"])
+                         *clock, "--steps", str(steps), "--prefix", prefix, "--quiet"])
     return world, endpoint, prefix, record
 
 
@@ -159,3 +163,109 @@ def test_independent_and_ordinary_robots_share_a_run_and_ignore_garbage(tmp_path
     # The garbage reached the independent robots while they ran (so the run shows it was ignored).
     for log in logs[: N_ROBOTS // 2]:
         assert "dropped scans" in log and "malformed" in log, log[-2000:]
+
+
+# ---------------------------------------------------------------- the page's mends (issue 24)
+
+def _client(zenoh, endpoint: str, config=None):
+    config = config or zenoh.Config()
+    config.insert_json5("mode", '"client"')
+    config.insert_json5("connect/endpoints", f'["{endpoint}"]')
+    config.insert_json5("scouting/multicast/enabled", "false")
+    return wait_until(lambda: _try_open(zenoh, config), 30, "a session with the world")
+
+
+def _ask(session, prefix: str, zid: str, claim) -> dict:
+    """One join as docs/wire.md section 4 writes it; the reply's map (a welcome or a refusal)."""
+    request = msgpack.packb({"v": WIRE_VERSION, "type": "join", "pid": 4242, "host": "conformance",
+                             "zid": zid, "boot_id": "", "claim": claim}, use_bin_type=True)
+    for _ in range(100):        # the world sees our token a moment after we declare it
+        for reply in session.get(f"{prefix}/join", payload=request, timeout=5.0):
+            if reply.ok is not None:
+                answer = msgpack.unpackb(reply.ok.payload.to_bytes(), raw=False)
+                if answer.get("reason") != "declare your liveliness token before joining":
+                    return answer
+        time.sleep(0.05)
+    raise AssertionError("the world never saw our token")
+
+
+def test_a_claim_on_the_open_bus_is_ignored(tmp_path, procs):
+    """Section 7: on the open bus a well-formed claim changes nothing; the zid names the holder."""
+    import zenoh
+    world, endpoint, prefix, _ = _start_world(procs, tmp_path, "claim")
+    session = _client(zenoh, endpoint)
+    try:
+        zid = str(session.info.zid())
+        token = session.liveliness().declare_token(f"{prefix}/robot/alive/{zid}")
+        first = _ask(session, prefix, zid, {"slot": 4, "lease": 123})       # a slot we do not hold
+        assert first["type"] == "welcome" and first["slot"] == 0, first     # the lowest free one
+        again = _ask(session, prefix, zid, {"slot": 0, "lease": first["lease"] ^ 1})    # a wrong lease
+        assert (again["slot"], again["lease"]) == (first["slot"], first["lease"])
+        plain = _ask(session, prefix, zid, None)
+        assert (plain["slot"], plain["lease"]) == (first["slot"], first["lease"])
+        token.undeclare()
+    finally:
+        session.close()
+    assert world.poll() is None         # nothing of it troubled the world
+
+
+def test_a_locked_join_is_not_read_for_its_zid(tmp_path, procs):
+    """Section 11: on the locked bus the world reads no zid; the tenancy's user names the holder."""
+    import zenoh
+    from quietswarm.processes.ports import free_tcp_port
+    material = tmp_path / "material"
+    assert run_swarm(["secure", "init", str(material)]).returncode == 0
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    prefix = f"conformance-locked-{time.monotonic_ns()}"
+    procs.start(["world", OPEN_FIELD, "--secure", str(material), "--listen", endpoint, "--prefix", prefix,
+                 "--record", str(tmp_path / "locked.qsrec"), "--steps", "10", "--quiet"])
+    session = _client(zenoh, endpoint, zenoh.Config.from_file(str(material / "robot.json5")))
+    try:
+        welcomes = [_ask(session, prefix, zid, None) for zid in ("not-a-session-id", str(session.info.zid()))]
+    finally:
+        session.close()
+    # Two newcomer asks, two reservations: neither zid was looked up, neither token was needed.
+    assert [w["type"] for w in welcomes] == ["welcome", "welcome"], welcomes
+    assert [w["credential"]["user"] for w in welcomes] == ["slot-0-0", "slot-1-0"]
+
+
+def _slots_of(record) -> dict[int, list[dict]]:
+    """pid -> its joins, from the record as docs/record-format.md gives it."""
+    joins: dict[int, list[dict]] = {}
+    for join in _entries(record).get("join", []):
+        joins.setdefault(join["pid"], []).append(join)
+    return joins
+
+
+@pytest.mark.slow
+def test_a_stall_costs_one_answer_and_a_lapsed_link_asks_in_the_same_session(tmp_path, procs):
+    """Sections 5 (step 8) and 9, in real time: robot A stopped 1.5 s (under Zenoh's lease) answers
+    only the newest of the scans queued meanwhile; robot B stopped 12.5 s (past it) sees the
+    world's token go and come back, asks in the same session (the same zid) and takes a slot."""
+    world, endpoint, prefix, record = _start_world(procs, tmp_path, "stall", clock=["--dt", "0.05"],
+                                                   steps=700)
+    robots = [_start_independent(procs, endpoint, prefix) for _ in range(N_ROBOTS)]
+    wait_until(lambda: recorded_steps(record) > 40, 60, "the run under way")
+    a, b = robots[0], robots[1]
+    os.kill(a.pid, signal.SIGSTOP)
+    time.sleep(1.5)
+    os.kill(a.pid, signal.SIGCONT)
+    os.kill(b.pid, signal.SIGSTOP)
+    time.sleep(12.5)
+    os.kill(b.pid, signal.SIGCONT)
+    logs = _finish(world, robots)
+    entries = _entries(record)
+    joins = _slots_of(record)
+    slot_a = joins[a.pid][0]["slot"]
+    refused_a = [row for e in entries["timing"] for row in e["refused"] if row[0] == slot_a]
+    # 1.5 s is 30 periods of scans queued; answering each would have had ~30 refused.
+    print(f"robot A, 1.5 s stopped: {len(refused_a)} answers refused as stale; robot B: "
+          f"{[line for line in logs[1].splitlines() if 'came back' in line or 'vacated' in line]}")
+    assert len(refused_a) <= 5, refused_a
+    assert "backlog" in logs[0], logs[0][-2000:]
+    assert "came back" in logs[1], logs[1][-2000:]
+    first, again = joins[b.pid]
+    assert again["zid"] == first["zid"] and again["t"] > first["t"]     # one session throughout
+    assert [e["slot"] for e in entries.get("leave", [])] == [first["slot"]]
+    done = run_swarm(["check", str(record)], timeout=60)
+    assert done.returncode == 0, done.stdout + done.stderr
