@@ -269,3 +269,39 @@ def test_a_stall_costs_one_answer_and_a_lapsed_link_asks_in_the_same_session(tmp
     assert [e["slot"] for e in entries.get("leave", [])] == [first["slot"]]
     done = run_swarm(["check", str(record)], timeout=60)
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_the_pages_tie_break_is_the_reference_robots():
+    """Section 4.1: equally far (or near) points: the lexicographically smallest coordinates."""
+    from robot_agent.costs import LineCost, MaxDistanceCost
+    tied = [(3.0, 4.0), (-4.0, 3.0), (4.0, -3.0), (-3.0, -4.0)]       # all at 5
+    for order in (tied, tied[::-1], tied[1:] + tied[:1]):
+        gradient = MaxDistanceCost().gradient(order)                    # -u(x_far)
+        assert gradient == (4.0 / 5.0, -3.0 / 5.0)                      # x_far = (-4, 3)
+        line = LineCost(d1=1.0, beta=0.0, direction=(0.0, 1.0))         # ahead: y >= 0
+        assert order[line.target_index(order)] == (-4.0, 3.0)
+
+
+def test_the_pages_robust_clamp_is_the_reference_robots():
+    """Section 8's table of b_k(u), with the dm/2 cap, against robust_max_step_length."""
+    import math
+    import random
+    from robot_agent.constraints import robust_max_step_length
+    rng = random.Random(24)
+    for _ in range(2000):
+        dm, dr, e = rng.uniform(5, 30), rng.uniform(0, 1), rng.uniform(0, 20)
+        points = [(rng.uniform(-dm, dm), rng.uniform(-dm, dm)) for _ in range(rng.randrange(0, 6))]
+        phi = rng.uniform(0, 2 * math.pi)
+        u = (math.cos(phi), math.sin(phi))
+        bounds = [dm / 2]
+        for x, y in points:
+            r = math.hypot(x, y)
+            a = math.degrees(math.acos(max(-1.0, min(1.0, (u[0] * x + u[1] * y) / r))))
+            if a >= 90:
+                bounds.append((dm - r) / 2)
+            elif a + e >= 90:
+                bounds.append(min((dm - r) / 2, r * math.cos(math.radians(a))))
+            else:
+                bounds.append((r - dr) * math.cos(math.radians(a + e)))
+        assert math.isclose(robust_max_step_length(u, points, dm, dr, e), max(0.0, min(bounds)),
+                            rel_tol=1e-9, abs_tol=1e-9)
