@@ -224,24 +224,31 @@ class Seat:
         return quiet if self.heard_any else max(0.0, quiet - self.grace_s)
 
     def on_scan(self, sample) -> None:
+        """Checked here, so garbage never pushes a real scan out of the one-place holder."""
+        heard = time.monotonic()
+        scan = self.checked(sample.payload.to_bytes())
+        if scan is None:
+            return
         with self.newest_lock:
             if self.newest is not None:
                 self.overwritten += 1           # never answered: a newer scan came first
-            self.newest, self.arrived = sample.payload.to_bytes(), time.monotonic()
+            self.newest, self.arrived = scan, heard
+            self.since, self.heard_any = heard, True
         self.wake.set()
 
     def answer_newest(self) -> None:
         while True:
             self.wake.wait()
             with self.newest_lock:
-                payload, heard, self.newest = self.newest, self.arrived, None
+                scan, heard, self.newest = self.newest, self.arrived, None
                 self.wake.clear()
             if self.closed:
                 return
-            if payload is not None:
-                self.answer(payload, heard)
+            if scan is not None:
+                self.answer(scan, heard)
 
-    def answer(self, payload: bytes, heard: float) -> None:
+    def checked(self, payload: bytes) -> dict | None:
+        """The scan if it is well formed, ours and newer than any we hold or answered (section 5)."""
         walls = self.params.get("walls")
         fields = {"slot", "seq", "t_s", "points", "fix"} | ({"ranges"} if walls else set())
         scan = unpack(payload, "scan", fields)
@@ -253,11 +260,17 @@ class Seat:
                                 and (not walls or (type(scan["ranges"]) is bytes
                                                    and len(scan["ranges"]) == 2 * walls["beams"]))):
             self.dropped["malformed"] += 1      # counted and ignored, never acted on
-            return
-        if scan["slot"] != self.slot or scan["seq"] <= self.last_seq:
+            return None
+        held = self.newest
+        if scan["slot"] != self.slot or scan["seq"] <= max(self.last_seq, held["seq"] if held else -1):
             self.dropped["not ours or old"] += 1
+            return None
+        return scan
+
+    def answer(self, scan: dict, heard: float) -> None:
+        if scan["seq"] <= self.last_seq:
             return
-        self.since, self.heard_any, self.last_seq = heard, True, scan["seq"]
+        self.last_seq = scan["seq"]
         step = self.steering.step(scan["points"], scan["fix"])
         sent = time.monotonic()
         try:
