@@ -43,7 +43,7 @@ replay: install
 
 # The fault campaign: 500 short seeded runs with random mixes of faults (about half an hour).
 faults: install
-	$(BIN)/swarm faults scenarios/open_field.toml --runs 500 --seed 1000 --report docs/faults-campaign.md
+	$(BIN)/swarm faults scenarios/open_field.toml --runs 500 --seed 1000 --report docs/results/faults-campaign.md
 
 # World and robots in two network namespaces (root): the multi-machine path on one box.
 demo-netns: install
@@ -79,7 +79,7 @@ bench-state: install
 
 # The free-running timing study (docs/timing.md): 8 configurations x 2 seeds, about 6 minutes.
 timing-study: install
-	$(BIN)/python -m benchmarks.free_running --seeds 2 --steps 300 --out docs
+	$(BIN)/python -m benchmarks.free_running --seeds 2 --steps 300 --out docs/results
 
 # The corridor study (docs/autonomous.md): 8 map families x 20 seeds x 3 switching modes,
 # in-process; about half an hour on one core, niced.
@@ -90,7 +90,7 @@ clean:
 	rm -rf $(RUNS) .pytest_cache
 
 # An hour under load (docs/performance.md, "Soak"): 300 robots at Δt = 100 ms, memory and applied
-# share over time, plots in docs/. A shorter soak: make soak SOAK_MINUTES=10
+# share over time, plots in docs/results/. A shorter soak: make soak SOAK_MINUTES=10
 SOAK_MINUTES ?= 60
 soak: install
 	$(BIN)/python -m benchmarks.soak --minutes $(SOAK_MINUTES) --wait-quiet 300 --markdown

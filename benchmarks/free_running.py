@@ -7,7 +7,7 @@ and command delays (which, free running, are applied late instead of refused). C
 record: links that break by range (Theorem 1 forbids these), steps with a disconnected group,
 the fewest links, and how old the scans behind applied commands were.
 
-    python -m benchmarks.free_running [--seeds 2] [--steps 300] [--out docs]
+    python -m benchmarks.free_running [--seeds 2] [--steps 300] [--out docs/results]
 """
 
 from __future__ import annotations

@@ -212,7 +212,7 @@ def main(argv=None) -> int:
     p.add_argument("--window-min", type=float, default=5.0, help="applied share per window of this many minutes")
     p.add_argument("--warmup-min", type=float, default=2.0, help="memory growth counted from here")
     p.add_argument("--sample-s", type=float, default=20.0, help="memory sampled this often")
-    p.add_argument("--plots", type=Path, default=ROOT / "docs", help="folder for soak-*.png")
+    p.add_argument("--plots", type=Path, default=ROOT / "docs" / "results", help="folder for soak-*.png")
     p.add_argument("--record", type=Path, help="keep the record here (default: a temporary one)")
     p.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
                    help="first wait up to S seconds for the machine to be idle")
