@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean autonomous-study
+.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean autonomous-study cli-doc
 
 install: $(STAMP)
 
@@ -85,6 +85,10 @@ timing-study: install
 # in-process; about half an hour on one core, niced.
 autonomous-study: install
 	nice -n 10 $(BIN)/python -m benchmarks.autonomous_study --seeds 20
+
+# docs/cli.md from the parser's own --help (tests/test_cli_reference.py fails when it is stale).
+cli-doc: install
+	$(BIN)/python -m quietswarm.cli_reference --out docs/cli.md
 
 clean:
 	rm -rf $(RUNS) .pytest_cache
