@@ -29,10 +29,11 @@ def rehearse(params: RobotParams, slot: int, lease: int, passes: int = REHEARSAL
     decide, encode) and throw the commands away: a responder of its own, with a controller of its
     own, so the robot's switch plan, waypoint and last scan stay where they were.
 
-    Why: a robot's first answer costs about 10x a later one (0.6-0.9 ms against 0.08 ms,
-    forked from the spawner): bytecode not yet specialized, pages still shared with the
-    spawner until written. With hundreds of robots all answering scan 0 at once, that was
-    100-160 ms of CPU in period 1 alone, and up to half of a run's late commands.
+    Why: a robot's first answer costs several times a later one (forked from the spawner):
+    bytecode not yet specialized, pages still shared with the spawner until written. With
+    hundreds of robots all answering scan 0 at once, that is a period's worth of CPU in period
+    1 alone. The figures, rehearsed and not: docs/architecture.md ("rehearse") and
+    docs/performance.md.
     """
     dim = params.dim
     rehearsal = Responder(Controller(params), _Discard(), slot, lease, dim, DropCounter("rehearsal"))

@@ -5,10 +5,11 @@ garbage collector.
 A tick allocates and frees the same few megabytes of numpy scratch every period (the padded
 neighbour lists, the cone test's blocks, the (n, n) visibility matrix). glibc hands any freed
 block above its mmap threshold (128 KB at first) straight back to the kernel and trims the top of
-the heap once enough is free, so the next tick takes those pages as fresh minor faults: about
-1,450 per tick at 1,000 robots, 2-3 ms of a 21 ms tick (python -m benchmarks.tick). With big
-blocks served from the heap and the heap never trimmed, the same pages are reused: 0 faults.
-The cost is that the world's heap stays at its peak (tens of MB at 1,000 robots).
+the heap once enough is free, so the next tick takes those pages as fresh minor faults, a few
+per cent of a tick at 1,000 robots. With big blocks served from the heap and the heap never
+trimmed, the same pages are reused: no faults. The cost is that the world's heap stays at its
+peak. What it saves today: `python -m benchmarks.tick` and docs/performance.md (figures move
+with the machine, so they are not quoted here).
 
 Elsewhere than glibc (musl, macOS) this is a no-op: the allocator keeps its own policy.
 """
