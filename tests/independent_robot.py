@@ -352,6 +352,7 @@ class Robot:
         P = self.prefix
         zid = str(session.info.zid())
         ended, world_gone, world_back = threading.Event(), threading.Event(), threading.Event()
+        gone_at = [0.0]
 
         def on_stop(sample) -> None:
             stop = unpack(sample.payload.to_bytes(), "stop", {"reason"})
@@ -360,6 +361,7 @@ class Robot:
 
         def on_world(sample) -> None:
             if sample.kind == zenoh.SampleKind.DELETE:
+                gone_at[0] = time.monotonic()
                 world_back.clear()
                 world_gone.set()
             elif world_gone.is_set():       # a PUT after a DELETE: our link is back (section 9)
@@ -392,7 +394,8 @@ class Robot:
                         return LOST
                     world_gone.clear()
                     world_back.clear()
-                    log("the world's token went and came back: our link lapsed; asking for our slot")
+                    log(f"the world's token went and came back ({time.monotonic() - gone_at[0]:.2f} s after): "
+                        "our link lapsed; asking for our slot")
                 elif seat.silent_for() < silence_s:
                     continue
                 asked_at = time.monotonic()
