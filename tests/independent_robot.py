@@ -8,8 +8,10 @@ shows that the page, not our Python, is the contract. Section numbers below are 
 It steps toward its neighbours, keeping the spacing of its current cost (with spacing 0 that
 is a step to their centroid), or, given a leader path, walks its waypoints; either step is
 clamped by the paper's constraints (1) and (2). Range-finder readings (section 4.2), where the
-world sends them, are checked and left unused. Exit status: 0 after the stop, 3 when the
-world is full, 4 when no world answered before the deadline.
+world sends them, are checked and left unused. It answers only the newest scan it holds, so a
+burst of queued scans after a stall costs one answer (section 5, step 8), and it tells its own
+link lapsing (the world's token DELETE, then PUT) from a world that went (section 9). Exit
+status: 0 after the stop, 3 when the world is full, 4 when no world answered before the deadline.
 """
 
 from __future__ import annotations
