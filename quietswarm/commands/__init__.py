@@ -6,4 +6,4 @@ A new subcommand is a new module here and one line in ``FAMILIES``.
 """
 
 FAMILIES = ("run", "robot", "router", "check", "plot", "timing", "faults", "secure", "replay",
-            "view", "export", "maps")
+            "view", "export", "maps", "ros2")

@@ -33,14 +33,21 @@ def add(sub) -> None:
 
 def cmd_view(args) -> int:
     from quietswarm.web.live import say_stderr, serve
+    zargs = observer_zargs(args)
+    if not 0 <= args.port <= 65535:
+        raise ValueError(f"--port {args.port}: must be in 0..65535")
+    return serve(zargs, Keys(args.prefix), args.bind, args.port, say=say_stderr)
+
+
+def observer_zargs(args) -> ZenohArgs:
+    """The session of a read-only observer: --secure DIR's observer credential, or the flags
+    (default: swarm world's endpoint). `swarm ros2` reads the state the same way."""
     zargs = zenoh_args_from(args)
     if args.secure is not None:
         if zargs.config_file:
             raise ValueError("--secure DIR and --config: DIR/observer.json5 is the configuration")
         config = material_file(args.secure, OBSERVER_CONFIG)
-        zargs = dataclasses.replace(zargs, config_file=str(config), credential=credential_of(config))
-    elif not zargs.connect and not zargs.config_file:
-        zargs = ZenohArgs(zargs.mode, (DEFAULT_ENDPOINT,), zargs.listen, zargs.config_file)
-    if not 0 <= args.port <= 65535:
-        raise ValueError(f"--port {args.port}: must be in 0..65535")
-    return serve(zargs, Keys(args.prefix), args.bind, args.port, say=say_stderr)
+        return dataclasses.replace(zargs, config_file=str(config), credential=credential_of(config))
+    if not zargs.connect and not zargs.config_file:
+        return ZenohArgs(zargs.mode, (DEFAULT_ENDPOINT,), zargs.listen, zargs.config_file)
+    return zargs

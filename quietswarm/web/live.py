@@ -118,9 +118,11 @@ class Feed:
 class Observer:
     """The Zenoh half: connect (again and again until it works), subscribe, watch the link."""
 
+    NAME = "swarm view"     # the tool its lines speak for (swarm ros2 observes the same way)
+
     def __init__(self, zargs: ZenohArgs, keys: Keys, feed: Feed, say=print):
         self.zargs, self.keys, self.feed, self.say = zargs, keys, feed, say
-        self.drops = DropCounter("swarm view")
+        self.drops = DropCounter(self.NAME)
         self.stopping = threading.Event()
 
     def _on_sample(self, sample) -> None:
@@ -139,7 +141,7 @@ class Observer:
                 session = open_session(self.zargs)
             except (ConnectionError, ValueError) as exc:
                 if not said_unreachable:    # one line, then quiet retries
-                    self.say(f"swarm view: cannot reach {where} ({_short(exc)}); retrying every "
+                    self.say(f"{self.NAME}: cannot reach {where} ({_short(exc)}); retrying every "
                              f"{RETRY_S:g} s until Ctrl-C")
                     said_unreachable = True
                 self.feed.set_status(f"cannot reach {where}: retrying every {RETRY_S:g} s", "bad", False)
@@ -154,7 +156,7 @@ class Observer:
     def _watch(self, session) -> None:
         where = self.feed.endpoint
         subscriber = session.declare_subscriber(self.keys.state, self._on_sample)
-        self.say(f"swarm view: connected to {where}, reading {self.keys.state}")
+        self.say(f"{self.NAME}: connected to {where}, reading {self.keys.state}")
         self.feed.set_status(f"connected to {where}", "ok", True)
         alone_since = None
         try:
@@ -167,7 +169,7 @@ class Observer:
                 alone_since = alone_since or time.monotonic()
                 self.feed.set_status(f"lost {where}: reconnecting", "bad", False)
                 if time.monotonic() - alone_since >= LOST_AFTER_S:
-                    self.say(f"swarm view: lost {where}; reconnecting")
+                    self.say(f"{self.NAME}: lost {where}; reconnecting")
                     return
         finally:
             try:
