@@ -1,4 +1,5 @@
-"""A record as tidy tables for notebooks: `swarm export RECORD --format parquet|csv --out DIR`.
+"""A record as tidy tables for notebooks: `swarm export RECORD --format parquet|csv --out DIR`
+(`--format mcap`: quietswarm/analysis/mcap_export.py; `--format ros2bag`: quietswarm/ros2/bag.py).
 
     slots.*    one row per (recorded step, slot): (steps + 1) x robots rows
     links.*    one row per (step, link)
@@ -23,7 +24,7 @@ import numpy as np
 from quietswarm.analysis.frames import Frames, run_events, run_frames
 from quietswarm.analysis.run_data import load_record
 
-FORMATS = ("parquet", "csv", "mcap")
+FORMATS = ("parquet", "csv", "mcap", "ros2bag")
 STEP_PHASES = ("apply", "move", "sense", "publish", "state", "record", "busy", "wait", "late",
                "woke", "slip", "hold", "stall")
 
@@ -135,6 +136,9 @@ def export_record(record_path: str | Path, out_dir: str | Path, fmt: str) -> lis
     if fmt == "mcap":
         from quietswarm.analysis.mcap_export import write_mcap
         return [write_mcap(frames, events, out / f"{Path(record_path).stem}.mcap")]
+    if fmt == "ros2bag":            # a bag folder: metadata.yaml and its MCAP file
+        from quietswarm.ros2.bag import write_ros2bag
+        return [write_ros2bag(frames, out / Path(record_path).stem)]
     write = _parquet if fmt == "parquet" else _csv
     paths = []
     for name, table in (("slots", slot_table(frames)), ("links", link_table(frames)),

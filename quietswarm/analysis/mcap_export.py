@@ -42,6 +42,15 @@ def _need_sdk():
     return foxglove, messages
 
 
+def log_times_ns(frames: Frames) -> list[int]:
+    """Each recorded step's time on the world's wall clock, ns since the epoch: the header's
+    started_at plus the step's world time (step x dt where the record has none)."""
+    h = frames.run.header
+    started = float(h.get("started_at") or 0.0)
+    t_s = np.where(np.isfinite(frames.t_s), frames.t_s, frames.step * float(h.get("dt", 0.0)))
+    return [int(round((started + t) * 1e9)) for t in t_s]
+
+
 def write_mcap(frames: Frames, events: list[dict], path: Path) -> Path:
     foxglove, m = _need_sdk()
     from foxglove.channels import LogChannel, SceneUpdateChannel
@@ -49,9 +58,7 @@ def write_mcap(frames: Frames, events: list[dict], path: Path) -> Path:
     h = frames.run.header
     T, n = frames.applied.shape
     dim = frames.positions.shape[-1]
-    started = float(h.get("started_at") or 0.0)
-    t_s = np.where(np.isfinite(frames.t_s), frames.t_s, frames.step * float(h.get("dt", 0.0)))
-    stamp_ns = [int(round((started + t) * 1e9)) for t in t_s]
+    stamp_ns = log_times_ns(frames)
     stamps = [m.Timestamp(sec=ns // 10**9, nsec=ns % 10**9) for ns in stamp_ns]
 
     def colour(hex_: str, alpha: float = 1.0):

@@ -1,10 +1,10 @@
-"""`swarm export RECORD --format parquet|csv|mcap --out DIR`: the run for notebooks and Foxglove."""
+"""`swarm export RECORD --format parquet|csv|mcap|ros2bag --out DIR`: the run for notebooks, Foxglove and ROS 2."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-FORMATS = ("parquet", "csv", "mcap")
+from quietswarm.analysis.export import FORMATS
 
 
 def add(sub) -> None:
@@ -12,7 +12,7 @@ def add(sub) -> None:
     p.add_argument("record", type=Path)
     p.add_argument("--format", choices=FORMATS, default="parquet",
                    help="parquet (default) or csv: tables per (step, slot), link, event and step; "
-                        "mcap: one file for Foxglove")
+                        "mcap: one file for Foxglove; ros2bag: a ROS 2 bag (MCAP storage) of the swarm's ROS 2 topics")
     p.add_argument("--out", type=Path, metavar="DIR", help="where to write (default: <record>-export/)")
     p.set_defaults(run=cmd_export)
 

@@ -60,7 +60,8 @@ def xyz(points: np.ndarray) -> np.ndarray:
 
 def sim_time_ns(arena: Arena, step: int, t_s: float) -> int:
     """The simulated time of a period: step x dt (the world clock where dt is 0)."""
-    return int(round((step * arena.dt_s if arena.dt_s > 0 else t_s) * 1e9))
+    seconds = step * arena.dt_s if arena.dt_s > 0 else t_s
+    return int(round(seconds * 1e9)) if np.isfinite(seconds) else 0
 
 
 def topic_hashes(store) -> dict[str, str]:
