@@ -182,3 +182,16 @@ def test_bag_reads_back_one_pose_array_a_step(tmp_path):
         summary = mcap_reader.make_reader(f).get_summary()
     assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
     assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+
+
+def test_the_shipped_rviz_config_shows_our_topics_in_the_world_frame():
+    from pathlib import Path
+
+    from ruamel.yaml import YAML                # rosbags' own YAML reader
+    import quietswarm.ros2
+    config = YAML(typ="safe").load(Path(quietswarm.ros2.__file__).with_name("quietswarm.rviz"))
+    manager = config["Visualization Manager"]
+    assert manager["Global Options"]["Fixed Frame"] == "world"
+    topics = {d["Class"]: d.get("Topic", {}).get("Value") for d in manager["Displays"]}
+    assert topics["rviz_default_plugins/MarkerArray"] == MARKERS
+    assert topics["rviz_default_plugins/PoseArray"] == POSES and "rviz_default_plugins/TF" in topics

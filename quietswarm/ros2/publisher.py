@@ -114,7 +114,7 @@ class Ros2Observer(Observer):
     NAME = "swarm ros2"
 
     def __init__(self, zargs: ZenohArgs, keys: Keys, feed: Latest, bridge: Bridge, say=print):
-        super().__init__(zargs, keys, feed, say)    # type: ignore[arg-type]  (a feed by its duck type)
+        super().__init__(zargs, keys, feed, say)  # type: ignore[arg-type]  # a Feed by its duck type
         self.bridge = bridge
 
     def _watch(self, session) -> None:
