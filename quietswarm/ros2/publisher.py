@@ -17,7 +17,6 @@ slow bridge loses periods and never holds the bus.
 
 from __future__ import annotations
 
-import signal
 import threading
 import time
 from collections.abc import Callable
@@ -29,7 +28,7 @@ from quietswarm.ros2.graph import Node, Qos, attachment, gid_of, topic_key
 from quietswarm.ros2.messages import (CLOCK, MARKERS, POSES, TF, TOPICS, Arena, Period, Ros2Messages,
                                       sim_time_ns, topic_hashes)
 from quietswarm.ros2.type_hash import type_store
-from quietswarm.web.live import Observer, _interrupt
+from quietswarm.web.live import Observer, endpoint_of
 from swarm_contract.keys import Keys
 from swarm_contract.state import End, Scene, State
 from swarm_runtime.zenoh_session import ZenohArgs, close_session, open_session
@@ -182,9 +181,7 @@ def arena_of(scene: Scene) -> Arena:
 
 def serve(zargs: ZenohArgs, keys: Keys, side: RosSide, ros_zargs: ZenohArgs | None, say=print) -> int:
     """Republish until Ctrl-C or SIGTERM; returns the exit status."""
-    endpoint = ", ".join(zargs.connect) or (f"the endpoints in {zargs.config_file}"
-                                            if zargs.config_file else "the default endpoint")
-    feed = Latest(endpoint, say)
+    feed = Latest(endpoint_of(zargs), say)
     bridge = Bridge(feed, side, ros_zargs, say)
     ros_session = None
     if ros_zargs is not None:
@@ -193,13 +190,9 @@ def serve(zargs: ZenohArgs, keys: Keys, side: RosSide, ros_zargs: ZenohArgs | No
     observer = Ros2Observer(zargs, keys, feed, bridge, say)
     worker = threading.Thread(target=bridge.run, name="ros2-encode", daemon=True)
     worker.start()
-    signal.signal(signal.SIGTERM, _interrupt)
     try:
-        observer.run()
-    except KeyboardInterrupt:
-        pass
+        observer.run_until_stopped()
     finally:
-        observer.stopping.set()
         bridge.stopping.set()
         with feed.cond:
             feed.cond.notify_all()

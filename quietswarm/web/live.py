@@ -153,6 +153,16 @@ class Observer:
             finally:
                 close_session(session, 3.0)
 
+    def run_until_stopped(self) -> None:
+        """run() until Ctrl-C or SIGTERM (which ends it as Ctrl-C does); stopping is set after."""
+        signal.signal(signal.SIGTERM, _interrupt)
+        try:
+            self.run()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.stopping.set()
+
     def _watch(self, session) -> None:
         where = self.feed.endpoint
         subscriber = session.declare_subscriber(self.keys.state, self._on_sample)
@@ -266,8 +276,7 @@ def _event(name: str, data: str) -> bytes:
 
 def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print) -> int:
     """Serve the live view until Ctrl-C; returns the exit status."""
-    endpoint = ", ".join(zargs.connect) or (f"the endpoints in {zargs.config_file}"
-                                            if zargs.config_file else "the default endpoint")
+    endpoint = endpoint_of(zargs)
     feed = Feed(endpoint)
     feed.set_status(f"connecting to {endpoint}", "warn", False)
     try:
@@ -280,16 +289,18 @@ def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print) -> int:
         f"(serving on {shown}:{bound}; Ctrl-C to stop)")
     threading.Thread(target=server.serve_forever, name="page-server", daemon=True).start()
     observer = Observer(zargs, keys, feed, say)
-    signal.signal(signal.SIGTERM, _interrupt)       # SIGTERM ends it as Ctrl-C does
     try:
-        observer.run()
-    except KeyboardInterrupt:
-        pass
+        observer.run_until_stopped()
     finally:
-        observer.stopping.set()
         server.shutdown()
         server.server_close()
     return 0
+
+
+def endpoint_of(zargs: ZenohArgs) -> str:
+    """Where a session goes, for its status lines."""
+    return ", ".join(zargs.connect) or (f"the endpoints in {zargs.config_file}"
+                                        if zargs.config_file else "the default endpoint")
 
 
 def _interrupt(*_args) -> None:
