@@ -184,6 +184,30 @@ def test_bag_reads_back_one_pose_array_a_step(tmp_path):
     assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
 
 
+def test_foxglove_decodes_the_bag_from_its_own_schemas(tmp_path):
+    """Foxglove's ROS 2 support for Python (mcap-ros2-support) parses the ros2msg schema text
+    the bag carries and decodes every message with it: what Foxglove's app does on open."""
+    decoders = pytest.importorskip("mcap_ros2.decoder")
+    from mcap.reader import make_reader
+    record = synthetic_record(tmp_path / "drift.qsrec", n=6, steps=20)
+    (bag,) = export_record(record, tmp_path / "out", "ros2bag")
+    frames = run_frames(load_record(record))
+    counts: dict[str, int] = {}
+    with open(next(bag.glob("*.mcap")), "rb") as f:
+        for _, channel, _, decoded in make_reader(f, decoder_factories=[decoders.DecoderFactory()]) \
+                .iter_decoded_messages():
+            k = counts.get(channel.topic, 0)
+            counts[channel.topic] = k + 1
+            if channel.topic == POSES:
+                got = [[p.position.x, p.position.y] for p in decoded.poses]
+                assert np.array_equal(got, frames.positions[k]), k
+            elif channel.topic == TF:
+                assert decoded.transforms[-1].child_frame_id == "slot_5"
+            elif channel.topic == MARKERS:
+                assert {m.ns for m in decoded.markers} >= {"leader", "walls"}
+    assert counts == {topic: 21 for topic in TOPICS}
+
+
 def test_the_shipped_rviz_config_shows_our_topics_in_the_world_frame():
     from pathlib import Path
 
