@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from quietswarm.commands.view import observer_zargs
+from swarm_contract.errors import BadInput
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
 from swarm_runtime.zenoh_session import ZenohArgs, add_zenoh_args
 
@@ -39,7 +40,7 @@ def add(sub) -> None:
 
 
 def cmd_ros2(args) -> int:
-    from quietswarm.ros2.graph import check_domain, check_name
+    from quietswarm.ros2.graph import Ros2NameError, check_domain, check_name
     from quietswarm.ros2.publisher import RosSide, serve
     from quietswarm.web.live import say_stderr
     zargs = observer_zargs(args)
@@ -47,14 +48,14 @@ def cmd_ros2(args) -> int:
     check_name(args.namespace, "--namespace")
     check_name("/" + args.node, "--node")
     if "/" in args.node:
-        raise ValueError(f"--node {args.node!r}: a node's name has no '/' (use --namespace)")
+        raise Ros2NameError(f"--node {args.node!r}: a node's name has no '/' (use --namespace)")
     ros_zargs = None
     if args.ros_listen:
         ros_zargs = ZenohArgs("router", listen=(args.ros_listen,))
     elif args.ros_connect:
         ros_zargs = ZenohArgs("client", connect=(args.ros_connect,))
     elif args.secure is not None:
-        raise ValueError("--secure needs --ros-listen or --ros-connect: the observer credential reads "
+        raise BadInput("--secure needs --ros-listen or --ros-connect: the observer credential reads "
                          "the state and may put nothing, so the ROS 2 topics go on a bus of their own")
     side = RosSide(args.domain, args.node, args.namespace, args.distro)
     return serve(zargs, Keys(args.prefix), side, ros_zargs, say=say_stderr)

@@ -17,6 +17,7 @@ import numpy as np
 
 from quietswarm.analysis.frames import Frames
 from quietswarm.analysis.mcap_export import log_times_ns
+from swarm_contract.errors import BadInput
 from quietswarm.ros2.messages import TOPICS, Arena, Period, Ros2Messages, sim_time_ns, topic_hashes
 
 
@@ -35,7 +36,7 @@ def write_ros2bag(frames: Frames, path: Path, distro: str = "jazzy") -> Path:
     try:
         from rosbags.rosbag2 import StoragePlugin, Writer
     except ImportError:
-        raise ValueError("--format ros2bag needs rosbags (pip install 'quietswarm[export]')") from None
+        raise BadInput("--format ros2bag needs rosbags (pip install 'quietswarm[export]')") from None
     from quietswarm.ros2.type_hash import type_store
     store = type_store(distro)
     messages = Ros2Messages(arena_of_record(frames), store)

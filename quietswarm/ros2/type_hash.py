@@ -15,6 +15,8 @@ import hashlib
 import json
 from typing import Any
 
+from swarm_contract.errors import BadInput
+
 # FieldType ids by the names the typestore's definitions use. A .msg `char` is an IDL uint8.
 PRIMITIVE_IDS = {"int8": 2, "uint8": 3, "int16": 4, "uint16": 5, "int32": 6, "uint32": 7,
                  "int64": 8, "uint64": 9, "float32": 10, "float64": 11, "float128": 12, "char": 3,
@@ -31,7 +33,7 @@ def type_store(distro: str = "jazzy"):
     try:
         from rosbags.typesys import Stores, get_typestore
     except ImportError:
-        raise ValueError("ROS 2 messages need rosbags (pip install 'quietswarm[export]')") from None
+        raise BadInput("ROS 2 messages need rosbags (pip install 'quietswarm[export]')") from None
     return get_typestore(Stores[f"ROS2_{distro.upper()}"])
 
 
