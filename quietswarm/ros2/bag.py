@@ -17,8 +17,8 @@ import numpy as np
 
 from quietswarm.analysis.frames import Frames
 from quietswarm.analysis.mcap_export import log_times_ns
-from swarm_contract.errors import BadInput
 from quietswarm.ros2.messages import TOPICS, Arena, Period, Ros2Messages, sim_time_ns, topic_hashes
+from swarm_contract.errors import BadInput
 
 
 def arena_of_record(frames: Frames) -> Arena:
