@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
 
 import numpy as np
 
@@ -17,8 +18,10 @@ from quietswarm.processes.ports import free_tcp_port
 from quietswarm.ros2.graph import read_attachment, topic_key
 from quietswarm.ros2.messages import MARKERS, POSES, TOPICS
 from quietswarm.ros2.type_hash import rihs01, type_store
+from quietswarm.web.live import RETRY_S
 from swarm_runtime.zenoh_session import ZenohArgs, close_session, open_session
 from tests.conftest import ROOT, run_swarm, wait_until
+from tests.test_view import Lines
 
 CORRIDOR = str(ROOT / "scenarios" / "paper_corridor.toml")
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
@@ -127,3 +130,16 @@ def test_on_the_locked_bus_it_reads_with_the_observer_credential(procs, tmp_path
         heard.close()
     world.send_signal(signal.SIGINT)
     world.wait(timeout=30)
+
+
+def test_an_unreachable_world_is_one_line_and_it_keeps_trying(procs):
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    proc = procs.start(["ros2", "--connect", endpoint])
+    err = Lines(proc.stderr)
+    wait_until(lambda: err.matching("cannot reach"), 30, "the one-line failure")
+    time.sleep(2 * RETRY_S + 0.5)       # two more attempts: still one line, still up
+    said = err.matching("cannot reach")
+    assert len(said) == 1 and said[0].startswith("swarm ros2: cannot reach") and endpoint in said[0], err.lines
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=15) == 0
