@@ -212,8 +212,9 @@ def test_the_shipped_rviz_config_shows_our_topics_in_the_world_frame():
     from pathlib import Path
 
     from ruamel.yaml import YAML                # rosbags' own YAML reader
-    import quietswarm.ros2
-    config = YAML(typ="safe").load(Path(quietswarm.ros2.__file__).with_name("quietswarm.rviz"))
+    done = run_swarm(["ros2", "--rviz-config"], timeout=30)
+    assert done.returncode == 0
+    config = YAML(typ="safe").load(Path(done.stdout.strip()))
     manager = config["Visualization Manager"]
     assert manager["Global Options"]["Fixed Frame"] == "world"
     topics = {d["Class"]: d.get("Topic", {}).get("Value") for d in manager["Displays"]}

@@ -36,13 +36,24 @@ def add(sub) -> None:
                             "e.g. tcp/0.0.0.0:7448")
     where.add_argument("--ros-connect", metavar="ENDPOINT",
                        help="publish through this router instead (an rmw_zenohd, e.g. tcp/127.0.0.1:7447)")
+    p.add_argument("--rviz-config", action="store_true",
+                   help="print the path of the shipped RViz2 configuration (rviz2 -d \"$(swarm ros2 --rviz-config)\") "
+                        "and exit")
     p.set_defaults(run=cmd_ros2)
+
+
+def rviz_config() -> Path:
+    import quietswarm.ros2
+    return Path(quietswarm.ros2.__file__).with_name("quietswarm.rviz")
 
 
 def cmd_ros2(args) -> int:
     from quietswarm.ros2.graph import Ros2NameError, check_domain, check_name
     from quietswarm.ros2.publisher import RosSide, serve
     from quietswarm.web.live import say_stderr
+    if args.rviz_config:
+        print(rviz_config())
+        return 0
     zargs = observer_zargs(args)
     check_domain(args.domain)
     check_name(args.namespace, "--namespace")
