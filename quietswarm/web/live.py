@@ -118,9 +118,11 @@ class Feed:
 class Observer:
     """The Zenoh half: connect (again and again until it works), subscribe, watch the link."""
 
+    NAME = "swarm view"     # the tool its lines speak for (swarm ros2 observes the same way)
+
     def __init__(self, zargs: ZenohArgs, keys: Keys, feed: Feed, say=print):
         self.zargs, self.keys, self.feed, self.say = zargs, keys, feed, say
-        self.drops = DropCounter("swarm view")
+        self.drops = DropCounter(self.NAME)
         self.stopping = threading.Event()
 
     def _on_sample(self, sample) -> None:
@@ -139,7 +141,7 @@ class Observer:
                 session = open_session(self.zargs)
             except (ConnectionError, ValueError) as exc:
                 if not said_unreachable:    # one line, then quiet retries
-                    self.say(f"swarm view: cannot reach {where} ({_short(exc)}); retrying every "
+                    self.say(f"{self.NAME}: cannot reach {where} ({_short(exc)}); retrying every "
                              f"{RETRY_S:g} s until Ctrl-C")
                     said_unreachable = True
                 self.feed.set_status(f"cannot reach {where}: retrying every {RETRY_S:g} s", "bad", False)
@@ -151,10 +153,20 @@ class Observer:
             finally:
                 close_session(session, 3.0)
 
+    def run_until_stopped(self) -> None:
+        """run() until Ctrl-C or SIGTERM (which ends it as Ctrl-C does); stopping is set after."""
+        signal.signal(signal.SIGTERM, _interrupt)
+        try:
+            self.run()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.stopping.set()
+
     def _watch(self, session) -> None:
         where = self.feed.endpoint
         subscriber = session.declare_subscriber(self.keys.state, self._on_sample)
-        self.say(f"swarm view: connected to {where}, reading {self.keys.state}")
+        self.say(f"{self.NAME}: connected to {where}, reading {self.keys.state}")
         self.feed.set_status(f"connected to {where}", "ok", True)
         alone_since = None
         try:
@@ -167,7 +179,7 @@ class Observer:
                 alone_since = alone_since or time.monotonic()
                 self.feed.set_status(f"lost {where}: reconnecting", "bad", False)
                 if time.monotonic() - alone_since >= LOST_AFTER_S:
-                    self.say(f"swarm view: lost {where}; reconnecting")
+                    self.say(f"{self.NAME}: lost {where}; reconnecting")
                     return
         finally:
             try:
@@ -264,8 +276,7 @@ def _event(name: str, data: str) -> bytes:
 
 def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print) -> int:
     """Serve the live view until Ctrl-C; returns the exit status."""
-    endpoint = ", ".join(zargs.connect) or (f"the endpoints in {zargs.config_file}"
-                                            if zargs.config_file else "the default endpoint")
+    endpoint = endpoint_of(zargs)
     feed = Feed(endpoint)
     feed.set_status(f"connecting to {endpoint}", "warn", False)
     try:
@@ -278,16 +289,18 @@ def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print) -> int:
         f"(serving on {shown}:{bound}; Ctrl-C to stop)")
     threading.Thread(target=server.serve_forever, name="page-server", daemon=True).start()
     observer = Observer(zargs, keys, feed, say)
-    signal.signal(signal.SIGTERM, _interrupt)       # SIGTERM ends it as Ctrl-C does
     try:
-        observer.run()
-    except KeyboardInterrupt:
-        pass
+        observer.run_until_stopped()
     finally:
-        observer.stopping.set()
         server.shutdown()
         server.server_close()
     return 0
+
+
+def endpoint_of(zargs: ZenohArgs) -> str:
+    """Where a session goes, for its status lines."""
+    return ", ".join(zargs.connect) or (f"the endpoints in {zargs.config_file}"
+                                        if zargs.config_file else "the default endpoint")
 
 
 def _interrupt(*_args) -> None:
