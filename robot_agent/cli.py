@@ -24,6 +24,10 @@ def add_robot_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--secure", metavar="DIR", type=Path,
                         help="the locked bus: DIR/robot.json5 (from `swarm secure init`) is this "
                              "robot's whole Zenoh configuration; --connect overrides its endpoint")
+    parser.add_argument("--fleet", action="store_true",
+                        help="stay up between runs: once a run ends (or no world answers, or every "
+                             "slot is held) wait and join the next world; end only on SIGINT or "
+                             "SIGTERM, with status 0 (a replica of a Kubernetes Deployment)")
     parser.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
 
 
@@ -43,8 +47,11 @@ def run_from_args(args: argparse.Namespace) -> int:
     except ValueError as exc:       # SecureError too: one line naming the file
         print(f"swarm robot: {exc}", file=sys.stderr)
         return 2
-    return run_robot(RobotOptions(zargs, keys, args.join_timeout, args.parent_pid,
-                                  locked=args.secure is not None))
+    options = RobotOptions(zargs, keys, args.join_timeout, args.parent_pid, locked=args.secure is not None)
+    if args.fleet:
+        from robot_agent.fleet import run_fleet
+        return run_fleet(options)
+    return run_robot(options)
 
 
 def exit_process(code: int) -> NoReturn:
