@@ -28,4 +28,6 @@ COPY quietswarm quietswarm
 COPY scenarios scenarios
 # The dependencies are in place: the project alone, with no build isolation (and so no network).
 RUN pip install --no-cache-dir --no-deps --no-build-isolation .
+# The world's port (swarm world --listen tcp/0.0.0.0:7447; robots --connect to it).
+EXPOSE 7447
 ENTRYPOINT ["swarm"]
