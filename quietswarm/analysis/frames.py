@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quietswarm.analysis.formation import plans_from_header
+from quietswarm.analysis.processes import process_label
 from quietswarm.analysis.run_data import RunData
 from swarm_contract.mode_replay import cost_names, replay_modes
 
@@ -135,10 +136,11 @@ def run_events(run: RunData) -> list[dict]:
 
     for e in run.record.joins:
         out.append({"step": step_at(e.get("t")), "t_s": e.get("t"), "type": "join", "kind": "join",
-                    "slot": e.get("slot"), "detail": f"pid {e.get('pid')} on {e.get('host')}"})
+                    "slot": e.get("slot"), "detail": process_label(e)})
     for e in run.record.events.get("leave", []):
         out.append({"step": step_at(e.get("t")), "t_s": e.get("t"), "type": "leave",
-                    "kind": "leave", "slot": e.get("slot"), "detail": str(e.get("reason", ""))})
+                    "kind": "leave", "slot": e.get("slot"),
+                    "detail": f"{process_label(e)}: {e.get('reason', '')}" if "pid" in e else str(e.get("reason", ""))})
     for e in run.record.events.get("fault", []):
         step = e.get("step") if isinstance(e.get("step"), int) else step_at(e.get("t"))
         extra = {k: v for k, v in e.items() if k not in ("type", "kind", "step", "slot", "t")}

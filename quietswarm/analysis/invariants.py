@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quietswarm.analysis.formation import formation_measures
+from quietswarm.analysis.processes import process_label, processes_line
 from quietswarm.analysis.stall import DEFAULT_PERIODS, leader_stalls
 from swarm_contract.record import Record
 from world_server.connectivity import components
@@ -38,6 +39,7 @@ class Report:
     counts: Counter = field(default_factory=Counter)
     examples: list[Violation] = field(default_factory=list)
     measures: dict = field(default_factory=dict)
+    processes: str = ""     # which processes held the slots, on which hosts (processes_line)
 
     @property
     def ok(self) -> bool:
@@ -67,6 +69,7 @@ def check_record(record: Record, require_leader_end: bool = False,
         report.add(Violation("contiguity", first,
                              f"steps are not 0, 1, 2, ...: entry {first} is step {numbers[first]}"))
     _check_joins(record, report, require_all_joined)
+    report.processes = processes_line(record)
     link_counts = []
     for k, entry in enumerate(record.steps):
         links = entry["links"]
@@ -134,10 +137,12 @@ def _check_joins(record: Record, report: Report, require_all_joined: bool) -> No
                 del holding[key]
             continue
         if e.get("pid") == world_pid and world_host in (None, e.get("host")):
-            report.add(Violation("joins", None, f"slot {e.get('slot')} joined from the world's own process"))
+            report.add(Violation("joins", None, f"slot {e.get('slot')} joined from the world's own process "
+                                 f"({process_label(e)})"))
         if key in holding:
             report.add(Violation("joins", None,
-                                 f"slots {holding[key]} and {e.get('slot')} held at once by one process {key}"))
+                                 f"slots {holding[key]} and {e.get('slot')} held at once by one process "
+                                 f"({process_label(e)})"))
         holding[key] = e.get("slot")
     slots = {j.get("slot") for j in record.joins}
     if require_all_joined and len(slots) < record.n_robots:
@@ -164,6 +169,8 @@ def format_report(report: Report) -> str:
         if len(stalls) > KEEP_PER_KIND:
             lines.append(f"... and {len(stalls) - KEEP_PER_KIND} more stalls of the leader")
         lines += format_formation(m.get("formation") or {})
+    if report.processes:
+        lines.append(report.processes)
     for kind, count in sorted(report.counts.items()):
         lines.append(f"{kind}: {count} violation(s)")
     for v in report.examples:

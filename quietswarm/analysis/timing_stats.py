@@ -53,6 +53,7 @@ import math
 
 import numpy as np
 
+from quietswarm.analysis.processes import slot_processes
 from swarm_contract.record import Record
 from world_server.clock import real_time_factor
 from swarm_contract.errors import BadInput
@@ -256,6 +257,7 @@ def timing_stats(record: Record) -> dict:
             "slot_periods": int(timed_held.sum()),
             "deadline_misses": no_command + late_commands,
             "miss_periods": _miss_periods(s),
+            "worst_slots": _worst_slots(s, slot_processes(record)),
             "misses_no_command": no_command,
             "misses_late": late_commands,
             "commands_applied": applied, "commands_missing": missing,
@@ -287,6 +289,13 @@ def _miss_periods(series: dict, worst: int = 3) -> dict:
     return {"periods": int(np.count_nonzero(per_period)),
             "worst": [(int(series["step"][i]), int(per_period[i]), int(held[i]))
                       for i in order if per_period[i] > 0]}
+
+
+def _worst_slots(series: dict, processes: dict[int, list[str]], worst: int = 3) -> list[tuple]:
+    """The slots that missed most, as (slot, misses, periods held, its processes: pid on host)."""
+    misses, held = series["miss"].sum(axis=0), series["held"].sum(axis=0)
+    order = np.argsort(-misses, kind="stable")[:worst]
+    return [(int(i), int(misses[i]), int(held[i]), processes.get(int(i), [])) for i in order if misses[i] > 0]
 
 
 def _ms(value: float | None) -> str:
@@ -341,6 +350,9 @@ def format_timing(stats: dict) -> str:
               + ("; worst: " + ", ".join(f"step {k} ({m} of {held} held)"
                                          for k, m, held in stats["miss_periods"]["worst"])
                  if stats["miss_periods"]["worst"] else ""),
+              *(["slots missing most:            " + "; ".join(
+                  f"slot {k} ({', '.join(who) or 'no process'}) {m} of {held}" for k, m, held, who in worst)]
+                if (worst := stats.get("worst_slots")) else []),
               *([f"refused, on the world's clock: {stats['refused_on_our_clock']}, of which "
                  f"{stats['refused_sent_in_time']} were sent before their period closed (lost "
                  "on the way back)"] if stats.get("refused_on_our_clock") else []),

@@ -235,7 +235,9 @@ QS.App = class {
     const m = frame.modes[best], lat = frame.lat[best];
     let degree = 0;
     if (frame.pairs) for (let k = 0; k < frame.pairs.length; k++) if (frame.pairs[k] === best) degree++;
-    tip.textContent = [`slot ${best}${best === s.leader ? " (leader)" : ""}`,
+    // the slot's process at this step: its last join's detail (pid on host: a pod's name)
+    const joined = this.src.events.filter((ev) => ev.type === "join" && ev.slot === best && ev.step <= frame.step).pop();
+    tip.textContent = [`slot ${best}${best === s.leader ? " (leader)" : ""}${joined ? " · " + joined.detail : ""}`,
       `mode ${m === 255 ? "no plan" : s.costs[m] || m}`,
       frame.held && !frame.held[best] ? "slot vacant" : (frame.applied[best] ? "command applied" : "no command applied"),
       `latency ${isFinite(lat) ? QS.fmt(1e3 * lat, 2) + " ms" : "–"} · ${degree} links`,
