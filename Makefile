@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean autonomous-study
+.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-kube demo-hosts test-deploy clean autonomous-study
 
 install: $(STAMP)
 
@@ -59,6 +59,14 @@ deploy-setup: install
 # time it from nothing and leave no image.
 demo-containers: deploy-setup
 	deploy/containers-demo.sh $(ARGS)
+
+# deploy/kubernetes/ under podman kube play (root; docs/deploy.md, "Kubernetes"): the world's pod
+# and a fleet of N robot pods from the rendered overlay, one robot pod deleted mid-run and a new
+# one taking its slot; the record copied out and checked; every pod, the network, the Secrets and
+# the volume removed. OVERLAY=locked for the locked bus.
+OVERLAY ?= open
+demo-kube: deploy-setup
+	$(BIN)/python -m deploy.kube_demo --overlay $(OVERLAY) $(ARGS)
 
 # Three hosts and more (network namespaces on our own bridge): routers on the robot hosts, and
 # robots straight to the world; 100 and 200 robots at 100 ms (the table in docs/deploy.md).

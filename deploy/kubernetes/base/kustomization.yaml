@@ -1,6 +1,6 @@
 # quietswarm on Kubernetes: one world (a Job, the Zenoh router and the record's writer) behind
 # the Service `world`, and a fleet of identical robot replicas (a Deployment of
-# `swarm robot --fleet`), deploy/kubernetes/README.md and docs/deploy.md, "Kubernetes".
+# `swarm robot --fleet`); docs/deploy.md, "Kubernetes".
 #   kubectl apply -k deploy/kubernetes/overlays/open      (or overlays/locked: the locked bus)
 apiVersion: kustomize.config.k8s.io/v1beta1
 kind: Kustomization
@@ -24,3 +24,7 @@ replacements:
   - select: {kind: Job, name: world}
     fieldPaths:
     - spec.template.spec.containers.[name=world].args.3
+# The image `make demo-containers` builds; for a cluster, the one it pulls (newName: REGISTRY/quietswarm).
+images:
+- name: localhost/quietswarm
+  newTag: demo
