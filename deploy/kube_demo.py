@@ -24,6 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import yaml
+
 from deploy.kube import dump, for_podman, kube_tree, of_kind, render
 from deploy.podman import ROOT, build_image, missing_tools, podman
 from deploy.records import wait_for_step, world_time
@@ -35,6 +37,7 @@ IMAGE = "localhost/quietswarm:demo"
 NETWORK = "qs-kube-demo"
 VOLUME = "quietswarm-records"
 REPLACEMENT = "robot-new"       # the new pod: robot-new-pod-0
+LATE_POD = "robot-late-pod-0"   # tools/late-robot.yaml's one pod (--late)
 
 
 def _world_args(objects: list[dict], steps: int | None) -> None:
@@ -94,12 +97,16 @@ def copy_record_out(name: str, dest: Path) -> Path:
     return dest
 
 
-def demo(overlay: str, steps: int | None, record: Path, t0: float) -> dict:
+def demo(overlay: str, steps: int | None, record: Path, t0: float, late: bool = False) -> dict:
     with kube_tree() as tree, tempfile.TemporaryDirectory(prefix="qs-kube-play-") as tmp:
         objects = render(tree / "overlays" / overlay)
         _world_args(objects, steps)
         n = of_kind(objects, "Deployment", "robot")[0]["spec"]["replicas"]
         played = for_podman(objects)
+        if late:
+            # docs/deploy.md's recipe: N - 1 fleet replicas and tools/late-robot.yaml
+            of_kind(played, "Deployment", "robot")[0]["spec"]["replicas"] = n - 1
+            played += [d for d in yaml.safe_load_all((tree / "tools" / "late-robot.yaml").read_text()) if d]
         main = Path(tmp) / "quietswarm.yaml"
         main.write_text(dump(played))
         # The replacement: the fleet's own template, one replica, a new name (a new pod).
@@ -134,7 +141,8 @@ def demo(overlay: str, steps: int | None, record: Path, t0: float) -> dict:
             if status != 0:
                 logs = podman("logs", "world-world").stderr[-800:]
                 raise RuntimeError(f"the world ended with status {status}: {logs}")
-            fleet_pods = [f"robot-pod-{i}" for i in range(n) if f"robot-pod-{i}" != victim] + [f"{REPLACEMENT}-pod-0"]
+            fleet_pods = [f"robot-pod-{i}" for i in range(n - late) if f"robot-pod-{i}" != victim]
+            fleet_pods += [f"{REPLACEMENT}-pod-0"] + ([LATE_POD] if late else [])
             still_up = [p for p in fleet_pods if _container_state(f"{p}-robot")["Running"]]
             for p in fleet_pods:
                 podman("pod", "stop", "--time", "10", p)
@@ -158,7 +166,8 @@ def demo(overlay: str, steps: int | None, record: Path, t0: float) -> dict:
            "vacant_s": (float(new[0]["t"]) - float(leaves[0]["t"])) if new and leaves else None,
            "deleted_at": deleted_at, "applied_share": stats["applied_share"],
            "still_up_after_run": len(still_up), "fleet": len(fleet_pods),
-           "fleet_statuses": sorted(set(statuses.values())), "left": left}
+           "fleet_statuses": sorted(set(statuses.values())), "left": left,
+           **(_late_measures(rec) if late else {})}
     problems = []
     if not report.ok:
         problems.append("the record failed swarm check")
@@ -178,13 +187,34 @@ def demo(overlay: str, steps: int | None, record: Path, t0: float) -> dict:
     return out
 
 
+def _late_measures(rec) -> dict:
+    """The late robot's slot against the others: its join after the first, the share of its
+    periods it missed (no command, or one as late as its period), the others'."""
+    from quietswarm.analysis.timing_stats import timing_series
+    joined = [j for j in rec.joins if j["host"] == LATE_POD]
+    if not joined:
+        return {"late_slot": None}
+    slot = int(joined[0]["slot"])
+    s = timing_series(rec)
+    held, miss = s["held"], s["miss"]
+    others = [k for k in range(rec.n_robots) if k != slot]
+    return {"late_slot": slot,
+            "late_join_after_first_s": float(joined[0]["t"]) - min(float(j["t"]) for j in rec.joins),
+            "late_applied": 1 - miss[:, slot].sum() / max(1, held[:, slot].sum()),
+            "others_applied": 1 - miss[:, others].sum() / max(1, held[:, others].sum())}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m deploy.kube_demo", description=__doc__.splitlines()[0])
     p.add_argument("--overlay", choices=("open", "locked"), default="open")
     p.add_argument("--steps", type=int, help="override the world's --steps (default: the base's)")
     p.add_argument("--record", type=Path, help="where the record is copied out to (default runs/kube-OVERLAY.qsrec)")
     p.add_argument("--no-build", action="store_true", help=f"use {IMAGE} as it is")
+    p.add_argument("--late", action="store_true",
+                   help="N - 1 fleet robots and tools/late-robot.yaml's robot at its CPU limit (open bus)")
     args = p.parse_args(argv)
+    if args.late and args.overlay != "open":
+        p.error("--late: the late robot's manifest is for the open bus")
     missing = [t for t in missing_tools() if t != "podman-compose"]
     if missing:
         print(f"kube_demo: missing {', '.join(missing)} (make deploy-setup, as root)")
@@ -195,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     if not args.no_build:
         print(f"image {IMAGE}: built in {build_image(IMAGE):.1f} s", flush=True)
-    out = demo(args.overlay, args.steps, record, t0)
+    out = demo(args.overlay, args.steps, record, t0, args.late)
     share = out["applied_share"]
     print(f"{args.overlay} overlay (bus {out['bus']}): {out['robots']} robots, "
           f"{out['joins']} joins by {out['processes']} processes on {out['hosts']} distinct hosts "
@@ -205,6 +235,11 @@ def main(argv: list[str] | None = None) -> int:
           f"{out['replacement_slot']}, vacant {out['vacant_s'] or float('nan'):.2f} s; "
           f"{out['still_up_after_run']} of {out['fleet']} fleet pods still up after the run, "
           f"statuses on SIGTERM {out['fleet_statuses']}; left behind: {', '.join(out['left']) or 'nothing'}")
+    if args.late:
+        nan = float("nan")
+        print(f"late robot ({LATE_POD}, tools/late-robot.yaml): slot {out['late_slot']}, joined "
+              f"{out.get('late_join_after_first_s', nan):.1f} s after the first; applied in period "
+              f"{100 * out.get('late_applied', nan):.2f} %, the others {100 * out.get('others_applied', nan):.2f} %")
     load = open("/proc/loadavg").read().split()[0]
     print(f"record {record}; {time.monotonic() - t0:.1f} s in all; load average {load}")
     for problem in out["problems"]:

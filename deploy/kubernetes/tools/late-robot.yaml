@@ -1,6 +1,8 @@
 # One robot held to a small CPU share: the late robot of docs/timing.md made real, on the open
-# bus. It joins the running fleet's world like any replica; to have it hold a slot, leave one
-# free (N - 1 fleet replicas):
+# bus. 10m is 1 ms in each 100 ms CFS period, the smallest quota the kernel takes at the period
+# a cluster uses: it slows the robot's start far more than its answers (docs/timing.md).
+# It joins the fleet's world like any replica; to have it hold a slot, leave one free
+# (N - 1 fleet replicas):
 #   kubectl scale deployment/robot --replicas=5          (N = 6 in base/kustomization.yaml)
 #   kubectl apply -f deploy/kubernetes/tools/late-robot.yaml
 # then `swarm timing` on the record names its slot's pod among the late ones.
@@ -24,8 +26,8 @@ spec:
         imagePullPolicy: IfNotPresent
         args: ["robot", "--fleet", "--connect", "tcp/world:7447", "--join-timeout", "60"]
         resources:
-          requests: {cpu: 20m, memory: 96Mi}
-          limits: {cpu: 20m, memory: 256Mi}
+          requests: {cpu: 10m, memory: 96Mi}
+          limits: {cpu: 10m, memory: 256Mi}
         securityContext:
           allowPrivilegeEscalation: false
           capabilities: {drop: [ALL]}
