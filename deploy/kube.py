@@ -101,5 +101,30 @@ def for_podman(objects: list[dict]) -> list[dict]:
     return out + [copy.deepcopy(o) for o in objects if o["kind"] not in PODMAN_SKIPS]
 
 
+def secrets_as_host_paths(objects: list[dict], folder: Path) -> list[dict]:
+    """podman 4.3 crashes on a pod's secret volume (a nil pointer in VolumeFromSecret), so for
+    podman each Secret's files are written to folder/NAME (0400, in a 0700 folder) and the
+    volumes that mount it become read-only hostPath volumes of that folder; no Secret is left."""
+    import base64
+    for secret in of_kind(objects, "Secret"):
+        where = folder / secret["metadata"]["name"]
+        where.mkdir(mode=0o700, parents=True)
+        for name, data in secret.get("data", {}).items():
+            (where / name).write_bytes(base64.b64decode(data))
+            (where / name).chmod(0o400)
+    out = []
+    for obj in objects:
+        if obj["kind"] == "Secret":
+            continue
+        obj = copy.deepcopy(obj)
+        spec = obj["spec"] if obj["kind"] == "Pod" else obj.get("spec", {}).get("template", {}).get("spec", {})
+        for volume in spec.get("volumes", []):
+            if "secret" in volume:
+                path = str(folder / volume.pop("secret")["secretName"])
+                volume["hostPath"] = {"path": path, "type": "Directory"}
+        out.append(obj)
+    return out
+
+
 def dump(objects: list[dict]) -> str:
     return yaml.safe_dump_all(objects, sort_keys=False)

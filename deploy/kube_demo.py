@@ -3,7 +3,8 @@
 The overlay (open, or locked with material made for the name `world`) is rendered offline by
 `kubectl kustomize`, then as podman can play it (deploy/kube.py: the world's Job as its Pod;
 the Service, whose name `world` the Pod's name gives on the podman network, and the
-NetworkPolicies, which podman has no way to enforce, left out). The fleet Deployment's N pods
+NetworkPolicies, which podman has no way to enforce, left out; the Secrets' files mounted
+read-only from a folder, since podman 4.3 crashes on a secret volume). The fleet Deployment's N pods
 and the world's pod start on a network of their own; a third of the way in, one robot pod is
 deleted and a new pod of the fleet's template (what the Deployment's ReplicaSet would start;
 podman has no controller) takes the free slot. The record is copied out of the volume
@@ -26,7 +27,7 @@ from pathlib import Path
 
 import yaml
 
-from deploy.kube import dump, for_podman, kube_tree, of_kind, render
+from deploy.kube import dump, for_podman, kube_tree, of_kind, render, secrets_as_host_paths
 from deploy.podman import ROOT, build_image, missing_tools, podman
 from deploy.records import wait_for_step, world_time
 from quietswarm.analysis.invariants import check_record, format_report
@@ -102,7 +103,7 @@ def demo(overlay: str, steps: int | None, record: Path, t0: float, late: bool = 
         objects = render(tree / "overlays" / overlay)
         _world_args(objects, steps)
         n = of_kind(objects, "Deployment", "robot")[0]["spec"]["replicas"]
-        played = for_podman(objects)
+        played = secrets_as_host_paths(for_podman(objects), Path(tmp) / "secrets")
         if late:
             # docs/deploy.md's recipe: N - 1 fleet replicas and tools/late-robot.yaml
             of_kind(played, "Deployment", "robot")[0]["spec"]["replicas"] = n - 1

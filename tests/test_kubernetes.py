@@ -13,7 +13,7 @@ import kubernetes_validate
 import pytest
 import yaml
 
-from deploy.kube import KUBE, OVERLAYS, for_podman, of_kind, rendered_overlays
+from deploy.kube import KUBE, OVERLAYS, for_podman, of_kind, rendered_overlays, secrets_as_host_paths
 from quietswarm.cli import build_parser
 from quietswarm.commands.run import DEFAULT_PORT
 from robot_agent.cli import DEFAULT_ENDPOINT
@@ -150,3 +150,19 @@ def test_the_docs_commands_name_existing_overlays():
     for path in applied:
         assert (ROOT / shlex.split(path)[0] / "kustomization.yaml").is_file(), path
     assert Path(KUBE / "tools" / "record-reader.yaml").is_file()
+
+
+def test_for_podman_the_secrets_files_are_mounted_read_only_from_a_folder(overlays, tmp_path):
+    objects = for_podman(overlays["locked"])
+    played = secrets_as_host_paths(objects, tmp_path)
+    assert not of_kind(played, "Secret")
+    robot = of_kind(played, "Deployment", "robot")[0]["spec"]["template"]["spec"]
+    folder = Path(robot["volumes"][0]["hostPath"]["path"])
+    assert [p.name for p in folder.iterdir()] == ["robot.json5"]
+    assert (folder / "robot.json5").stat().st_mode & 0o777 == 0o400
+    secret = of_kind(objects, "Secret", folder.name)[0]
+    import base64
+    assert (folder / "robot.json5").read_bytes() == base64.b64decode(secret["data"]["robot.json5"])
+    assert robot["containers"][0]["volumeMounts"][0]["readOnly"] is True
+    for obj in played:
+        _validate(obj)
