@@ -75,7 +75,7 @@ demo-hosts: install
 
 # The deployment's own faults, in containers and between hosts (slow tests, root; about 8 min).
 test-deploy: deploy-setup
-	$(BIN)/python -m pytest -q -m slow tests/test_deploy.py tests/test_deploy_hosts.py tests/test_deploy_containers.py
+	$(BIN)/python -m pytest -q -m slow tests/test_deploy.py tests/test_deploy_hosts.py tests/test_deploy_containers.py tests/test_deploy_kube.py
 
 # Benchmarks (not part of `make test`): tick, bare Zenoh floor, the real swarm, memory.
 bench: install
