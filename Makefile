@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean autonomous-study cli-doc
+.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-kube demo-hosts test-deploy clean autonomous-study cli-doc
 
 install: $(STAMP)
 
@@ -60,6 +60,14 @@ deploy-setup: install
 demo-containers: deploy-setup
 	deploy/containers-demo.sh $(ARGS)
 
+# deploy/kubernetes/ under podman kube play (root; docs/deploy.md, "Kubernetes"): the world's pod
+# and a fleet of N robot pods from the rendered overlay, one robot pod deleted mid-run and a new
+# one taking its slot; the record copied out and checked; every pod, the network, the Secrets and
+# the volume removed. OVERLAY=locked for the locked bus.
+OVERLAY ?= open
+demo-kube: deploy-setup
+	$(BIN)/python -m deploy.kube_demo --overlay $(OVERLAY) $(ARGS)
+
 # Three hosts and more (network namespaces on our own bridge): routers on the robot hosts, and
 # robots straight to the world; 100 and 200 robots at 100 ms (the table in docs/deploy.md).
 demo-hosts: install
@@ -67,7 +75,7 @@ demo-hosts: install
 
 # The deployment's own faults, in containers and between hosts (slow tests, root; about 8 min).
 test-deploy: deploy-setup
-	$(BIN)/python -m pytest -q -m slow tests/test_deploy.py tests/test_deploy_hosts.py tests/test_deploy_containers.py
+	$(BIN)/python -m pytest -q -m slow tests/test_deploy.py tests/test_deploy_hosts.py tests/test_deploy_containers.py tests/test_deploy_kube.py
 
 # Benchmarks (not part of `make test`): tick, bare Zenoh floor, the real swarm, memory.
 bench: install
