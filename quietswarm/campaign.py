@@ -156,7 +156,8 @@ def run_campaign(scenario: Path, runs: int, seed: int, steps: int, dt_s: float,
 
 
 def format_table(results: list[RunResult]) -> str:
-    faults, violations = Counter(), Counter()
+    faults: Counter[str] = Counter()
+    violations: Counter[str] = Counter()
     for r in results:
         faults.update(r.faults)
         violations.update(r.violations)

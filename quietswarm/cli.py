@@ -1,7 +1,9 @@
 """The `swarm` command: run, world, robot, check, and the study tools that read records.
 
 Each subcommand lives in quietswarm/commands/; this module builds one parser from them and
-holds the one error policy: bad input is a one-line message and exit status 2.
+holds the one error policy: bad input (our own BadInput, a connection that failed, a path the user
+gave that cannot be used) is a one-line message and exit status 2; anything else is a bug and
+shows its traceback.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import signal
 import sys
 
 from quietswarm.commands import FAMILIES
+from swarm_contract.errors import BadInput
 
 EXIT_USAGE = 2
 
@@ -37,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return args.run(args)
-    except (ValueError, ConnectionError) as exc:    # ScenarioError, SpecError, RecordError too
+    except (BadInput, ConnectionError) as exc:    # ScenarioError, SpecError, RecordError, ... too
         print(f"swarm {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:      # an output file or folder that cannot be written

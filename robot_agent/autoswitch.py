@@ -158,7 +158,7 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     if length > 0.0:                                    # as a unit doubled angle x coherence
         smoothed = (a * smoothed[0] + AXIS_GAIN * doubled[0] / length,
                     a * smoothed[1] + AXIS_GAIN * doubled[1] / length)
-    elif ahead_width <= rule.narrow_width:
+    elif ahead is not None and ahead_width <= rule.narrow_width:
         d = _doubled(ahead[1])
         smoothed = (a * smoothed[0] + AXIS_GAIN * d[0], a * smoothed[1] + AXIS_GAIN * d[1])
     # A robot lined up for an opening ahead counts no wide reading before it has been in a
@@ -172,7 +172,7 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
         e = axis_of(smoothed)
         heading = state.heading if e is None else choose_sign(e, state.heading, motion)
     elif narrow:                            # lining up now: pick the side once
-        if ahead_width <= width:            # toward the opening ahead
+        if ahead is not None and ahead_width <= width:      # toward the opening ahead
             heading, smoothed = ahead[1], _doubled(ahead[1])
         else:
             e = axis_of(smoothed)

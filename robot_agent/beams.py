@@ -180,8 +180,8 @@ def read_walls(ring: BeamRing, ranges: Sequence[float], diameter: float, error: 
             pieces.append((xs[c] - xs[b], ys[c] - ys[b]))
     points = tuple((x, y) if ok else None for x, y, ok in zip(xs, ys, returned))
     surfaces = wall_surfaces(wall, linked)
-    gaps = find_gaps(xs, ys, ring.directions, surfaces, diameter)
-    return WallView(points, tuple(wall), width, width_beam, tuple(pieces), gaps, surfaces,
+    openings = find_gaps(xs, ys, ring.directions, surfaces, diameter)
+    return WallView(points, tuple(wall), width, width_beam, tuple(pieces), openings, surfaces,
                     tuple(ranges))
 
 
@@ -264,7 +264,8 @@ def find_gaps(xs: list[float], ys: list[float], dirs: Sequence[Vector],
                   if ex * (xs[s1] + xs[s2]) / 2 + ey * (ys[s1] + ys[s2]) / 2 > beyond
                   and math.hypot((xs[s1] + xs[s2]) / 2 - mx, (ys[s1] + ys[s2]) / 2 - my) <= 3.0 * width]
         doubled, length = passage_axis(inside)
-        e = axis_of(doubled) if length > 0.0 else (ex, ey)
+        # (pieces at right angles cancel: no axis, as for no pieces at all)
+        e = (axis_of(doubled) if length > 0.0 else None) or (ex, ey)
         if e[0] * mx + e[1] * my < 0.0:                     # toward the opening
             e = (-e[0], -e[1])
         out.append(Gap((px, py), (qx, qy), width, (mx, my), e))

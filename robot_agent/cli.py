@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import NoReturn
 
+from swarm_contract.errors import BadInput
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
 from swarm_contract.secure_dir import ROBOT_CONFIG, check_client_ca, credential_of, material_file
 from swarm_runtime.zenoh_session import add_zenoh_args, zenoh_args_from
@@ -34,13 +35,13 @@ def run_from_args(args: argparse.Namespace) -> int:
         keys = Keys(args.prefix)
         if args.secure is not None:
             if zargs.config_file:
-                raise ValueError("--secure DIR and --config: DIR/robot.json5 is the configuration")
+                raise BadInput("--secure DIR and --config: DIR/robot.json5 is the configuration")
             config = material_file(args.secure, ROBOT_CONFIG)
             check_client_ca(config)
             zargs = dataclasses.replace(zargs, config_file=str(config), credential=credential_of(config))
         elif not zargs.connect and not zargs.listen:
             zargs = dataclasses.replace(zargs, connect=(DEFAULT_ENDPOINT,))
-    except ValueError as exc:       # SecureError too: one line naming the file
+    except BadInput as exc:       # SecureError too: one line naming the file
         print(f"swarm robot: {exc}", file=sys.stderr)
         return 2
     return run_robot(RobotOptions(zargs, keys, args.join_timeout, args.parent_pid,

@@ -96,6 +96,7 @@ class Controller:
             raise ValueError("a robot with a range finder got a scan without readings")
         if walls is not None and (walls.slide or self.rule is not None):   # someone reads the view
             reach = p.autonomous.wide_width if p.autonomous is not None else walls.range
+            assert self.ring is not None and scan.ranges is not None   # built with the walls; checked above
             view = read_walls(self.ring, scan.ranges, 2.0 * walls.robot_radius, walls.error_bound,
                               reach, scan.points, (walls.scan_range_error, walls.scan_angle_deg))
         if self.path is not None:
@@ -104,6 +105,7 @@ class Controller:
             desired = gradient_step(self._follower_cost(scan, view), scan.points, p.gamma)
         if walls is not None and walls.slide:
             radius = walls.robot_radius + walls.margin + walls.error_bound
+            assert view is not None                 # read above for a sliding robot
             desired = wall_term(desired, view, radius)
         noise = p.robust_clamp
         if noise is None:
@@ -121,4 +123,5 @@ class Controller:
             return self.costs[self.cost_name]
         self.cost_name = AUTO_LINE
         a = self.params.autonomous
+        assert a is not None                        # a switching rule comes from [autonomous]
         return LineCost(d1=a.d1, beta=a.beta, direction=self.auto.heading, ahead_deg=a.ahead_deg)

@@ -228,11 +228,15 @@ def _serve(session, options: RobotOptions, deadline: float, log, prefix: list[st
     locked = welcome is not None
     try:
         zid = str(session.info.zid())
-        held += watch.declare(session, keys, welcome.credential.user if locked else zid)
-        if not locked:
-            welcome = join_world(session, keys, zid, deadline, log)
-            if isinstance(welcome, int):
-                return welcome
+        if welcome is None:
+            held += watch.declare(session, keys, zid)
+            joined = join_world(session, keys, zid, deadline, log)
+            if isinstance(joined, int):
+                return joined
+            welcome = joined
+        else:
+            assert welcome.credential is not None   # a locked bus's welcome names its tenancy
+            held += watch.declare(session, keys, welcome.credential.user)
         ask = lambda claim, until: join_world(session, keys, zid, until, log, quiet=True, claim=claim)
         return _answer(session, keys, welcome, watch, held, ask, log, prefix, options.join_timeout_s,
                        reseat=not locked)

@@ -79,7 +79,7 @@ def route(step: Sequence[float], view: WallView, radius: float) -> Vector:
     u = (x / length, y / length)
     count = len(view.points)
     near = [(b, p) for b, (p, w) in enumerate(zip(view.points, view.wall))
-            if w and math.hypot(*p) <= length + radius]
+            if w and p is not None and math.hypot(*p) <= length + radius]
     if not near:
         return (x, y)
     _, _, hit = _sweep_indexed(near, (0.0, 0.0), u, radius, length)
@@ -102,7 +102,9 @@ def route(step: Sequence[float], view: WallView, radius: float) -> Vector:
         r_end = view.ranges[end]
         if view.ranges[outside] <= r_end + 2.0 * radius:    # no corner there: a shadow
             continue
-        ex, ey = view.points[end]
+        corner = view.points[end]
+        assert corner is not None           # a wall surface's beams all returned
+        ex, ey = corner
         if r_end <= radius:
             continue
         a = turn * math.asin(min(1.0, radius / r_end))     # pass the corner at radius

@@ -120,33 +120,33 @@ def parse_faults(table: Any, n_robots: int, path: str = "faults") -> FaultSpec:
         if not isinstance(raw, list) or not all(type(s) is int and 0 <= s < n_robots for s in raw):
             raise SpecError(f"{path}.slots: must be a list of slots in [0, {n_robots - 1}]")
         values["slots"] = tuple(raw)
-    items = []
+    late: list[Late] = []
     for i, item in enumerate(_list(table, "late", path)):
         where = f"{path}.late[{i}]"
         check_keys(item, where, {"step", "count"})
-        items.append(Late(_int(item, "step", where, 1), _int(item, "count", where, 1)))
-    values["late"] = tuple(items)
-    if sum(late.count for late in items) >= n_robots:
+        late.append(Late(_int(item, "step", where, 1), _int(item, "count", where, 1)))
+    values["late"] = tuple(late)
+    if sum(one.count for one in late) >= n_robots:
         raise SpecError(f"{path}.late: at least one robot must start on time")
-    items = []
+    crash: list[SlotAtStep] = []
     for i, item in enumerate(_list(table, "crash", path)):
         where = f"{path}.crash[{i}]"
         check_keys(item, where, {"step", "slot"})
-        items.append(SlotAtStep(_int(item, "step", where, 1), slot(item, where)))
-    values["crash"] = tuple(items)
+        crash.append(SlotAtStep(_int(item, "step", where, 1), slot(item, where)))
+    values["crash"] = tuple(crash)
     raw = table.get("restart", [])
     if not isinstance(raw, list) or not all(type(s) is int and s >= 1 for s in raw):
         raise SpecError(f"{path}.restart: must be a list of steps >= 1")
     values["restart"] = tuple(raw)
-    items = []
+    pause: list[Pause] = []
     for i, item in enumerate(_list(table, "pause", path)):
         where = f"{path}.pause[{i}]"
         check_keys(item, where, {"step", "slot", "resume_step"})
         p = Pause(_int(item, "step", where, 1), slot(item, where), _int(item, "resume_step", where, 1))
         if p.resume_step <= p.step:
             raise SpecError(f"{where}.resume_step: must come after step {p.step}")
-        items.append(p)
-    values["pause"] = tuple(items)
+        pause.append(p)
+    values["pause"] = tuple(pause)
     if "kill_world" in table:
         values["kill_world"] = _int(table, "kill_world", path, 1)
     return FaultSpec(**values)

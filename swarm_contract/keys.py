@@ -25,6 +25,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from swarm_contract.errors import BadInput
+
 DEFAULT_PREFIX = "quietswarm"
 _SLOT_DIGITS = re.compile(r"0|[1-9][0-9]{0,8}")
 
@@ -36,8 +38,8 @@ class Keys:
     def __post_init__(self) -> None:
         bad = set("*$?#") & set(self.prefix)
         if not self.prefix or bad or self.prefix.startswith("/") or self.prefix.endswith("/"):
-            raise ValueError(f"key prefix {self.prefix!r}: must be a plain key like 'quietswarm' "
-                             "(no wildcards, no leading or trailing '/')")
+            raise BadInput(f"key prefix {self.prefix!r}: must be a plain key like 'quietswarm' "
+                           "(no wildcards, no leading or trailing '/')")
 
     @property
     def world_alive(self) -> str:

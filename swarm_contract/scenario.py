@@ -58,8 +58,8 @@ def parse_scenario(raw: dict, default_name: str = "scenario", dt_s: float | None
     """`faults` and `timing` (in their TOML tables' form) override keys of the file's tables."""
     check_keys(raw, "scenario", {"robots", "leader", "costs", "groups"}, TOP_KEYS - {"robots"})
     run = _run(raw.get("run", {}))
-    run = dataclasses.replace(run, **{k: v for k, v in
-                                      (("dt_s", dt_s), ("steps", steps), ("seed", seed)) if v is not None})
+    overrides: dict[str, Any] = {k: v for k, v in (("dt_s", dt_s), ("steps", steps), ("seed", seed)) if v is not None}
+    run = dataclasses.replace(run, **overrides)
     if not (math.isfinite(run.dt_s) and 0 < run.dt_s <= 3600):
         raise SpecError(f"run.dt_s (--dt): must be a finite period in (0, 3600] s, got {run.dt_s!r}")
     for key in ("steps", "seed"):
@@ -125,14 +125,14 @@ def _timing(table: Any) -> TimingSpec:
     mode = table.get("mode", d.mode)
     if mode not in ("world_clock", "free_running"):
         raise SpecError(f"timing.mode: must be world_clock or free_running, got {mode!r}")
-    spreads = (number(table, k, "timing", 0.0, 10.0) if k in table else getattr(d, k)
-               for k in ("drift", "phase", "jitter"))
+    drift, phase, jitter = (number(table, k, "timing", 0.0, 10.0) if k in table else getattr(d, k)
+                            for k in ("drift", "phase", "jitter"))
     window = (number(table, "answer_window", "timing", 0.0, 0.95)
               if "answer_window" in table else d.answer_window)
     stalls = table.get("host_stalls", d.host_stalls)
     if stalls not in HOST_STALLS:
         raise SpecError(f"timing.host_stalls: must be one of {', '.join(HOST_STALLS)}, got {stalls!r}")
-    return TimingSpec(mode, *spreads, answer_window=window, host_stalls=stalls)
+    return TimingSpec(mode, drift, phase, jitter, answer_window=window, host_stalls=stalls)
 
 
 def _sensing(table: Any) -> SensingSpec:
@@ -224,7 +224,8 @@ def _costs(table: Any, dim: int) -> dict[str, CostSpec]:
 def _groups(raw: Any, count: int, costs: dict[str, CostSpec]) -> tuple[GroupSpec, ...]:
     if not isinstance(raw, list) or not raw:
         raise SpecError("groups: must be a list of [[groups]] tables")
-    groups, owner = [], {}
+    groups = []
+    owner: dict[int, int] = {}      # slot -> the group that has it
     for i, table in enumerate(raw):
         where = f"groups[{i}]"
         check_keys(table, where, {"slots", "initial"}, {"name", "switches"})

@@ -9,8 +9,10 @@ The robot turns specs into its steering objects (``robot_agent.controller``).
 from __future__ import annotations
 
 import math
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from typing import Any
+
 from swarm_contract.errors import BadInput
 
 # [timing] host_stalls: what the world does with time the host held a CPU (swarm_contract.scenario).
@@ -34,7 +36,7 @@ class SpecError(BadInput):
     """A malformed spec; the message starts with the dotted key path."""
 
 
-def check_keys(table: Any, path: str, required: set[str], optional: set[str] = frozenset()) -> dict:
+def check_keys(table: Any, path: str, required: set[str], optional: AbstractSet[str] = frozenset()) -> dict:
     if not isinstance(table, dict):
         raise SpecError(f"{path}: must be a table, got {type(table).__name__}")
     for key in table:

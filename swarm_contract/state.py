@@ -25,6 +25,7 @@ byte lengths that match n and dim, finite numbers, link ends in range. A failure
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -199,7 +200,8 @@ def _names(obj: dict, key: str) -> tuple[str, ...]:
 def decode_observation(payload: bytes) -> Scene | State | End:
     """Any message on the state key; raises WireError (its ``kind`` names the counter)."""
     obj = _unpack(payload)
-    return {"scene": _scene, "state": _state, "end": _end}[obj["type"]](obj)
+    decoders: dict[str, Callable[[dict], Scene | State | End]] = {"scene": _scene, "state": _state, "end": _end}
+    return decoders[obj["type"]](obj)
 
 
 def _scene(obj: dict) -> Scene:

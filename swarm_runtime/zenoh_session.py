@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import zenoh
 
+from swarm_contract.errors import BadInput
 from swarm_contract.wire import Credential
 
 # What the default config changes from Zenoh's own defaults (a config file replaces all of it).
@@ -61,7 +62,7 @@ def make_config(args: ZenohArgs) -> zenoh.Config:
         try:
             config = zenoh.Config.from_file(args.config_file)
         except Exception as exc:   # zenoh raises its own ZError with a long message
-            raise ValueError(f"--config {args.config_file}: not a usable Zenoh config ({exc})") from None
+            raise BadInput(f"--config {args.config_file}: not a usable Zenoh config ({exc})") from None
     else:
         config = zenoh.Config()
         for key, value in STAR_DEFAULTS.items():

@@ -1,52 +1,118 @@
-"""Shared helpers for tests that run real processes: every child in its own process group, and
-killed with it on the way out, so a failing test never leaves robots behind."""
+"""Fixtures, the hypothesis profile and the test tiers. Shared helpers are in tests/helpers.py.
+
+Every test gets exactly one tier marker (pyproject.toml lists them):
+    pure      no process, no socket: `make test-fast` runs these alone
+    process   real OS processes or real Zenoh sessions over loopback
+    slow      long end-to-end runs (make test-slow)
+    browser   headless Chromium (make test-browser)
+    deploy    containers, network namespaces, root (make test-deploy)
+A tier marker on the test or its module wins; else a test that reaches a process-starting name
+(PROCESS_NAMES, through the module's own functions) is `process`; else its file's FILE_TIERS
+entry. tests/test_tiers.py fails for a test file missing from FILE_TIERS, and a `pure` test
+that starts a process or opens a Zenoh session fails on the spot.
+"""
 
 from __future__ import annotations
 
-import os
-import signal
+import ast
+import functools
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
 
-from swarm_contract.record import RecordError, read_record
+from tests.helpers import Procs
 
 # Property tests draw from a fixed seed (the same examples on every run, so CI cannot be
 # flaky by luck) and have no per-example deadline nor a check that generation is fast (this
 # 2-core machine is often loaded).
 settings.register_profile("quietswarm", derandomize=True, deadline=None, database=None,
                           suppress_health_check=[HealthCheck.too_slow])
+# `make test-fast` draws fewer examples (--hypothesis-profile=fast); `make test` draws the full count.
+settings.register_profile("fast", parent=settings.get_profile("quietswarm"), max_examples=10)
 settings.load_profile("quietswarm")
 
-ROOT = Path(__file__).resolve().parent.parent
-SWARM = [sys.executable, "-m", "quietswarm.cli"]
+TIERS = ("pure", "process", "slow", "browser", "deploy")
+
+# The tier of a file's tests that neither carry a marker nor reach PROCESS_NAMES.
+FILE_TIERS = {
+    "test_animate.py": "pure", "test_answer_memory.py": "pure", "test_api.py": "process",
+    "test_autoswitch_math.py": "pure", "test_browser.py": "browser", "test_cli_errors.py": "pure",
+    "test_clock_domain.py": "pure", "test_cone_kernel.py": "pure", "test_deploy.py": "deploy",
+    "test_deploy_containers.py": "deploy", "test_deploy_hosts.py": "deploy", "test_end_to_end.py": "process",
+    "test_export.py": "pure", "test_faults.py": "pure", "test_invariants.py": "pure", "test_layers.py": "pure",
+    "test_locked_bus.py": "process", "test_maps.py": "pure", "test_memory_policy.py": "pure",
+    "test_memtrace.py": "pure", "test_motion.py": "pure", "test_plots.py": "pure", "test_ports.py": "pure",
+    "test_proctitle.py": "process", "test_rangefinder.py": "pure", "test_record.py": "pure",
+    "test_replay.py": "pure", "test_responder.py": "pure", "test_router.py": "process",
+    "test_scenario.py": "pure", "test_scenario_walls.py": "pure", "test_secure_runs.py": "process",
+    "test_sensing.py": "pure", "test_spawner.py": "process", "test_stall.py": "pure",
+    "test_stallwatch.py": "process", "test_state_message.py": "pure", "test_steering_math.py": "pure",
+    "test_tiers.py": "pure", "test_timing_report.py": "pure", "test_view.py": "process",
+    "test_wall_math.py": "pure", "test_wire.py": "pure", "test_wire_conformance.py": "process",
+    "test_wire_ranges.py": "pure", "test_world_finish.py": "process", "test_world_parts.py": "pure",
+    "test_world_silence.py": "pure", "test_zenoh_session.py": "process",
+}
+# A test that names one of these (or calls a function of its module that does) runs processes.
+PROCESS_NAMES = frozenset({"procs", "run_swarm", "SWARM", "subprocess", "Popen", "open_session",
+                           "run_scenario", "run_world", "WorldServer", "HostStalls"})
+UNTIERED = "process"    # a file missing from FILE_TIERS: kept out of test-fast until it is tiered
 
 
-class Procs:
-    def __init__(self):
-        self.procs: list[subprocess.Popen] = []
+@functools.cache
+def _process_functions(path: Path) -> frozenset[str]:
+    """The module's functions that reach PROCESS_NAMES, directly or through one another."""
+    tree = ast.parse(path.read_text())
+    uses: dict[str, set[str]] = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            uses[node.name] = {n.id if isinstance(n, ast.Name) else n.attr
+                               for n in ast.walk(node) if isinstance(n, ast.Name | ast.Attribute)}
+            uses[node.name] |= {a.arg for a in node.args.args}
+    reaching = {name for name, names in uses.items() if names & PROCESS_NAMES}
+    grew = True
+    while grew:
+        more = {name for name, names in uses.items() if names & reaching} - reaching
+        reaching |= more
+        grew = bool(more)
+    return frozenset(reaching)
 
-    def start(self, args: list[str], **kw) -> subprocess.Popen:
-        proc = subprocess.Popen([*SWARM, *args], cwd=ROOT, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
-                                process_group=0, **kw)
-        self.procs.append(proc)
-        return proc
 
-    def kill_all(self) -> None:
-        # every group killed first, then each waited for: one slow exit must not spare the rest
-        for proc in self.procs:
-            if proc.poll() is None:
-                _kill_group(proc)
-        for proc in self.procs:
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                pass
+def tier_of(item: pytest.Item) -> str:
+    marked = [m.name for m in item.iter_markers() if m.name in TIERS]
+    if len(set(marked)) > 1:
+        raise pytest.UsageError(f"{item.nodeid}: more than one tier marker ({', '.join(marked)})")
+    if marked:
+        return marked[0]
+    path = Path(str(item.fspath))
+    name = getattr(item, "originalname", item.name)
+    if "procs" in getattr(item, "fixturenames", ()) or name in _process_functions(path):
+        return "process"
+    return FILE_TIERS.get(path.name, UNTIERED)
+
+
+@pytest.hookimpl(tryfirst=True)     # before -m deselects by marker
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        tier = tier_of(item)
+        if not item.get_closest_marker(tier):
+            item.add_marker(tier)
+
+
+@pytest.fixture(autouse=True)
+def _pure_starts_nothing(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A `pure` test that starts a process or a Zenoh session is in the wrong tier: say so."""
+    if request.node.get_closest_marker("pure") is None:
+        return
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError(f"{request.node.nodeid} is tiered pure but starts a process or a Zenoh session: "
+                             "give it the process tier (tests/conftest.py)")
+    monkeypatch.setattr(subprocess.Popen, "__init__", refuse)
+    if "zenoh" in sys.modules:
+        monkeypatch.setattr(sys.modules["zenoh"], "open", refuse)
 
 
 @pytest.fixture
@@ -54,65 +120,3 @@ def procs():
     p = Procs()
     yield p
     p.kill_all()
-
-
-def run_swarm(args: list[str], timeout: float = 120) -> subprocess.CompletedProcess:
-    """`swarm ARGS` to completion; on timeout the whole process group is killed."""
-    proc = subprocess.Popen([*SWARM, *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, process_group=0)
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        _kill_group(proc)
-        out, err = proc.communicate()
-        raise AssertionError(f"swarm {' '.join(args)} timed out\n{err.decode()[-3000:]}") from None
-    return subprocess.CompletedProcess(proc.args, proc.returncode, out.decode(), err.decode())
-
-
-def _kill_group(proc: subprocess.Popen) -> None:
-    try:
-        os.killpg(proc.pid, signal.SIGKILL)
-    except ProcessLookupError:      # ended on its own just now
-        pass
-
-
-def recorded_steps(path) -> int:
-    """Steps in a record another process is writing: 0 while the file or its header is not
-    there yet (the writer creates the file, then writes the header)."""
-    return _recorded(path, lambda record: len(record.steps))
-
-
-def recorded_joins(path) -> int:
-    """Join events in a record another process is writing (0 before its header, likewise)."""
-    return _recorded(path, lambda record: len(record.joins))
-
-
-def _recorded(path, count) -> int:
-    try:
-        return count(read_record(path))
-    except RecordError:
-        return 0
-
-
-def wait_until(condition, timeout_s: float, what: str, interval_s: float = 0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(interval_s)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-
-
-def pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    # a zombie still answers kill(0); read its state. A process reaped between the kill and
-    # the read fails the open (FileNotFoundError) or the read itself (ProcessLookupError).
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"

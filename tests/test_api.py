@@ -11,7 +11,7 @@ import pytest
 
 import quietswarm
 from swarm_contract.record import RecordError
-from tests.conftest import ROOT
+from tests.helpers import ROOT
 
 OPEN_FIELD = ROOT / "scenarios" / "open_field.toml"
 STEPS = 30

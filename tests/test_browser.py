@@ -13,7 +13,7 @@ import pytest
 
 from quietswarm.processes.ports import free_tcp_port
 from tests.browser import CHROMIUM, Chromium, colours_in, file_url
-from tests.conftest import ROOT, run_swarm
+from tests.helpers import ROOT, run_swarm
 from tests.records import synthetic_record
 from tests.test_view import start_view
 

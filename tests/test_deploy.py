@@ -10,9 +10,9 @@ import pytest
 
 from quietswarm.analysis.invariants import check_record, format_report
 from swarm_contract.record import read_record
-from tests.conftest import ROOT
+from tests.helpers import ROOT
 
-pytestmark = pytest.mark.slow
+pytestmark = pytest.mark.deploy
 
 
 @pytest.mark.skipif(os.geteuid() != 0 or shutil.which("ip") is None, reason="needs root and ip")

@@ -13,7 +13,7 @@ from deploy.podman import ROOT, build_image, missing_tools, podman
 from quietswarm.analysis.invariants import check_record, format_report
 from swarm_contract.record import read_record
 
-pytestmark = [pytest.mark.slow,
+pytestmark = [pytest.mark.deploy,
               pytest.mark.skipif(bool(missing_tools()), reason=f"needs {', '.join(missing_tools())}")]
 
 

@@ -12,7 +12,7 @@ from deploy import host_faults
 from deploy.hosts import Layout, run_layout
 from deploy.netns import leftovers
 
-pytestmark = [pytest.mark.slow,
+pytestmark = [pytest.mark.deploy,
               pytest.mark.skipif(os.geteuid() != 0 or not all(shutil.which(t) for t in ("ip", "tc", "unshare")),
                                  reason="needs root, ip, tc and unshare")]
 

@@ -13,7 +13,7 @@ from quietswarm.analysis.invariants import check_record, format_report
 from quietswarm.simulation import simulate
 from swarm_contract.record import read_record
 from swarm_contract.scenario import load_scenario
-from tests.conftest import ROOT, pid_alive, recorded_steps, run_swarm, wait_until
+from tests.helpers import ROOT, pid_alive, recorded_steps, run_swarm, wait_until
 
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
 

@@ -19,7 +19,7 @@ from swarm_contract.record import read_record
 from swarm_contract.specs import SpecError
 from swarm_contract.wire import WIRE_VERSION
 from swarm_runtime.zenoh_session import ZenohArgs, open_session
-from tests.conftest import ROOT, pid_alive, recorded_joins, recorded_steps, run_swarm, wait_until
+from tests.helpers import ROOT, pid_alive, recorded_joins, recorded_steps, run_swarm, wait_until
 from world_server.netfaults import NetworkFaults
 
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")

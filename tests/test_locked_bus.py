@@ -23,7 +23,7 @@ from swarm_contract.scenario import load_scenario
 from swarm_contract.wire import (Command, JoinRequest, Refusal, Welcome, decode_bus_table, decode_reply, encode_command,
                                  encode_join_request, encode_welcome)
 from swarm_runtime.zenoh_session import SessionRefused, ZenohArgs, close_session, open_session, undeclare_all
-from tests.conftest import ROOT, wait_until
+from tests.helpers import ROOT, wait_until
 from world_server.locked_bus import UserTable
 from world_server.world import WorldOptions, WorldServer
 

@@ -19,7 +19,7 @@ from quietswarm.simulation import simulate
 from swarm_contract.scenario import parse_scenario
 from swarm_contract.wall_specs import RangefinderSpec
 from swarm_contract.wire import quantize_ranges
-from tests.conftest import ROOT
+from tests.helpers import ROOT
 from world_server.ground_truth import WorldCore
 from world_server.rangefinder import beam_directions, noisy_readings, quantize, true_ranges
 

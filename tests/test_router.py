@@ -7,7 +7,7 @@ import signal
 from quietswarm.analysis.invariants import check_record, format_report
 from quietswarm.processes.ports import free_tcp_port
 from swarm_contract.record import read_record
-from tests.conftest import run_swarm, wait_until
+from tests.helpers import run_swarm, wait_until
 
 OPEN_FIELD = "scenarios/open_field.toml"
 

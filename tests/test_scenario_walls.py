@@ -12,7 +12,7 @@ import pytest
 
 from swarm_contract.scenario import load_scenario, parse_scenario
 from swarm_contract.specs import SpecError
-from tests.conftest import ROOT
+from tests.helpers import ROOT
 
 CORRIDORS = ROOT / "scenarios" / "autonomous_corridors.toml"
 RAW = tomllib.loads(CORRIDORS.read_text())

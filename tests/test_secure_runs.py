@@ -17,7 +17,7 @@ from quietswarm.processes.ports import free_tcp_port
 from swarm_contract import secure_dir as sd
 from swarm_contract.record import read_record
 from swarm_runtime.zenoh_session import SessionRefused, ZenohArgs, close_session, open_session, reachable
-from tests.conftest import ROOT, SWARM, recorded_steps, run_swarm, wait_until
+from tests.helpers import ROOT, SWARM, recorded_steps, run_swarm, wait_until
 
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
 N_OPEN_FIELD = 6

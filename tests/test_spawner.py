@@ -14,7 +14,7 @@ import sys
 from quietswarm.processes.ports import free_tcp_port
 from robot_agent.robot_process import EXIT_NO_WORLD
 from swarm_contract.keys import DEFAULT_PREFIX
-from tests.conftest import ROOT
+from tests.helpers import ROOT
 
 
 def _robot_args() -> list[str]:

@@ -13,7 +13,7 @@ from quietswarm.processes.launch import progress_text
 from quietswarm.simulation import simulate
 from swarm_contract.record import FORMAT, VERSION, RecordWriter, read_record
 from swarm_contract.scenario import load_scenario
-from tests.conftest import ROOT
+from tests.helpers import ROOT
 from world_server.world import Progress
 
 DM, D = 29.1, 1.5

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from quietswarm.analysis.invariants import check_record
 from quietswarm.processes.supervisor import processes_mentioning
 from swarm_contract.record import read_record
-from tests.conftest import ROOT, recorded_steps, wait_until
+from tests.helpers import ROOT, recorded_steps, wait_until
 from world_server.clock import PeriodClock
 from world_server.host_stalls import HostStalls, give_back, hold_cap
 from world_server.stallwatch import RING, STALL_MIN_S, TICK_S, StallLog, StallWatch, union_length

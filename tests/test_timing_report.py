@@ -13,7 +13,7 @@ from quietswarm.analysis.timing_plots import plot_timing
 from quietswarm.analysis.timing_stats import NoTimingError, format_timing, timing_series, timing_stats
 from quietswarm.commands.timing import EXIT_NO_TIMING, add_timing_parser, cmd_timing
 from swarm_contract.record import FORMAT, VERSION, RecordWriter, read_record
-from tests.conftest import run_swarm
+from tests.helpers import run_swarm
 
 N = 3
 DT = 0.1

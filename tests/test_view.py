@@ -13,7 +13,7 @@ import urllib.request
 
 
 from quietswarm.processes.ports import free_tcp_port
-from tests.conftest import ROOT, run_swarm, wait_until
+from tests.helpers import ROOT, run_swarm, wait_until
 
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
 

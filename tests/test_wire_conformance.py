@@ -13,7 +13,7 @@ import time
 import msgpack
 
 from swarm_contract.wire import WIRE_VERSION
-from tests.conftest import ROOT, recorded_steps, run_swarm, wait_until
+from tests.helpers import ROOT, recorded_steps, run_swarm, wait_until
 
 ROBOT = ROOT / "tests" / "independent_robot.py"
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")

@@ -65,9 +65,10 @@ class HostStalls:
 
     def hold(self, since_s: float, scans_out_at: float, answered_within, cap_s: float) -> float:
         """At a deadline (`since_s`): how long the period was held open for the host (0: none)."""
-        if not self.giving_back or self.watch.mode != "realtime":    # a watcher died: no more
+        watch = self.watch
+        if not self.giving_back or watch is None or watch.mode != "realtime":   # a watcher died: no more
             return 0.0
-        return give_back(lambda: self.watch.stalled_between(scans_out_at), answered_within,
+        return give_back(lambda: watch.stalled_between(scans_out_at), answered_within,
                          time.monotonic, since_s, cap_s)
 
     def begin(self, t: float) -> None:

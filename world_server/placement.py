@@ -34,9 +34,9 @@ def initial_positions(scenario: Scenario) -> np.ndarray:
         return positions
     rng = np.random.default_rng([scenario.run.seed, 1])     # stream 1: placement only
     for _ in range(MAX_ATTEMPTS):
-        positions = _random_tree(scenario, rng)
-        if positions is not None and not start_problem(scenario, positions):
-            return positions
+        drawn = _random_tree(scenario, rng)
+        if drawn is not None and not start_problem(scenario, drawn):
+            return drawn
     raise ScenarioError(f"robots.random: found no connected, non-overlapping start for "
                         f"{robots.count} robots in {MAX_ATTEMPTS} tries; raise spacing or lower min_gap")
 
@@ -67,6 +67,7 @@ def _random_tree(scenario: Scenario, rng: np.random.Generator) -> np.ndarray | N
     """Grow a placement robot by robot, each near an earlier one: connected by construction in
     range (occlusion can still cut it, which ``start_problem`` catches and a retry fixes)."""
     placement, n, dim = scenario.robots.random, scenario.robots.count, scenario.dim
+    assert placement is not None            # robots without positions are placed at random
     d, gap = scenario.sensing.robot_diameter, placement.min_gap
     radius = max(placement.radius(n), d)
     center = np.array(placement.center, dtype=float)

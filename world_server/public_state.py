@@ -46,24 +46,24 @@ class StateOut:
             costs=tuple(names),
             kinds=tuple(scenario.costs[c].kind if c in scenario.costs else "" for c in names)))
         self.scene_every = max(1, round(1.0 / scenario.run.dt_s))     # periods: once a second
-        self.publisher = None
+        self.publisher: zenoh.Publisher | None = None
         self.listening = False          # some observer matches the key (Zenoh tells us)
         self.last_step = -1
         self.sent = 0                   # states put (the thread's count)
         self.dropped = 0                # states superseded before the thread got to them
         self._cond = threading.Condition()
-        self._job = None                # the newest period not yet put: a tuple, or ("end", ...)
+        self._job: tuple | None = None  # the newest period not yet put: a tuple, or ("end", ...)
         self._stopping = False
         self._thread: threading.Thread | None = None
 
     def declare(self, session: zenoh.Session) -> list:
         """The publisher, its matching listener and this (its thread): what the world
         undeclares at its close, newest first, so the thread ends before the publisher."""
-        self.publisher = session.declare_publisher(
+        self.publisher = publisher = session.declare_publisher(
             self.key, priority=zenoh.Priority.DATA_LOW,
             congestion_control=zenoh.CongestionControl.DROP)
         # Told, not asked: a call into Zenoh on the loop would give up the GIL.
-        listener = self.publisher.declare_matching_listener(
+        listener = publisher.declare_matching_listener(
             on_network_thread(lambda status: setattr(self, "listening", bool(status.matching))))
         self._thread = threading.Thread(target=self._send, name="state-out", daemon=True)
         self._thread.start()
@@ -88,6 +88,8 @@ class StateOut:
         return time.perf_counter() - started
 
     def _send(self) -> None:
+        publisher = self.publisher
+        assert publisher is not None    # the thread starts once it is declared
         since_scene = None              # periods since the scene last went out; None: never
         while True:
             with self._cond:
@@ -96,21 +98,21 @@ class StateOut:
                 if job is None:
                     return
             if job[0] == "end":
-                self.publisher.put(encode_end(End(self.run, self.last_step, job[1])))
+                publisher.put(encode_end(End(self.run, self.last_step, job[1])))
                 job[2].set()
                 continue
             if not self.listening:
                 since_scene = None      # a new observer gets the scene with its first state
                 continue
             if since_scene is None or since_scene >= self.scene_every:
-                self.publisher.put(self.scene)
+                publisher.put(self.scene)
                 since_scene = 0
             since_scene += 1
             k, t_s, positions, pairs, applied, held, modes, latency, timing, refused = job
             held_flags = np.zeros(len(positions), dtype=bool)
             held_flags[held] = True
-            self.publisher.put(pack_state(self.run, k, t_s, positions, pairs, applied, held_flags,
-                                          modes, latency, timing, refused))
+            publisher.put(pack_state(self.run, k, t_s, positions, pairs, applied, held_flags,
+                                     modes, latency, timing, refused))
             self.sent += 1
 
     def end(self, reason: str, timeout_s: float = 1.0) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from functools import partial
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -28,7 +29,7 @@ class ScanRound:
     def __init__(self, n: int, netfaults, excuse: Callable[[int, int], None]):
         self.publishers: list = []
         self._tenancy_of: list[int | None] = [None] * n     # the tenancy each publisher is on
-        self._session = None
+        self._session: Any = None                  # a zenoh.Session once declared
         self._keys: Keys | None = None
         self.published_at = np.full(n, np.nan)      # (n,) monotonic time each slot's scan left
         self.scan_times: dict[int, float] = {}      # seq -> monotonic time its round began
@@ -47,6 +48,7 @@ class ScanRound:
         if publisher is None or self._tenancy_of[slot] != tenancy:
             if publisher is not None:
                 undeclare_all([publisher])
+            assert self._session is not None and self._keys is not None     # declared before a round
             publisher = self.publishers[slot] = self._session.declare_publisher(self._keys.scan(slot, tenancy))
             self._tenancy_of[slot] = tenancy
         return publisher

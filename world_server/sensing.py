@@ -175,7 +175,7 @@ def _cone_hidden(rel: list[np.ndarray], dist: np.ndarray, width: np.ndarray, r: 
     slots = np.arange(kmax)
     tie = np.zeros(dist.shape, dtype=bool)
     tie[:, 1:] = (dist[:, 1:] == dist[:, :-1]) & np.isfinite(dist[:, 1:])
-    tied_row = tie.any(axis=1)
+    tied_row = np.asarray(tie.any(axis=1))
     first = np.maximum.accumulate(np.where(tie, 0, slots), axis=1)  # (n, K) slot of run start
     threshold = np.where(slots[:, None] < slots[None, :], 0.0, np.inf)  # [k, j]
     two_stage = width.size > 0 and width.mean() > _TWO_STAGE_MIN_WIDTH

@@ -48,7 +48,7 @@ class SlotTable:
         with self._lock:
             if zid in self._by_zid:
                 slot = self._by_zid[zid]
-                return slot, self._tenants[slot], False
+                return slot, self._indexed(slot), False
             for slot, tenant in enumerate(self._tenants):
                 if tenant is None:
                     new = Tenant(zid, pid, host, secrets.randbits(62), same_clock)
@@ -78,9 +78,9 @@ class SlotTable:
         None if `user` holds no reservation (already held, lapsed, or unknown)."""
         with self._lock:
             slot = self._by_zid.get(user)
-            if slot is None or self._tenants[slot].reserved_at is None:
+            if slot is None or self._indexed(slot).reserved_at is None:
                 return None
-            self._tenants[slot] = held = dataclasses.replace(self._tenants[slot], reserved_at=None)
+            self._tenants[slot] = held = dataclasses.replace(self._indexed(slot), reserved_at=None)
             self._changed.notify_all()
             return slot, held
 
@@ -91,7 +91,7 @@ class SlotTable:
             gone = [s for s, t in enumerate(self._tenants)
                     if t is not None and t.reserved_at is not None and t.reserved_at < cutoff]
             for slot in gone:
-                del self._by_zid[self._tenants[slot].zid]
+                del self._by_zid[self._indexed(slot).zid]
                 self._tenants[slot] = None
             return gone
 
@@ -106,10 +106,16 @@ class SlotTable:
             slot = self._by_zid.pop(zid, None)
             if slot is None:
                 return None
-            tenant = self._tenants[slot]
+            tenant = self._indexed(slot)
             self._tenants[slot] = None
             self._changed.notify_all()
             return slot, tenant
+
+    def _indexed(self, slot: int) -> Tenant:
+        """The tenant of a slot found through `_by_zid` (which indexes only held slots)."""
+        tenant = self._tenants[slot]
+        assert tenant is not None
+        return tenant
 
     def tenant(self, slot: int) -> Tenant | None:
         """Who holds `slot` now (a reservation is not yet a hold)."""

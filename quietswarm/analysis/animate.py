@@ -20,6 +20,7 @@ import numpy as np
 from quietswarm.analysis.frames import run_frames
 from quietswarm.analysis.plots import FOLLOWER_COLOUR, LEADER_COLOUR, LINK_COLOUR, _xy
 from quietswarm.analysis.run_data import load_record
+from swarm_contract.errors import BadInput
 
 PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#bcbd22",
            "#17becf", "#7f7f7f", "#393b79", "#637939", "#8c6d31"]     # as the replay's
@@ -32,7 +33,7 @@ def frame_steps(count: int, every: int | None) -> np.ndarray:
     frames), the last one always included."""
     every = every or max(1, math.ceil(count / MAX_FRAMES))
     if every < 1:
-        raise ValueError(f"--every must be at least 1, got {every}")
+        raise BadInput(f"--every must be at least 1, got {every}")
     picked = np.arange(0, count, every)
     return picked if picked[-1] == count - 1 else np.append(picked, count - 1)
 
@@ -43,7 +44,8 @@ class _GifSink:
 
     def __init__(self, out: Path, fps: int, background: np.ndarray):
         from PIL import Image
-        self.out, self.fps, self.frames = out, fps, []
+        self.out, self.fps = out, fps
+        self.frames: list = []      # PIL images, quantized
         swatches = np.array([[int(c[i:i + 2], 16) for i in (1, 3, 5)] for c in PALETTE + [LEADER_COLOUR]],
                             dtype=np.uint8)
         sample = np.vstack([background[..., :3].reshape(-1, 3), np.repeat(swatches, 400, axis=0)])
@@ -76,19 +78,20 @@ class _Mp4Sink:
         self.out = out
 
     def add(self, rgba: np.ndarray) -> None:
+        assert self.proc.stdin is not None      # opened with stdin=PIPE
         self.proc.stdin.write(np.ascontiguousarray(rgba).tobytes())
 
     def close(self) -> None:
         _, err = self.proc.communicate()
         if self.proc.returncode != 0:
-            raise ValueError(f"--animate {self.out}: ffmpeg failed: {err.decode(errors='replace').strip()[-300:]}")
+            raise BadInput(f"--animate {self.out}: ffmpeg failed: {err.decode(errors='replace').strip()[-300:]}")
 
 
 def _check_sink(out: Path):
     if out.suffix.lower() == ".gif":
         return _GifSink
     if shutil.which("ffmpeg") is None:
-        raise ValueError(f"--animate {out}: MP4 needs ffmpeg, which is not on PATH "
+        raise BadInput(f"--animate {out}: MP4 needs ffmpeg, which is not on PATH "
                          "(apt-get install ffmpeg), or write a .gif")
     return _Mp4Sink
 
@@ -102,13 +105,13 @@ def animate_record(record_path: str | Path, out: str | Path, fps: int = 20,
 
     out = Path(out)
     if out.suffix.lower() not in FORMATS:
-        raise ValueError(f"--animate {out}: must end in .gif or .mp4")
+        raise BadInput(f"--animate {out}: must end in .gif or .mp4")
     if not 1 <= fps <= 120:
-        raise ValueError(f"--fps must be in 1..120, got {fps}")
+        raise BadInput(f"--fps must be in 1..120, got {fps}")
     sink_type = _check_sink(out)
     run = load_record(record_path)
     if not len(run.step):
-        raise ValueError(f"{record_path}: the record has no steps to animate")
+        raise BadInput(f"{record_path}: the record has no steps to animate")
     frames = run_frames(run)
     picked = frame_steps(len(frames), every)
     h = run.header
@@ -118,7 +121,7 @@ def animate_record(record_path: str | Path, out: str | Path, fps: int = 20,
     aspect = (x1 - x0) / max(y1 - y0, 1e-9)
     width = 7.2
     fig = Figure(figsize=(width, width / aspect * 0.92 + 1.9), dpi=dpi, layout="constrained")
-    FigureCanvasAgg(fig)
+    canvas = FigureCanvasAgg(fig)
     ax, strip = fig.subplots(2, 1, height_ratios=[5, 1.1])
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
@@ -126,7 +129,7 @@ def animate_record(record_path: str | Path, out: str | Path, fps: int = 20,
     ax.tick_params(labelsize=7, length=2)
     walls = np.array(h.get("walls") or [], dtype=float).reshape(-1, 2, 2)
     if len(walls):
-        ax.add_collection(LineCollection(walls, colors="black", linewidths=2.2, zorder=2))
+        ax.add_collection(LineCollection(list(walls), colors="black", linewidths=2.2, zorder=2))
     leader = frames.run.leader if 0 <= frames.run.leader < frames.n else None
     if leader is not None:
         path = np.array(h.get("leader_path") or [], dtype=float).reshape(-1, frames.positions.shape[-1])
@@ -164,7 +167,6 @@ def animate_record(record_path: str | Path, out: str | Path, fps: int = 20,
 
     # The still parts drawn once (the layout fixed with them), the moving ones onto a copy of
     # that for every frame: a frame costs its moving artists, not the whole figure.
-    canvas = fig.canvas
     fig.set_dpi(dpi)
     canvas.draw()
     fig.set_layout_engine("none")
@@ -178,7 +180,7 @@ def animate_record(record_path: str | Path, out: str | Path, fps: int = 20,
         if leader is not None:
             fill[leader] = LEADER_COLOUR
         disks.set_offsets(pos[k])
-        disks.set_facecolors(list(fill))
+        disks.set_facecolor(list(fill))
         if links:
             link_lines.set_segments(pos[k][run.links[k]] if len(run.links[k]) else [])
         if leader is not None:

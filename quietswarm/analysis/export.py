@@ -22,6 +22,7 @@ import numpy as np
 
 from quietswarm.analysis.frames import Frames, run_events, run_frames
 from quietswarm.analysis.run_data import load_record
+from swarm_contract.errors import BadInput
 
 FORMATS = ("parquet", "csv", "mcap")
 STEP_PHASES = ("apply", "move", "sense", "publish", "state", "record", "busy", "wait", "late",
@@ -94,7 +95,7 @@ def _parquet(table: dict[str, np.ndarray], path: Path) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
-        raise ValueError("--format parquet needs pyarrow (pip install 'quietswarm[export]'), "
+        raise BadInput("--format parquet needs pyarrow (pip install 'quietswarm[export]'), "
                          "or use --format csv") from None
     columns = {}
     for name, values in table.items():
@@ -127,7 +128,7 @@ def _csv(table: dict[str, np.ndarray], path: Path) -> None:
 def export_record(record_path: str | Path, out_dir: str | Path, fmt: str) -> list[Path]:
     """Write the tables (or the MCAP file) into `out_dir`; returns the paths written."""
     if fmt not in FORMATS:
-        raise ValueError(f"--format {fmt}: must be one of {', '.join(FORMATS)}")
+        raise BadInput(f"--format {fmt}: must be one of {', '.join(FORMATS)}")
     run = load_record(record_path)
     frames, events = run_frames(run), run_events(run)
     out = Path(out_dir)

@@ -109,7 +109,8 @@ def run_frames(run: RunData) -> Frames:
     share[:1] = np.nan                          # step 0: nothing was commanded
     refused = np.zeros(T, dtype=int)
     for entry in run.record.events.get("timing", []):
-        i = row_of.get(entry.get("step")) if isinstance(entry.get("step"), int) else None
+        at = entry.get("step")
+        i = row_of.get(at) if isinstance(at, int) else None
         if i is not None and isinstance(entry.get("refused"), list):
             refused[i] += len(entry["refused"])
     return Frames(run=run, step=run.step, t_s=run.t_s, positions=run.positions,
@@ -140,7 +141,8 @@ def run_events(run: RunData) -> list[dict]:
         out.append({"step": step_at(e.get("t")), "t_s": e.get("t"), "type": "leave",
                     "kind": "leave", "slot": e.get("slot"), "detail": str(e.get("reason", ""))})
     for e in run.record.events.get("fault", []):
-        step = e.get("step") if isinstance(e.get("step"), int) else step_at(e.get("t"))
+        at = e.get("step")
+        step = at if isinstance(at, int) else step_at(e.get("t"))
         extra = {k: v for k, v in e.items() if k not in ("type", "kind", "step", "slot", "t")}
         out.append({"step": int(step), "t_s": e.get("t"), "type": "fault",
                     "kind": str(e.get("kind", "fault")), "slot": e.get("slot"),

@@ -126,7 +126,7 @@ def _check_joins(record: Record, report: Report, require_all_joined: bool) -> No
     events = sorted([(float(j.get("t", 0.0)), 1, j) for j in record.joins] +
                     [(float(e.get("t", 0.0)), 0, e) for e in record.events.get("leave", [])],
                     key=lambda x: (x[0], x[1]))
-    holding: dict[tuple, int] = {}
+    holding: dict[tuple, object] = {}     # (host, pid) -> the slot it holds, as recorded
     for _, is_join, e in events:
         key = (e.get("host"), e.get("pid"))
         if not is_join:

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from quietswarm.analysis.frames import Frames
+from swarm_contract.errors import BadInput
 
 PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#bcbd22",
            "#17becf", "#7f7f7f", "#393b79", "#637939", "#8c6d31"]     # as the replay's
@@ -38,7 +39,7 @@ def _need_sdk():
         import foxglove
         from foxglove import messages
     except ImportError:
-        raise ValueError("--format mcap needs foxglove-sdk (pip install 'quietswarm[export]')") from None
+        raise BadInput("--format mcap needs foxglove-sdk (pip install 'quietswarm[export]')") from None
     return foxglove, messages
 
 

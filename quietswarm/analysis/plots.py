@@ -13,9 +13,11 @@ display, no global backend switch), so it is safe inside tests and other tools.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from swarm_contract.errors import BadInput
 from swarm_contract.record import Record, read_record
 
 DEFAULT_SNAPSHOTS = 5
@@ -59,15 +61,15 @@ def snapshot_indices(record: Record, steps: list[int] | None = None,
     ones including the first and the last."""
     numbers = np.array([s["step"] for s in record.steps])
     if not len(numbers):
-        raise ValueError("the record has no steps to plot")
+        raise BadInput("the record has no steps to plot")
     if steps is None:
         if count < 1:
-            raise ValueError(f"--snapshots must be at least 1, got {count}")
+            raise BadInput(f"--snapshots must be at least 1, got {count}")
         return sorted(set(np.linspace(0, len(numbers) - 1, count).round().astype(int).tolist()))
     out = []
     for step in steps:
         if not numbers[0] <= step <= numbers[-1]:
-            raise ValueError(f"step {step} is outside the record (steps {numbers[0]}..{numbers[-1]})")
+            raise BadInput(f"step {step} is outside the record (steps {numbers[0]}..{numbers[-1]})")
         out.append(int(np.abs(numbers - step).argmin()))     # the nearest recorded step
     return out
 
@@ -82,7 +84,7 @@ def _panel(ax, record: Record, positions: np.ndarray, index: int, limits, links:
     radius = float(h.get("robot_diameter", 1.5)) / 2
     walls = np.array(h.get("walls") or [], dtype=float).reshape(-1, 2, 2)
     if len(walls):
-        ax.add_collection(LineCollection(walls, colors="black", linewidths=2.5, zorder=2,
+        ax.add_collection(LineCollection(list(walls), colors="black", linewidths=2.5, zorder=2,
                                          capstyle="projecting"))
     if links:
         pairs = np.array(record.steps[index]["links"], dtype=int).reshape(-1, 2)
@@ -115,6 +117,7 @@ def _panel(ax, record: Record, positions: np.ndarray, index: int, limits, links:
 
 def plot_snapshots(record: Record, out: Path, indices: list[int], links: bool = True) -> Path:
     from matplotlib.figure import Figure
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
     from matplotlib.lines import Line2D
 
     positions = record.positions()
@@ -125,14 +128,14 @@ def plot_snapshots(record: Record, out: Path, indices: list[int], links: bool = 
     rows = -(-k // cols)
     width = 6.5 if cols == 1 else 3.6 * cols
     panel_h = (width / cols - 0.6) / aspect + 0.6        # the axes box, then title and x axis
-    fig = Figure(figsize=(width, rows * panel_h + 0.3), dpi=DPI, layout="constrained")
-    fig.get_layout_engine().set(h_pad=0.02, hspace=0.0)
+    fig = Figure(figsize=(width, rows * panel_h + 0.3), dpi=DPI,
+                 layout=ConstrainedLayoutEngine(h_pad=0.02, hspace=0.0))
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
     for ax, index in zip(axes, indices):
         _panel(ax, record, positions, index, limits, links)
     for ax in axes[k:]:
         ax.set_visible(False)
-    dot = dict(ls="none", marker="o", markersize=6, markeredgewidth=1.0)
+    dot: dict[str, Any] = dict(ls="none", marker="o", markersize=6, markeredgewidth=1.0)
     handles = [Line2D([], [], color=LEADER_COLOUR, markerfacecolor=LEADER_COLOUR,
                       label="leader robot", **dot),
                Line2D([], [], color=FOLLOWER_COLOUR, markerfacecolor="white",

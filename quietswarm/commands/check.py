@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from swarm_contract.errors import BadInput
 
 
 def add(sub) -> None:
@@ -20,7 +21,7 @@ def cmd_check(args) -> int:
     from quietswarm.analysis.invariants import check_record, format_report
     from swarm_contract.record import read_record
     if args.stall_periods < 1:
-        raise ValueError(f"--stall-periods must be >= 1, got {args.stall_periods}")
+        raise BadInput(f"--stall-periods must be >= 1, got {args.stall_periods}")
     report = check_record(read_record(args.record), require_leader_end=args.require_leader_end,
                           stall_periods=args.stall_periods)
     print(format_report(report))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from swarm_contract.errors import BadInput
+
 
 def add_fault_args(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("fault injection (override the scenario's [faults] table)")
@@ -30,15 +32,29 @@ def _pair(text: str, flag: str, sep: str = "@") -> tuple[int, int]:
         a, b = text.split(sep)
         return int(a), int(b)
     except ValueError:
-        raise ValueError(f"{flag} {text!r}: expected two integers like 3{sep}100") from None
+        raise BadInput(f"{flag} {text!r}: expected two integers like 3{sep}100") from None
 
 
 def _delay(text: str, flag: str) -> dict:
     try:
         p, lo, hi = (float(x) for x in text.split(":"))
     except ValueError:
-        raise ValueError(f"{flag} {text!r}: expected P:MIN_S:MAX_S like 0.2:0.01:0.15") from None
+        raise BadInput(f"{flag} {text!r}: expected P:MIN_S:MAX_S like 0.2:0.01:0.15") from None
     return {"probability": p, "min_s": lo, "max_s": hi}
+
+
+# Carried out by the spawner of `swarm run`, which holds the robot processes; a world alone has none.
+ROBOT_PROCESS_FAULTS = ("late", "crash", "restart", "pause")
+
+
+def refuse_robot_process_faults(args: argparse.Namespace, faults: object, scenario: object) -> None:
+    """`swarm world` spawns no robots: a fault that acts on robot processes (a flag, or the
+    scenario's [faults] table) is an error, not a line in the record's header never carried out."""
+    given = [f"--{key}" for key in ROBOT_PROCESS_FAULTS if getattr(args, key)]
+    given = given or [f"{scenario}: faults.{key}" for key in ROBOT_PROCESS_FAULTS if getattr(faults, key)]
+    if given:
+        raise BadInput(f"{', '.join(given)}: robot-process faults belong to `swarm run`, which starts the "
+                       "robots; `swarm world` starts none")
 
 
 def fault_overrides(args: argparse.Namespace) -> dict:
@@ -54,7 +70,7 @@ def fault_overrides(args: argparse.Namespace) -> dict:
         try:
             out["slots"] = [int(s) for s in args.fault_slots.split(",")]
         except ValueError:
-            raise ValueError(f"--fault-slots {args.fault_slots!r}: expected slots like 0,3,5") from None
+            raise BadInput(f"--fault-slots {args.fault_slots!r}: expected slots like 0,3,5") from None
     if args.late:
         out["late"] = [dict(zip(("count", "step"), _pair(t, "--late"))) for t in args.late]
     if args.crash:
@@ -69,6 +85,6 @@ def fault_overrides(args: argparse.Namespace) -> dict:
                 start, resume = span_text.split("-")
                 pauses.append({"slot": int(slot_text), "step": int(start), "resume_step": int(resume)})
             except ValueError:
-                raise ValueError(f"--pause {t!r}: expected SLOT@STEP-RESUME like 2@50-80") from None
+                raise BadInput(f"--pause {t!r}: expected SLOT@STEP-RESUME like 2@50-80") from None
         out["pause"] = pauses
     return out

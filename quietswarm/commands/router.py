@@ -20,6 +20,7 @@ import threading
 import time
 from pathlib import Path
 
+from swarm_contract.errors import BadInput
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
 from swarm_runtime.zenoh_session import ZenohArgs, add_zenoh_args, close_session, open_session, zenoh_args_from
 
@@ -50,7 +51,7 @@ def describe(args: ZenohArgs) -> str:
 def cmd_router(ns) -> int:
     zargs = zenoh_args_from(ns)
     if zargs.mode != "router":
-        raise ValueError(f"--mode {zargs.mode}: a router's session is in router mode")
+        raise BadInput(f"--mode {zargs.mode}: a router's session is in router mode")
     if not zargs.listen and not zargs.config_file:
         zargs = ZenohArgs(zargs.mode, zargs.connect, (DEFAULT_LISTEN,), zargs.config_file)
     stop = threading.Event()
@@ -59,9 +60,9 @@ def cmd_router(ns) -> int:
     if ns.secure is not None:
         from quietswarm.security.host_router import locked_router
         if zargs.config_file:
-            raise ValueError("--secure DIR and --config: DIR/router.json5 is the configuration")
+            raise BadInput("--secure DIR and --config: DIR/router.json5 is the configuration")
         if not zargs.connect:
-            raise ValueError("--secure: give the world's endpoint (--connect tls/WORLD:PORT)")
+            raise BadInput("--secure: give the world's endpoint (--connect tls/WORLD:PORT)")
         say = lambda line: print(line, file=sys.stderr, flush=True)
         session = locked_router(zargs, ns.secure, Keys(ns.prefix), time.monotonic() + ns.wait, say)
     else:

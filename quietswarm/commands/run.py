@@ -11,7 +11,8 @@ import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from quietswarm.commands.fault_flags import add_fault_args, fault_overrides
+from quietswarm.commands.fault_flags import add_fault_args, fault_overrides, refuse_robot_process_faults
+from swarm_contract.errors import BadInput
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
 from swarm_contract.specs import HOST_STALLS
 from swarm_runtime.zenoh_session import add_zenoh_args, zenoh_args_from
@@ -88,9 +89,11 @@ def load(args) -> Scenario:
 
 def cmd_world(args, spawn_robots: bool) -> int:
     scenario = load(args)
+    if not spawn_robots:
+        refuse_robot_process_faults(args, scenario.faults, args.scenario)
     if args.secure == "" and not spawn_robots:
-        raise ValueError("--secure needs DIR for a world alone: its robots need DIR/robot.json5 "
-                         "(swarm secure init DIR)")
+        raise BadInput("--secure needs DIR for a world alone: its robots need DIR/robot.json5 "
+                       "(swarm secure init DIR)")
     if args.secure == "":           # swarm run --secure: material for this run, gone with it
         # (by the spawner too, which outlives a world killed outright)
         with tempfile.TemporaryDirectory(prefix="quietswarm-material-", ignore_cleanup_errors=True) as folder:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from quietswarm.security.material import DEFAULT_DAYS, DEFAULT_HOSTS, DEFAULT_PORT
+from swarm_contract.errors import BadInput
 
 
 def add(sub) -> None:
@@ -26,7 +27,7 @@ def add(sub) -> None:
 def cmd_init(args) -> int:
     from quietswarm.security.material import write_material
     if args.days < 1:
-        raise ValueError(f"--days {args.days}: the material must be valid for a day at least")
+        raise BadInput(f"--days {args.days}: the material must be valid for a day at least")
     hosts = args.host or list(DEFAULT_HOSTS)
     for path in write_material(args.folder, hosts, args.days, args.port, args.renew):
         print(path)

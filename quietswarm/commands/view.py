@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from swarm_contract.errors import BadInput
 from swarm_contract.keys import DEFAULT_PREFIX, Keys
 from swarm_contract.secure_dir import OBSERVER_CONFIG, credential_of, material_file
 from swarm_runtime.zenoh_session import ZenohArgs, add_zenoh_args, zenoh_args_from
@@ -36,11 +37,11 @@ def cmd_view(args) -> int:
     zargs = zenoh_args_from(args)
     if args.secure is not None:
         if zargs.config_file:
-            raise ValueError("--secure DIR and --config: DIR/observer.json5 is the configuration")
+            raise BadInput("--secure DIR and --config: DIR/observer.json5 is the configuration")
         config = material_file(args.secure, OBSERVER_CONFIG)
         zargs = dataclasses.replace(zargs, config_file=str(config), credential=credential_of(config))
     elif not zargs.connect and not zargs.config_file:
         zargs = ZenohArgs(zargs.mode, (DEFAULT_ENDPOINT,), zargs.listen, zargs.config_file)
     if not 0 <= args.port <= 65535:
-        raise ValueError(f"--port {args.port}: must be in 0..65535")
+        raise BadInput(f"--port {args.port}: must be in 0..65535")
     return serve(zargs, Keys(args.prefix), args.bind, args.port, say=say_stderr)

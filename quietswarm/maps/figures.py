@@ -26,7 +26,7 @@ def draw_map(ax, m: CorridorMap, positions: np.ndarray | None = None, title: str
     from matplotlib.patches import Circle
 
     walls = np.array(m.walls(), dtype=float)
-    ax.add_collection(LineCollection(walls, colors="black", linewidths=1.6, zorder=2))
+    ax.add_collection(LineCollection(list(walls), colors="black", linewidths=1.6, zorder=2))
     path = np.array((m.start[-1],) + m.waypoints)
     ax.plot(path[:, 0], path[:, 1], ls=(0, (4, 3)), lw=0.8, color="0.55", zorder=1)
     leader = len(m.start) - 1
@@ -36,7 +36,7 @@ def draw_map(ax, m: CorridorMap, positions: np.ndarray | None = None, title: str
                 continue
             seg = np.stack([positions[:-1, i], positions[1:, i]], axis=1)     # (T-1, 2, 2)
             colours = np.where(line_mask[:, i], 0, 1) if line_mask is not None else np.ones(len(seg))
-            ax.add_collection(LineCollection(seg, colors=[("#0b7a3e", "#7fa3d6")[int(c)] for c in colours],
+            ax.add_collection(LineCollection(list(seg), colors=[("#0b7a3e", "#7fa3d6")[int(c)] for c in colours],
                                              linewidths=0.5, zorder=3))
         ax.plot(positions[:, leader, 0], positions[:, leader, 1], "-", lw=1.2, color=LEADER_COLOUR,
                 zorder=4)

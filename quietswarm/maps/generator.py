@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarm_contract.errors import BadInput
 from swarm_contract.scenario import Scenario, parse_scenario
 
 D = 1.5                     # the paper's robot diameter
@@ -110,7 +111,7 @@ class CorridorMap:
 
     def scenario_dict(self, mode: str) -> dict:
         if mode not in MODES:
-            raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
+            raise BadInput(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
         costs: dict = {"amorphous": {"kind": "spacing", "d0": 10.0}}
         group: dict = {"name": "all", "slots": "all", "initial": "amorphous"}
         if mode == "preloaded":
@@ -160,7 +161,8 @@ def _halfplane(point, normal) -> dict:
 
 def preloaded_plan(m: CorridorMap) -> tuple[list[dict], dict]:
     """The simple rule's switches and the line costs they name (see the module docstring)."""
-    switches, costs = [], {}
+    switches: list[dict] = []
+    costs: dict[str, dict] = {}
 
     def line(direction: Point) -> str:
         name = f"line_{len(costs)}"
@@ -222,11 +224,13 @@ def _end_of(p: Passage) -> tuple[Point, ...]:
 def corridor_map(family: str, seed: int) -> CorridorMap:
     """One map of ``family`` (FAMILIES), its geometry drawn from ``seed`` (stream [seed, 11])."""
     if family not in FAMILIES:
-        raise ValueError(f"family: must be one of {', '.join(FAMILIES)}, got {family!r}")
+        raise BadInput(f"family: must be one of {', '.join(FAMILIES)}, got {family!r}")
     if type(seed) is not int or seed < 0:
-        raise ValueError(f"seed: must be a non-negative integer, got {seed!r}")
+        raise BadInput(f"seed: must be a non-negative integer, got {seed!r}")
     rng = np.random.default_rng([seed, 11])
     narrow = lambda: float(rng.uniform(3.0, 6.0)) * D      # noqa: E731 (the non-straight widths)
+    via: tuple[Point, ...]
+    passages: tuple[Passage, ...]
     if family.startswith("straight_"):
         p = _straight(rng, float(family[len("straight_"):-1]) * D)
         start, via = _start(rng, p.mouth[1] + rng.uniform(-3.0, 3.0)), ()

@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from quietswarm.analysis.stall import StallWatch
+from quietswarm.analysis.stall import Stall, StallWatch
 from quietswarm.maps.generator import D, FAMILIES, MODES, CorridorMap, corridor_map
 from quietswarm.simulation import SimulationResult, simulate
 from swarm_contract.scenario import Scenario
@@ -62,7 +62,7 @@ class _Stopper:
         self.leader, self.goal, self.reach = self.watch.leader, self.watch.path[-1], self.watch.reach
         self.exit_point, self.axis = (np.array(v, dtype=float) for v in m.last_exit)
         self.reached = False
-        self.stall = None
+        self.stall: Stall | None = None
 
     def __call__(self, k: int, positions: np.ndarray, pairs: np.ndarray) -> bool:
         self.reached = self.reached or bool(np.linalg.norm(positions[self.leader] - self.goal) <= self.reach)

@@ -138,7 +138,8 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     finally:
         try:
             if fleet is not None:
-                process_faults.release()
+                if process_faults is not None:      # (none if the fleet failed to start)
+                    process_faults.release()
                 fleet.stop()
             elif summary is not None:
                 world.slots.wait_empty(ROBOTS_GO_S)   # a slot is freed when its token goes

@@ -55,7 +55,7 @@ class ProcessFaults:
             if pause.step == step:
                 pid = self._pid_of(pause.slot)
                 done = pid is not None and self._signal(pid, signal.SIGSTOP)
-                if done:
+                if done and pid is not None:
                     self._paused[pause.slot] = pid
                 self._event(step, "pause", slot=pause.slot, pid=pid, done=done)
             if pause.resume_step == step and pause.slot in self._paused:

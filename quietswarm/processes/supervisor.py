@@ -27,7 +27,8 @@ def end_spawner(spawner: subprocess.Popen, timeout_s: float) -> None:
     """Close a spawner's input (it then reaps its children and exits); kill it if it has not
     exited within ``timeout_s``."""
     try:
-        spawner.stdin.close()
+        if spawner.stdin is not None:
+            spawner.stdin.close()
     except OSError:
         pass
     try:
@@ -82,8 +83,14 @@ class RobotFleet:
             thread.start()
             self._threads.append(thread)
 
+    def _pipe(self, name: str) -> TextIO:
+        """The started spawner's stdin, stdout or stderr (all three are pipes)."""
+        pipe = getattr(self._spawner, name, None)
+        assert pipe is not None, "the spawner is not started"
+        return pipe
+
     def _read_reports(self) -> None:
-        for line in self._spawner.stdout:
+        for line in self._pipe("stdout"):
             words = line.split()
             with self._cond:
                 if words[:1] == ["pid"]:
@@ -93,7 +100,7 @@ class RobotFleet:
                 self._cond.notify_all()
 
     def _read_output(self) -> None:
-        for line in self._spawner.stderr:
+        for line in self._pipe("stderr"):
             line = line.rstrip("\n")
             tagged = _TAGGED.match(line)
             if tagged:
@@ -106,8 +113,8 @@ class RobotFleet:
         """Start one more robot; its pid, or None if the spawner did not answer."""
         with self._cond:
             before = len(self.pids)
-            self._spawner.stdin.write("spawn\n")
-            self._spawner.stdin.flush()
+            self._pipe("stdin").write("spawn\n")
+            self._pipe("stdin").flush()
             if not self._cond.wait_for(lambda: len(self.pids) > before, timeout=timeout_s):
                 return None
             return self.pids[before]

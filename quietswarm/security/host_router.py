@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 from swarm_contract import secure_dir as sd
+from swarm_contract.errors import BadInput
 from swarm_contract.keys import Keys
 from swarm_contract.wire import BusTable, Credential, WireError, decode_bus_table
 from swarm_runtime.zenoh_session import SessionRefused, ZenohArgs, close_session, open_session
@@ -39,7 +40,7 @@ def fetch_table(zenoh: ZenohArgs, keys: Keys, deadline: float, log) -> BusTable:
                         return decode_bus_table(reply.ok.payload.to_bytes())
                 why = f"no world answered on {keys.bus_table}"
             except WireError as exc:
-                raise ValueError(f"{keys.bus_table}: the world's table is malformed ({exc})") from None
+                raise BadInput(f"{keys.bus_table}: the world's table is malformed ({exc})") from None
             finally:
                 close_session(session, 2.0)
         if time.monotonic() > deadline:

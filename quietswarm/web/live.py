@@ -33,6 +33,7 @@ import numpy as np
 from quietswarm.analysis.frames import period_figures
 from quietswarm.analysis.plots import _xy      # the x-y plane, as swarm plot draws it
 from quietswarm.web.page import inline_json, render
+from swarm_contract.errors import BadInput
 from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.keys import Keys
 from swarm_contract.state import End, Scene, State, decode_observation
@@ -271,8 +272,8 @@ def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print) -> int:
     try:
         server = PageServer((bind, port), feed)
     except OSError as exc:
-        raise ValueError(f"--bind {bind} --port {port}: cannot serve the page here ({exc.strerror})") from None
-    host, bound = server.server_address[:2]
+        raise BadInput(f"--bind {bind} --port {port}: cannot serve the page here ({exc.strerror})") from None
+    host, bound = str(server.server_address[0]), server.server_address[1]     # (an IP socket's)
     shown = f"[{host}]" if ":" in host else host
     say(f"swarm view: open http://{'127.0.0.1' if host in ('0.0.0.0', '') else shown}:{bound}/ "
         f"(serving on {shown}:{bound}; Ctrl-C to stop)")

@@ -9,6 +9,7 @@ from quietswarm.analysis.frames import run_events, run_frames
 from quietswarm.analysis.run_data import load_record
 from quietswarm.web.page import render
 from quietswarm.web.replay_data import replay_data
+from swarm_contract.errors import BadInput
 
 SCRIPTS = ["core.js", "app.js", "replay.js"]
 
@@ -30,7 +31,7 @@ def replay_html(record_path: str | Path) -> tuple[str, ReplayFile]:
     """The page of a record, and what it holds (its path is the record's)."""
     run = load_record(record_path)
     if not len(run.step):
-        raise ValueError(f"{record_path}: the record has no steps to replay")
+        raise BadInput(f"{record_path}: the record has no steps to replay")
     frames = run_frames(run)
     data = replay_data(frames, run_events(run))
     title = f"{data['scene']['name']}: replay of {Path(record_path).name}"

@@ -43,7 +43,9 @@ def varints(values: np.ndarray) -> bytes:
     v = np.asarray(values, dtype=np.int64)
     if len(v) and (v.min() < 0 or v.max() >= 1 << 35):
         raise ValueError("varints: values must be in [0, 2^35)")
-    size = 1 + sum((v >= 1 << (7 * b)).astype(np.int64) for b in range(1, 5))
+    size = np.ones(len(v), dtype=np.int64)     # bytes per value: one more per 7 bits past the first
+    for b in range(1, 5):
+        size += v >= 1 << (7 * b)
     start = np.concatenate([[0], np.cumsum(size)[:-1]]).astype(np.int64)
     out = np.zeros(int(size.sum()), dtype=np.uint8)
     for b in range(5):
@@ -57,11 +59,11 @@ def bounds(frames: Frames) -> tuple[float, float, float, float]:
     """(x0, y0, x1, y1) holding every position and wall, a diameter of margin (the leader's
     waypoints are drawn, not boxed: scale.toml's lies 1,000 units off)."""
     h = frames.run.header
-    pts = [_xy(frames.positions).reshape(-1, 2)]
+    parts = [_xy(frames.positions).reshape(-1, 2)]
     walls = np.array(h.get("walls") or [], dtype=float).reshape(-1, 2)
     if len(walls):
-        pts.append(walls)
-    pts = np.vstack(pts) if any(len(p) for p in pts) else np.zeros((1, 2))
+        parts.append(walls)
+    pts = np.vstack(parts) if any(len(p) for p in parts) else np.zeros((1, 2))
     pad = float(h.get("robot_diameter", 1.5))
     (x0, y0), (x1, y1) = pts.min(axis=0) - pad, pts.max(axis=0) + pad
     return float(x0), float(y0), float(x1), float(y1)
