@@ -70,6 +70,7 @@ def answer_all(params, slot: int, points: list, fixes: list, scans: int, every: 
             break
         k = seq % len(points)
         scan = responder.check(wire.pack_scan(slot, seq, 0.1 * seq, points[k], fixes[k]))
+        assert scan is not None             # well formed, ours and newer: every one is answered
         responder.answer(scan, 0.0, 0.0)
     return rows
 

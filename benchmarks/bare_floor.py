@@ -184,7 +184,7 @@ def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 
             joined = fleet.wait_joined(join_timeout_s)
             at = [fleet.joined_at(k) for k in range(n)]
             ok = [k for k in range(n) if at[k] == at[k]]
-            join = {"n": n, "joined": joined, "spawn_s": spawn_s,
+            join: dict = {"n": n, "joined": joined, "spawn_s": spawn_s,
                     "join_all_s": (max(at[k] for k in ok) - t0) if ok else NAN,
                     "spawn_rate": spawn_rate or None, "client_nice": client_nice,
                     "fleet_session": fleet_session, "client_imports": ",".join(client_imports) or None}
@@ -205,7 +205,7 @@ def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 
             c0, t = fleet.clients_cpu(), time.monotonic()
             time.sleep(1.0)
             join["idle_cpu_pct"] = 100 * (fleet.clients_cpu() - c0) / (time.monotonic() - t)
-            results = []
+            results: list[dict] = []
             runs = 0
             for period_ms in periods_ms:
                 best = None
@@ -223,6 +223,7 @@ def measure_size(router: Router, n: int, *, periods_ms=PERIODS_MS, count: int = 
                         break
                     if attempt < retries:
                         log(f"  others used {r['others_cpu_pct']:.0f} % cpu meanwhile: again")
+                assert best is not None         # one attempt at least
                 results.append(best)
             uss = []
             for p in fleet.procs:

@@ -37,7 +37,7 @@ class Router:
         key = f"{PREFIX}/slot/*/cmd"
         if handler == "callback":
             self._fifo = None
-            self._held = [self.session.declare_subscriber(key, self._on_cmd)]
+            self._held: list = [self.session.declare_subscriber(key, self._on_cmd)]
         else:
             # Answers queue in Zenoh (no Python, no GIL, on arrival); poll() drains them. Their
             # arrival time is the router's own reception timestamp (HLC, wall clock), mapped
@@ -99,11 +99,10 @@ class Fleet:
     def __init__(self, router: Router, n: int, group: ProcessGroup, express: bool):
         self.router, self.n, self.group = router, n, group
         s = router.session
-        kw = {"express": True} if express else {}
-        self.pubs = [s.declare_publisher(f"{PREFIX}/slot/{k}/scan", **kw) for k in range(n)]
+        self.pubs = [s.declare_publisher(f"{PREFIX}/slot/{k}/scan", express=express) for k in range(n)]
         self.matched_at = [NAN] * n
         self.listeners = [pub.declare_matching_listener(self._listener(k)) for k, pub in enumerate(self.pubs)]
-        self.procs = []
+        self.procs: list = []
         self.spawned_at = [NAN] * n
 
     def _listener(self, k: int):
@@ -165,7 +164,9 @@ class Fleet:
         self.group.kill()
         self.procs = []
         deadline = time.monotonic() + timeout_s
-        while any(p.matching_status.matching for p in self.pubs) and time.monotonic() < deadline:
+        # (zenoh's stub says matching_status is a bool: it is a MatchingStatus)
+        while (any(p.matching_status.matching for p in self.pubs)  # type: ignore[attr-defined]
+               and time.monotonic() < deadline):
             time.sleep(0.02)
         gone = time.monotonic() - t
         self.listeners.clear()

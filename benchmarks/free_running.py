@@ -52,7 +52,7 @@ def run_config(flags: list[str], seed: int, steps: int, record: Path) -> dict:
 
 
 def study(seeds: int, steps: int) -> list[dict]:
-    rows = []
+    rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         for label, flags in CONFIGS:
             runs = [run_config(flags, 100 + s, steps, Path(tmp) / f"r{len(rows)}-{s}.qsrec")

@@ -42,7 +42,8 @@ class _Grandchild:
 
     def wait(self, timeout: float | None = None) -> int:
         if not wait_until(lambda: self.poll() is not None, 1e9 if timeout is None else timeout):
-            raise subprocess.TimeoutExpired(f"pid {self.pid}", timeout)
+            raise subprocess.TimeoutExpired(f"pid {self.pid}", 1e9 if timeout is None else timeout)
+        assert self.returncode is not None      # set by the poll() that ended the wait
         return self.returncode
 
 
@@ -65,12 +66,14 @@ class ProcessGroup:
         self._log = tempfile.NamedTemporaryFile(prefix=f"{name}-", suffix=".log", delete=False)
         self.log_path = Path(self._log.name)
         self._closed = False
-        self._spawner = None
+        self._spawner: subprocess.Popen[str] | None = None
+        self._leader: subprocess.Popen
         if new_session:
             self._spawner = subprocess.Popen([PYTHON, "-m", "benchmarks.spawner", str(os.getpid())],
                                              cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                              stderr=self._log, start_new_session=True, text=True)
             self._leader = self._spawner
+            assert self._spawner.stdout is not None     # a pipe
             line = self._spawner.stdout.readline()
             if not line:
                 raise RuntimeError(f"benchmarks.spawner did not start; log {self.log_path}")
@@ -88,12 +91,13 @@ class ProcessGroup:
         full_env = {**os.environ, **(env or {})}
         if self._spawner is not None:
             sp = self._spawner
+            assert sp.stdin is not None and sp.stdout is not None      # pipes
             sp.stdin.write(self._json.dumps({"argv": list(argv), "env": full_env, "cwd": str(ROOT)}) + "\n")
             sp.stdin.flush()
             line = sp.stdout.readline()
             if not line:
                 raise RuntimeError(f"benchmarks.spawner died; log {self.log_path}:\n{self.log_tail()}")
-            proc = _Grandchild(self._json.loads(line)["pid"])
+            proc: _Grandchild | subprocess.Popen = _Grandchild(self._json.loads(line)["pid"])
         else:
             proc = subprocess.Popen(list(argv), cwd=ROOT, stdin=subprocess.DEVNULL,
                                     stdout=subprocess.DEVNULL, stderr=self._log,

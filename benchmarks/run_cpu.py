@@ -19,7 +19,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections import Counter
+from collections import defaultdict
 from pathlib import Path
 
 from benchmarks.common import PYTHON, ROOT, machine_cpu_seconds, print_table
@@ -33,9 +33,9 @@ def _cpu_s(stat_path: str) -> float:
     return (int(fields[11]) + int(fields[12])) / HZ     # utime + stime
 
 
-def _world_threads(pid: int) -> Counter:
+def _world_threads(pid: int) -> dict[str, float]:
     """CPU seconds so far of the world's threads, grouped: main, python, or Zenoh's names."""
-    out: Counter = Counter()
+    out: defaultdict[str, float] = defaultdict(float)
     for tid in os.listdir(f"/proc/{pid}/task"):
         try:
             name = open(f"/proc/{pid}/task/{tid}/comm").read().strip()

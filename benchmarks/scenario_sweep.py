@@ -166,7 +166,7 @@ def run(scenario: Scenario, drop: float = 0.0, drop_mode: str = "command",
     n_wp = len(scenario.leader_path.waypoints)
     held = np.zeros(n, dtype=int)
     stuck_max = 0
-    stuck = set()
+    stuck: set[int] = set()
     wall_min = float(np.min(wall_clearance(core.positions, walls)) - d_half) if len(walls) else math.inf
     disk_hits = lead_stall = lead_run = cur_run = dropped = 0
 

@@ -27,6 +27,7 @@ import sys
 import tempfile
 import threading
 import time
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -59,13 +60,15 @@ def in_process(n: int, budget_s: float) -> dict:
         core.move(steps())
         return core.observe()
     obs = tick()
-    timing = {"latency_s": np.full(n, 0.004), "refused": [], "wait_s": 0.05}
+    timing: dict[str, Any] = {"latency_s": np.full(n, 0.004), "refused": [], "wait_s": 0.05}
     applied, held = np.ones(n, bool), list(range(n))
     port = free_tcp_port()
     keys = Keys(f"bench{os.getpid()}")
     router = open_session(ZenohArgs("router", listen=(f"tcp/127.0.0.1:{port}",)))
     out = StateOut(scenario, keys, "realtime")
     out.declare(router)
+    publisher = out.publisher
+    assert publisher is not None        # declared just now
     k = iter(range(10**9))
     state = lambda: out.period(next(k), 1.0, core.positions, obs.pairs, applied, held, timing)
 
@@ -78,7 +81,7 @@ def in_process(n: int, budget_s: float) -> dict:
             while out._job is not None and time.monotonic() < deadline:
                 time.sleep(0.0005)
         return statistics.median(spent)
-    result = {"n": n, "links": int(len(obs.pairs))}
+    result: dict[str, Any] = {"n": n, "links": int(len(obs.pairs))}
     result["tick_s"] = statistics.median(time_calls(tick, budget_s=budget_s))
     result["state_alone_s"] = statistics.median(time_calls(state, budget_s=budget_s))
     client = open_session(ZenohArgs("client", connect=(f"tcp/127.0.0.1:{port}",)))
@@ -90,7 +93,7 @@ def in_process(n: int, budget_s: float) -> dict:
     result["state_observed_s"] = on_loop()
     from swarm_contract.state import pack_state as pack
     modes0 = out.tracker.modes
-    result["thread_s"] = statistics.median(time_calls(lambda: out.publisher.put(pack(
+    result["thread_s"] = statistics.median(time_calls(lambda: publisher.put(pack(
         "r", 1, 1.0, core.positions, obs.pairs, applied, np.ones(n, bool), modes0,
         timing["latency_s"], timing, 0)), budget_s=budget_s))
     deadline = time.monotonic() + 5
@@ -107,7 +110,7 @@ def in_process(n: int, budget_s: float) -> dict:
     sub.undeclare()
     client.close()
     out.undeclare()
-    out.publisher.undeclare()
+    publisher.undeclare()
     router.close()
     return result
 
@@ -136,7 +139,8 @@ def swarm_run(n: int, dt: float, steps: int, observed: bool, tmp: Path) -> dict:
     port, prefix = free_tcp_port(), f"bench{os.getpid()}"
     record = tmp / f"s{n}-{'obs' if observed else 'none'}.qsrec"
     record.unlink(missing_ok=True)
-    stop, counts = threading.Event(), []
+    stop = threading.Event()
+    counts: list[int] = []
     watcher = threading.Thread(target=_observer, args=(prefix, port, stop, counts), daemon=True)
     if observed:
         watcher.start()

@@ -178,6 +178,12 @@ def format_row(r: dict) -> str:
             f"{r['overruns']} of {r['periods']} |")
 
 
+def _pair(text: str) -> tuple[int, int]:
+    """--pairs N:MS as (N, period in ms)."""
+    n, ms = text.split(":")
+    return int(n), int(ms)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--sizes", type=int, nargs="+", default=[50, 100, 200, 300])
@@ -191,7 +197,7 @@ def main(argv=None) -> int:
     p.add_argument("--bare-max", type=int, help="no bare floor above this N")
     p.add_argument("--memory", action="store_true", help="sample the robots' USS half way through")
     a = p.parse_args(argv)
-    pairs = [tuple(int(v) for v in pair.split(":")) for pair in a.pairs] if a.pairs else None
+    pairs = [_pair(pair) for pair in a.pairs] if a.pairs else None
     before = load_note()
     result = rows(a.sizes, a.periods_ms, a.steps, paired=not a.no_bare, repeat=a.repeat,
                   strict=not a.no_strict, pairs=pairs, bare_max=a.bare_max, sample_memory=a.memory)

@@ -35,6 +35,7 @@ import argparse
 import math
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
@@ -99,7 +100,7 @@ def _time_loop(x, model, vec_links, loop_full_max: int, loop_rows: int, rng) -> 
     n = len(x)
     if n <= loop_full_max:
         reps = 5 if n <= 30 else (3 if n <= 100 else 1)
-        box = {}
+        box: dict[str, np.ndarray] = {}
         times = time_calls(lambda: box.__setitem__("links", ref.mutual_links(x, model)),
                            warmup=1 if n <= 100 else 0, min_reps=reps, max_reps=reps, budget_s=0)
         return {"loop_ms": median(times) * 1e3, "loop_how": f"full, median of {reps}",
@@ -144,14 +145,13 @@ def measure_size(n: int, *, seed: int = 0, budget_s: float = 1.0, loop_full_max:
             encode_scan(Scan(slot=slot, seq=1, t_s=0.1, points=tuple(map(tuple, frame.scans[slot].tolist())),
                              fix=tuple(fixes[slot].tolist())))
 
-    timed = dict(budget_s=budget_s)
-    row = {"n": n, "side": math.sqrt(AREA_PER_ROBOT * n)}
-    row["sense_ms"] = median(time_calls(lambda: sense(x, cone, noise), **timed)) * 1e3
-    row["move_ms"] = median(time_calls(lambda: apply_steps(x, steps, DIAMETER, max_step), **timed)) * 1e3
-    row["tick_ms"] = median(time_calls(tick, **timed)) * 1e3
-    row["encode_ms"] = median(time_calls(encode, **timed)) * 1e3
-    row["vec_ms"] = median(time_calls(lambda: mutual_links(x, cone), **timed)) * 1e3
-    row["sense_los_ms"] = median(time_calls(lambda: sense(x, los, noise), **timed)) * 1e3
+    row: dict[str, Any] = {"n": n, "side": math.sqrt(AREA_PER_ROBOT * n)}
+    row["sense_ms"] = median(time_calls(lambda: sense(x, cone, noise), budget_s=budget_s)) * 1e3
+    row["move_ms"] = median(time_calls(lambda: apply_steps(x, steps, DIAMETER, max_step), budget_s=budget_s)) * 1e3
+    row["tick_ms"] = median(time_calls(tick, budget_s=budget_s)) * 1e3
+    row["encode_ms"] = median(time_calls(encode, budget_s=budget_s)) * 1e3
+    row["vec_ms"] = median(time_calls(lambda: mutual_links(x, cone), budget_s=budget_s)) * 1e3
+    row["sense_los_ms"] = median(time_calls(lambda: sense(x, los, noise), budget_s=budget_s)) * 1e3
     links = frame.links
     row["links"] = int(links.sum()) // 2
     row["deg"] = float(links.sum(axis=1).mean())
@@ -194,8 +194,9 @@ def dense_rows(sizes=DENSE_SIZES, *, seed: int = 0, budget_s: float = 1.0) -> li
         log(f"tick: dense N = {n}")
         x = placement(n, np.random.default_rng([seed, n, 3]), area_per_robot=DENSE_AREA_PER_ROBOT)
         noise = np.random.default_rng([seed, n, 4])
-        row = {"n": n, "candidates": float(sensing._padded(n, *sensing._close_pairs(x, DMAX))[3].mean()),
-               "deg": float(sensing.mutual_links(x, model).sum(axis=1).mean())}
+        row: dict[str, Any] = {"n": n,
+                               "candidates": float(sensing._padded(n, *sensing._close_pairs(x, DMAX))[3].mean()),
+                               "deg": float(sensing.mutual_links(x, model).sum(axis=1).mean())}
         shipped = sensing.visible(x, model)
         row["two_stage_ms"] = median(time_calls(lambda: sensing.sense(x, model, noise),  # noqa: B023 (timed at once)
                                                   budget_s=budget_s)) * 1e3

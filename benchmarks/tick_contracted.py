@@ -18,13 +18,17 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from benchmarks.common import load_note, log, machine_cpu_seconds, median, print_table, time_calls
 
+if TYPE_CHECKING:
+    from swarm_contract.scenario import Scenario
 
-def contracted(n: int, steps: list[int], seed: int | None = None) -> dict[int, np.ndarray]:
+
+def contracted(n: int, steps: list[int], seed: int | None = None) -> tuple[dict[int, np.ndarray], Scenario]:
     """Positions of scenarios/scale.toml with n robots after each of `steps` periods."""
     from quietswarm.simulation import simulate
     from swarm_contract.scenario import load_scenario
@@ -44,15 +48,15 @@ def measure(x: np.ndarray, scenario, budget_s: float) -> dict:
     model, n = core.model, len(x)
     rng = np.random.default_rng(5)
     steps = np.random.default_rng(6).uniform(-0.5, 0.5, x.shape)
-    timed = dict(budget_s=budget_s)
-    row = {"n": n, "in_range": float(sensing._padded(n, *sensing._close_pairs(x, model.dmax))[3].mean())}
+    in_range = float(sensing._padded(n, *sensing._close_pairs(x, model.dmax))[3].mean())
+    row: dict[str, Any] = {"n": n, "in_range": in_range}
     frame = sensing.sense(x, model, rng)
     row["deg"] = float(frame.links.sum(axis=1).mean())
-    row["sense_ms"] = median(time_calls(lambda: sensing.sense(x, model, rng), **timed)) * 1e3
+    row["sense_ms"] = median(time_calls(lambda: sensing.sense(x, model, rng), budget_s=budget_s)) * 1e3
     kernel, sensing._cone_kernel = sensing._cone_kernel, None
     try:
         row["agree"] = bool(np.array_equal(sensing.visible(x, model), frame.visible))
-        row["numpy_ms"] = median(time_calls(lambda: sensing.sense(x, model, rng), **timed)) * 1e3
+        row["numpy_ms"] = median(time_calls(lambda: sensing.sense(x, model, rng), budget_s=budget_s)) * 1e3
     finally:
         sensing._cone_kernel = kernel
     row["numpy_over_c"] = row["numpy_ms"] / row["sense_ms"]
@@ -60,18 +64,18 @@ def measure(x: np.ndarray, scenario, budget_s: float) -> dict:
     def move():
         core.positions = x.copy()
         core.move(steps)
-    row["move_ms"] = median(time_calls(move, **timed)) * 1e3
+    row["move_ms"] = median(time_calls(move, budget_s=budget_s)) * 1e3
     core.positions = x.copy()
-    row["observe_ms"] = median(time_calls(core.observe, **timed)) * 1e3
+    row["observe_ms"] = median(time_calls(core.observe, budget_s=budget_s)) * 1e3
     obs = core.observe()
 
     def pack():
         fixes = obs.fixes.tolist()
         for slot in range(n):
             pack_scan(slot, 7, 1.0, obs.scans[slot].tolist(), fixes[slot])
-    row["pack_ms"] = median(time_calls(pack, **timed)) * 1e3
+    row["pack_ms"] = median(time_calls(pack, budget_s=budget_s)) * 1e3
     row["tick_ms"] = row["move_ms"] + row["observe_ms"] + row["pack_ms"]
-    row["sweep_ms"] = median(time_calls(lambda: sensing._close_pairs(x, model.dmax), **timed)) * 1e3
+    row["sweep_ms"] = median(time_calls(lambda: sensing._close_pairs(x, model.dmax), budget_s=budget_s)) * 1e3
     try:
         from scipy.spatial import cKDTree
     except ImportError:
@@ -83,7 +87,7 @@ def measure(x: np.ndarray, scenario, budget_s: float) -> dict:
         ia, ib, _ = sensing._close_pairs(x, model.dmax)
         ours = {(min(a, b), max(a, b)) for a, b in zip(ia.tolist(), ib.tolist())}
         row["kdtree_same"] = ours == set(map(tuple, got.tolist()))
-        row["kdtree_ms"] = median(time_calls(kdtree, **timed)) * 1e3
+        row["kdtree_ms"] = median(time_calls(kdtree, budget_s=budget_s)) * 1e3
     return row
 
 

@@ -20,6 +20,7 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -105,7 +106,7 @@ def pause(out: Path, short_s: float = 3.0, long_s: float = LEASE_S + 3.0) -> dic
     steps = 160 + int((long_s + 15.0) / 0.05)
     with _project("pause", out, steps=steps) as p:
         p.up(ROBOTS)
-        paused = {}
+        paused: dict[str, dict[str, Any]] = {}
         for container, step, length in ((p.robot(2), 60, short_s), (p.robot(4), 160, long_s)):
             wait_for_step(p.record, step, 120, _ended(p))
             host = p.hostname(container)

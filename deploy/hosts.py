@@ -21,6 +21,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -78,7 +79,7 @@ class Deployment:
     record: Path
     logs: Path
     world_args: list[str] = field(default_factory=list)
-    hosts: Hosts | None = None
+    hosts: Hosts = field(init=False)                # made by `with`
     world: subprocess.Popen | None = None
     routers: dict[str, subprocess.Popen] = field(default_factory=dict)
     fleets: dict[str, RobotFleet] = field(default_factory=dict)
@@ -172,7 +173,7 @@ class Deployment:
     def _sample(self) -> None:
         while not self._sampling.wait(0.5):
             try:
-                cpu = cpu_seconds(self.world.pid)
+                cpu = cpu_seconds(self._world().pid)
             except OSError:        # the world has ended
                 return
             now = time.time()
@@ -201,11 +202,15 @@ class Deployment:
     def world_time(self) -> float:
         return world_time(self.record)
 
+    def _world(self) -> subprocess.Popen:
+        assert self.world is not None, "the deployment is not started"
+        return self.world
+
     def wait(self) -> int:
         """Until the world ends (the run's own length, and some); its exit status."""
         timeout = 120 + 3 * self.layout.steps * self.layout.dt_s
         try:
-            return self.world.wait(timeout=timeout)
+            return self._world().wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             raise RuntimeError(f"the world did not end within {timeout:g} s") from None
 
@@ -267,7 +272,7 @@ class Deployment:
                 "record": str(self.record)}
 
 
-def run_layout(layout: Layout, out_dir: Path, world_args: list[str] = ()) -> dict:
+def run_layout(layout: Layout, out_dir: Path, world_args: Sequence[str] = ()) -> dict:
     """One run on hosts, start to end: its measures, the world's connections mid-run, and the
     exit status of every process (robots 0, routers 0 on SIGTERM, the world 0)."""
     name = f"hosts-{layout.mode.replace(', ', '-')}-{layout.robots}"

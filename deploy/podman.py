@@ -98,7 +98,10 @@ class Project:
              "QS_JOIN_TIMEOUT": f"{self.join_timeout_s:g}",
              **({"QS_SECURE": str(self.secure), "QS_SECURE_ROBOT": str(self.runs / "robot-material")}
                 if self.secure else {})}
-        done = subprocess.run([podman_compose(), "--project-name", self.name, *files, *args], cwd=ROOT,
+        compose = podman_compose()
+        if compose is None:
+            raise RuntimeError("no podman-compose (make deploy-setup installs it)")
+        done = subprocess.run([compose, "--project-name", self.name, *files, *args], cwd=ROOT,
                               env=e, capture_output=True, text=True, timeout=timeout)
         if done.returncode != 0:
             raise RuntimeError(f"podman-compose {' '.join(args)}: status {done.returncode}: "

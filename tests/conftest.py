@@ -1,14 +1,15 @@
 """Fixtures, the hypothesis profile and the test tiers. Shared helpers are in tests/helpers.py.
 
 Every test gets exactly one tier marker (pyproject.toml lists them):
-    pure      no process, no socket: `make test-fast` runs these alone
-    process   real OS processes or real Zenoh sessions over loopback
+    pure      no process, no socket, well under a second: `make test-fast` runs these alone
+    process   real OS processes or real Zenoh sessions over loopback; and in-process work of
+              seconds (whole runs, figures drawn: HEAVY), which would make test-fast slow
     slow      long end-to-end runs (make test-slow)
     browser   headless Chromium (make test-browser)
     deploy    containers, network namespaces, root (make test-deploy)
 A tier marker on the test or its module wins; else a test that reaches a process-starting name
-(PROCESS_NAMES, through the module's own functions) is `process`; else its file's FILE_TIERS
-entry. tests/test_tiers.py fails for a test file missing from FILE_TIERS, and a `pure` test
+(PROCESS_NAMES, through the module's own functions) or is listed in HEAVY is `process`; else its
+file's FILE_TIERS entry. tests/test_tiers.py fails for a test file missing from FILE_TIERS, and a `pure` test
 that starts a process or opens a Zenoh session fails on the spot.
 """
 
@@ -30,9 +31,11 @@ from tests.helpers import Procs
 # 2-core machine is often loaded).
 settings.register_profile("quietswarm", derandomize=True, deadline=None, database=None,
                           suppress_health_check=[HealthCheck.too_slow])
-# `make test-fast` draws fewer examples (--hypothesis-profile=fast); `make test` draws the full count.
-settings.register_profile("fast", parent=settings.get_profile("quietswarm"), max_examples=10)
 settings.load_profile("quietswarm")
+# `make test-fast` (--hypothesis-profile=fast) draws at most FAST_EXAMPLES per property, even
+# where a test asks for more; `make test` draws every test's full count.
+FAST_EXAMPLES = 10
+settings.register_profile("fast", parent=settings.get_profile("quietswarm"), max_examples=FAST_EXAMPLES)
 
 TIERS = ("pure", "process", "slow", "browser", "deploy")
 
@@ -44,7 +47,7 @@ FILE_TIERS = {
     "test_deploy_containers.py": "deploy", "test_deploy_hosts.py": "deploy", "test_end_to_end.py": "process",
     "test_export.py": "pure", "test_faults.py": "pure", "test_invariants.py": "pure", "test_layers.py": "pure",
     "test_locked_bus.py": "process", "test_maps.py": "pure", "test_memory_policy.py": "pure",
-    "test_memtrace.py": "pure", "test_motion.py": "pure", "test_plots.py": "pure", "test_ports.py": "pure",
+    "test_memtrace.py": "pure", "test_motion.py": "pure", "test_plots.py": "process", "test_ports.py": "pure",
     "test_proctitle.py": "process", "test_rangefinder.py": "pure", "test_record.py": "pure",
     "test_replay.py": "pure", "test_responder.py": "pure", "test_router.py": "process",
     "test_scenario.py": "pure", "test_scenario_walls.py": "pure", "test_secure_runs.py": "process",
@@ -58,6 +61,17 @@ FILE_TIERS = {
 # A test that names one of these (or calls a function of its module that does) runs processes.
 PROCESS_NAMES = frozenset({"procs", "run_swarm", "SWARM", "subprocess", "Popen", "open_session",
                            "run_scenario", "run_world", "WorldServer", "HostStalls"})
+# In-process tests of a second or more (measured under `make test-fast`): whole runs and figures.
+HEAVY = frozenset({
+    "test_replay.py::test_a_thousand_robots_by_a_thousand_steps_stays_small",
+    "test_maps.py::test_a_short_study_measures_and_tabulates",
+    "test_timing_report.py::test_cli_out_dir",
+    "test_timing_report.py::test_no_command_at_all_gives_dashes_and_still_draws",
+    "test_timing_report.py::test_cli_prints_the_table_and_writes_both_figures",
+    "test_cone_kernel.py::test_numpy_path_matches_reference_where_no_kernel_runs",
+    "test_sensing.py::test_a_dense_swarm_takes_the_two_stage_test_and_matches_reference",
+    "test_animate.py::test_gif_is_written",
+})
 UNTIERED = "process"    # a file missing from FILE_TIERS: kept out of test-fast until it is tiered
 
 
@@ -88,17 +102,30 @@ def tier_of(item: pytest.Item) -> str:
         return marked[0]
     path = Path(str(item.fspath))
     name = getattr(item, "originalname", item.name)
-    if "procs" in getattr(item, "fixturenames", ()) or name in _process_functions(path):
+    if ("procs" in getattr(item, "fixturenames", ()) or name in _process_functions(path)
+            or f"{path.name}::{name}" in HEAVY):
         return "process"
     return FILE_TIERS.get(path.name, UNTIERED)
 
 
 @pytest.hookimpl(tryfirst=True)     # before -m deselects by marker
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    fast = config.getoption("hypothesis_profile", None) == "fast"
     for item in items:
         tier = tier_of(item)
         if not item.get_closest_marker(tier):
             item.add_marker(tier)
+        if fast:
+            _fewer_examples(item)
+
+
+def _fewer_examples(item: pytest.Item) -> None:
+    """A property test's own @settings(max_examples=...) capped at FAST_EXAMPLES. Hypothesis
+    reads these settings from the test function when it runs (an attribute of its own making)."""
+    test = getattr(item, "obj", None)
+    own = getattr(test, "_hypothesis_internal_use_settings", None)
+    if own is not None and own.max_examples > FAST_EXAMPLES:
+        test._hypothesis_internal_use_settings = settings(own, max_examples=FAST_EXAMPLES)  # type: ignore[union-attr]
 
 
 @pytest.fixture(autouse=True)

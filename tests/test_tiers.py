@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import FILE_TIERS, TIERS, tier_of
+from tests.conftest import FILE_TIERS, HEAVY, TIERS, tier_of
 
 HERE = Path(__file__).parent
 
@@ -16,6 +16,7 @@ def test_every_test_file_has_a_tier():
     assert not files - FILE_TIERS.keys(), f"add to FILE_TIERS in tests/conftest.py: {sorted(files - FILE_TIERS.keys())}"
     assert not FILE_TIERS.keys() - files, f"gone from tests/: {sorted(FILE_TIERS.keys() - files)}"
     assert set(FILE_TIERS.values()) <= set(TIERS)
+    assert {name.split("::")[0] for name in HEAVY} <= files
 
 
 def test_the_tiers_are_the_registered_markers(pytestconfig):

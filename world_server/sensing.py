@@ -144,7 +144,7 @@ def _chunks(width: np.ndarray, per_row=lambda k: k * k):
 # The same tests either way, so the same answer, up to how BLAS rounds a 4-term dot product
 # for different block shapes (as chunk shapes already vary in one stage): a cone exactly
 # tangent to another could come out either way. The benchmark's `agree` column checks.
-_TWO_STAGE_MIN_WIDTH = 100
+_TWO_STAGE_MIN_WIDTH: float = 100
 _NEAR_OCCLUDERS = 32
 
 
