@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean autonomous-study
+.PHONY: install run test test-fast test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean autonomous-study
 
 install: $(STAMP)
 
@@ -21,9 +21,15 @@ run: install
 	$(BIN)/swarm check $(RUNS)/paper_corridor.qsrec --require-leader-end
 	$(BIN)/swarm plot $(RUNS)/paper_corridor.qsrec
 
+# Lint, types, then every tier but slow, browser and deploy (tests/conftest.py assigns the tiers).
 test: install
 	$(BIN)/ruff check .
+	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
+
+# The pure tier alone (no process, no socket), property tests at 10 examples each: under 30 s.
+test-fast: install
+	$(BIN)/python -m pytest -q -m pure --hypothesis-profile=fast
 
 # Long end-to-end runs, not part of `make test`.
 test-slow: install
@@ -67,7 +73,7 @@ demo-hosts: install
 
 # The deployment's own faults, in containers and between hosts (slow tests, root; about 8 min).
 test-deploy: deploy-setup
-	$(BIN)/python -m pytest -q -m slow tests/test_deploy.py tests/test_deploy_hosts.py tests/test_deploy_containers.py
+	$(BIN)/python -m pytest -q -m deploy tests/test_deploy.py tests/test_deploy_hosts.py tests/test_deploy_containers.py
 
 # Benchmarks (not part of `make test`): tick, bare Zenoh floor, the real swarm, memory.
 bench: install

@@ -91,7 +91,7 @@ def kinds(endpoint: str) -> list[tuple[str, str, object]]:
 class _Watch:
     """Router-side evidence that a client is up: hellos on PREFIX/slot/*/cmd, robot tokens."""
 
-    def __init__(self, session):
+    def __init__(self, session) -> None:
         import msgpack
         self.hello_pids: set[int] = set()
         self.tokens = 0

@@ -60,7 +60,7 @@ class _Discard:
 class LatestScan:
     """The newest scan payload only: an older one could only produce a command the world refuses."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._payload: bytes | None = None
         self._arrived = 0.0                 # time.monotonic() when it came
         self._ready = threading.Event()

@@ -30,6 +30,7 @@ from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.clock_domain import boot_id
 from swarm_contract.keys import Keys
 from swarm_runtime.parent_death import die_with_parent
+from swarm_runtime.process_title import robot_title, set_title
 from swarm_contract.wire import (Claim, JoinRequest, Refusal, Welcome, WireError, decode_reply,
                                  encode_join_request)
 from swarm_runtime.zenoh_session import SessionRefused, ZenohArgs, close_session, open_session, undeclare_all
@@ -140,6 +141,7 @@ def run_robot(options: RobotOptions) -> int:
         sys.stderr.write(line + "\n")
         sys.stderr.flush()
 
+    set_title(robot_title(options.keys.prefix))     # ps: which run; its slot once it has one
     use_one_runtime_thread()
     trace_on_request()      # QUIETSWARM_TRACEMALLOC=DIR only (robot_agent/memtrace.py)
     while True:
@@ -165,6 +167,7 @@ def _seat(session, keys: Keys, welcome: Welcome, log, prefix: list[str], ended: 
     Returns (responder, the newest-scan holder when free running or None, entities)."""
     controller = Controller(welcome.params)
     prefix[0] = f"robot slot {welcome.slot} (pid {os.getpid()})"
+    set_title(robot_title(keys.prefix, welcome.slot, welcome.tenancy))
     log("joined" + (" as the leader" if controller.is_leader else ""))
     # Command route first, then the scan subscription: the world starts a run
     # once every scan publisher matches a subscriber, and by then our first command must not be
@@ -197,7 +200,7 @@ class WorldWatch:
     the world's token. Both subscribers run on Zenoh's receiving thread, so they are seen in the
     order the world sent them: at the end of a run its stop comes before its token goes."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.why: list[str] = []    # the first of "stop" (the run is over) and "lost" (the world went)
         self.ended = threading.Event()
 

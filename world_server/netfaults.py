@@ -22,7 +22,7 @@ from swarm_contract.faults import Delay, FaultDice, FaultSpec
 class DelayedDelivery:
     """Runs callables at their due time on one thread (delays are short: milliseconds)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._heap: list = []
         self._order = itertools.count()
         self._cond = threading.Condition()

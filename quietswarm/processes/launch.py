@@ -14,6 +14,7 @@ from quietswarm.processes.process_faults import ProcessFaults
 from quietswarm.processes.supervisor import RobotFleet
 from swarm_contract.keys import Keys
 from swarm_contract.scenario import Scenario
+from swarm_runtime.process_title import set_title, world_title
 from swarm_runtime.zenoh_session import ZenohArgs
 from world_server.memory_policy import keep_freed_memory
 from world_server.locked_bus import DEFAULT_TENANCIES
@@ -102,6 +103,7 @@ def format_summary(summary: dict, record_path: Path) -> str:
 def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -> int:
     """The world server; with `fleet_size` > 0 it also spawns that many robots on this host."""
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    set_title(world_title(scenario.name, options.keys.prefix))
     keep_freed_memory()     # the tick's scratch arrays reuse their pages (world_server/memory_policy.py)
     live = sys.stderr.isatty() and not options.quiet
     progress = ProgressLine(live, StallWatch.of_scenario(scenario) if live else None)

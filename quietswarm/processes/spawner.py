@@ -38,6 +38,7 @@ import traceback
 import robot_agent.robot_process  # noqa: F401
 from robot_agent.cli import parse_args, run_from_args
 from swarm_runtime.parent_death import die_with_parent
+from swarm_runtime.process_title import set_title, spawner_title
 
 
 def _parsed_once(robot_args: list[str]):
@@ -94,6 +95,7 @@ def main(argv: list[str]) -> int:
         import cryptography.x509  # noqa: F401
 
     parsed = _parsed_once(robot_args)
+    set_title(spawner_title(parsed.prefix if parsed is not None else None))  # children keep it until robots
     # The imported code is shared with every child until written. A collection in a child
     # writes to each object it walks, so the pages of everything imported would be copied into
     # every robot; frozen here, the children's collections leave them alone.
