@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from quietswarm.cli_reference import cli_reference
-from tests.conftest import ROOT
+from tests.helpers import ROOT
 
 
 def test_the_cli_page_is_the_parsers_help():

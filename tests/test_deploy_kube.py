@@ -13,7 +13,7 @@ from deploy.podman import ROOT, build_image, missing_tools
 from swarm_contract.record import read_record
 
 MISSING = [t for t in missing_tools() if t != "podman-compose"]
-pytestmark = [pytest.mark.slow, pytest.mark.skipif(bool(MISSING), reason=f"needs {', '.join(MISSING)}")]
+pytestmark = [pytest.mark.deploy, pytest.mark.skipif(bool(MISSING), reason=f"needs {', '.join(MISSING)}")]
 
 
 @pytest.mark.parametrize("overlay", ["open", "locked"])

@@ -12,7 +12,7 @@ from quietswarm.processes.ports import free_tcp_port
 from robot_agent.fleet import IDLE_FIRST_S, IDLE_MAX_S, REFUSED_WAIT_S, next_wait
 from robot_agent.robot_process import EXIT_NO_SLOT, EXIT_NO_WORLD, EXIT_OK, EXIT_REFUSED
 from swarm_contract.record import read_record
-from tests.conftest import pid_alive
+from tests.helpers import pid_alive
 
 OPEN_FIELD = "scenarios/open_field.toml"
 

@@ -17,7 +17,7 @@ from deploy.kube import KUBE, OVERLAYS, for_podman, of_kind, rendered_overlays, 
 from quietswarm.cli import build_parser
 from quietswarm.commands.run import DEFAULT_PORT
 from robot_agent.cli import DEFAULT_ENDPOINT
-from tests.conftest import ROOT
+from tests.helpers import ROOT
 
 K8S_VERSION = "1.30"    # the oldest Kubernetes these manifests are for; strict: no unknown field
 MANIFESTS = sorted(p for p in KUBE.rglob("*.yaml") if p.name != "kustomization.yaml")

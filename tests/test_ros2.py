@@ -17,7 +17,7 @@ from quietswarm.ros2.graph import (ATTACHMENT_SIZE, TRANSIENT_LOCAL, Node, Qos, 
                                    check_domain, check_name, dds_type_name, gid_of, read_attachment, topic_key)
 from quietswarm.ros2.messages import CLOCK, MARKERS, POSES, TF, TOPICS, Arena, Period, Ros2Messages
 from quietswarm.ros2.type_hash import rihs01, type_description, type_store
-from tests.conftest import run_swarm
+from tests.helpers import run_swarm
 from tests.records import synthetic_record
 
 rosbags = pytest.importorskip("rosbags")

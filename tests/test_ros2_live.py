@@ -20,7 +20,7 @@ from quietswarm.ros2.messages import MARKERS, POSES, TOPICS
 from quietswarm.ros2.type_hash import rihs01, type_store
 from quietswarm.web.live import RETRY_S
 from swarm_runtime.zenoh_session import ZenohArgs, close_session, open_session
-from tests.conftest import ROOT, run_swarm, wait_until
+from tests.helpers import ROOT, run_swarm, wait_until
 from tests.test_view import Lines
 
 CORRIDOR = str(ROOT / "scenarios" / "paper_corridor.toml")

@@ -16,7 +16,7 @@ import msgpack
 import pytest
 
 from swarm_contract.wire import WIRE_VERSION
-from tests.conftest import ROOT, recorded_steps, run_swarm, wait_until
+from tests.helpers import ROOT, recorded_steps, run_swarm, wait_until
 
 ROBOT = ROOT / "tests" / "independent_robot.py"
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")

@@ -144,7 +144,7 @@ def _chunks(width: np.ndarray, per_row=lambda k: k * k):
 # The same tests either way, so the same answer, up to how BLAS rounds a 4-term dot product
 # for different block shapes (as chunk shapes already vary in one stage): a cone exactly
 # tangent to another could come out either way. The benchmark's `agree` column checks.
-_TWO_STAGE_MIN_WIDTH = 100
+_TWO_STAGE_MIN_WIDTH: float = 100
 _NEAR_OCCLUDERS = 32
 
 
@@ -175,7 +175,7 @@ def _cone_hidden(rel: list[np.ndarray], dist: np.ndarray, width: np.ndarray, r: 
     slots = np.arange(kmax)
     tie = np.zeros(dist.shape, dtype=bool)
     tie[:, 1:] = (dist[:, 1:] == dist[:, :-1]) & np.isfinite(dist[:, 1:])
-    tied_row = tie.any(axis=1)
+    tied_row = np.asarray(tie.any(axis=1))
     first = np.maximum.accumulate(np.where(tie, 0, slots), axis=1)  # (n, K) slot of run start
     threshold = np.where(slots[:, None] < slots[None, :], 0.0, np.inf)  # [k, j]
     two_stage = width.size > 0 and width.mean() > _TWO_STAGE_MIN_WIDTH
