@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from benchmarks.common import ROOT
+from quietswarm.cluster.executor import add_cluster_arguments, open_executor
 from quietswarm.maps.figures import draw_families
 from quietswarm.maps.generator import FAMILIES, MODES
 from quietswarm.maps.study import markdown_table, rows_as_dicts, run_study, summarize
@@ -44,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path, default=ROOT / "docs" / "autonomous-study.json")
     p.add_argument("--figure", type=Path, default=ROOT / "docs" / "figures" / "autonomous-maps.png")
     p.add_argument("--no-figure", action="store_true")
+    add_cluster_arguments(p)        # the same table from a Dask cluster's workers (docs/cluster.md)
     args = p.parse_args(argv)
     load0, started = os.getloadavg()[0], time.monotonic()
 
@@ -51,11 +53,15 @@ def main(argv: list[str] | None = None) -> int:
         if done % 24 == 0 or done == total:
             print(f"{done}/{total} runs, {time.monotonic() - started:.0f} s", file=sys.stderr, flush=True)
 
-    rows = run_study(FAMILIES, range(args.seeds), MODES, workers=args.workers, progress=progress)
+    with open_executor(args.cluster, args.local_workers, "autonomous study") as executor:
+        rows = run_study(FAMILIES, range(args.seeds), MODES, workers=args.workers, progress=progress,
+                         executor=executor if executor.distributed else None)
     wall = time.monotonic() - started
     table = markdown_table(summarize(rows))
+    where = (f"{args.workers} worker(s)" if args.cluster is None and args.local_workers is None
+             else f"the Dask cluster {args.cluster or f'of {args.local_workers} local workers'}")
     note = (f"\n{len(rows)} runs ({len(FAMILIES)} families x {args.seeds} seeds x {len(MODES)} modes) "
-            f"in {wall / 60:.1f} min on {args.workers} worker(s), load average {load0:.1f} at the "
+            f"in {wall / 60:.1f} min on {where}, load average {load0:.1f} at the "
             f"start and {os.getloadavg()[0]:.1f} at the end; command: "
             f"`make autonomous-study` (`python -m benchmarks.autonomous_study`).")
     print(table + note)

@@ -19,6 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from quietswarm.cluster.executor import add_cluster_arguments, open_executor
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "timing_study.toml"
 
@@ -51,22 +53,43 @@ def run_config(flags: list[str], seed: int, steps: int, record: Path) -> dict:
             "old_share": (sum(v for a, v in ages.items() if int(a) >= 1) / total) if total else 0.0}
 
 
-def study(seeds: int, steps: int) -> list[dict]:
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for label, flags in CONFIGS:
-            runs = [run_config(flags, 100 + s, steps, Path(tmp) / f"r{len(rows)}-{s}.qsrec")
-                    for s in range(seeds)]
-            link_steps = sum(r["link_steps"] for r in runs)
-            rows.append({"config": label, "flags": " ".join(flags) or "(default)",
-                         "range_breaks": sum(r["range_breaks"] for r in runs),
-                         "breaks_per_1000": 1000 * sum(r["range_breaks"] for r in runs) / max(1, link_steps),
-                         "disconnected_steps": sum(r["disconnected_steps"] for r in runs),
-                         "steps": sum(r["steps"] for r in runs),
-                         "links_min": min(r["links_min"] for r in runs),
-                         "old_scan_share": sum(r["old_share"] for r in runs) / len(runs)})
+def config_run(job: tuple[list[str], int, int]) -> tuple[dict, bytes]:
+    """One (flags, seed, steps) run in a folder of its own, wherever it runs: its counts and record."""
+    flags, seed, steps = job
+    with tempfile.TemporaryDirectory(prefix="free-running-") as tmp:
+        record = Path(tmp) / "run.qsrec"
+        return run_config(flags, seed, steps, record), record.read_bytes()
+
+
+def study(seeds: int, steps: int, executor=None, records: Path | None = None) -> list[dict]:
+    """Every configuration x seed, one after another or through ``executor`` (quietswarm.cluster:
+    one run per Dask worker, which timing needs: two runs never share a worker's CPUs)."""
+    from quietswarm.cluster.executor import Sequential
+    jobs = [(flags, 100 + s, steps) for _, flags in CONFIGS for s in range(seeds)]
+    runs: dict[int, dict] = {}
+    rows: list[dict] = []
+    for done in (executor or Sequential()).run(config_run, jobs):
+        runs[done.index], record = done.value
+        if records is not None:
+            (records / f"r{done.index // seeds}-{done.index % seeds}.qsrec").write_bytes(record)
+        # each configuration's row as soon as its runs and those of the rows above are in
+        while len(rows) < len(CONFIGS) and all(len(rows) * seeds + s in runs for s in range(seeds)):
+            label, flags = CONFIGS[len(rows)]
+            group = [runs[len(rows) * seeds + s] for s in range(seeds)]
+            rows.append(_config_row(label, flags, group))
             print(_row(rows[-1]), flush=True)
     return rows
+
+
+def _config_row(label: str, flags: list[str], group: list[dict]) -> dict:
+    link_steps = sum(r["link_steps"] for r in group)
+    return {"config": label, "flags": " ".join(flags) or "(default)",
+            "range_breaks": sum(r["range_breaks"] for r in group),
+            "breaks_per_1000": 1000 * sum(r["range_breaks"] for r in group) / max(1, link_steps),
+            "disconnected_steps": sum(r["disconnected_steps"] for r in group),
+            "steps": sum(r["steps"] for r in group),
+            "links_min": min(r["links_min"] for r in group),
+            "old_scan_share": sum(r["old_share"] for r in group) / len(group)}
 
 
 HEADER = ("| configuration | flags | range breaks | per 1000 link-steps | disconnected steps | "
@@ -103,9 +126,14 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--out", type=Path, help="write the table and figure for docs/timing.md here")
+    parser.add_argument("--records", type=Path, help="keep every run's record in this folder")
+    add_cluster_arguments(parser)       # the runs on a Dask cluster, one per worker (docs/cluster.md)
     args = parser.parse_args()
+    if args.records:
+        args.records.mkdir(parents=True, exist_ok=True)
     print(HEADER)
-    rows = study(args.seeds, args.steps)
+    with open_executor(args.cluster, args.local_workers, "free-running study") as executor:
+        rows = study(args.seeds, args.steps, executor, args.records)
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         plot(rows, args.out / "timing-free-running.png")

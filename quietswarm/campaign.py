@@ -71,6 +71,8 @@ class RunResult:
     stale: int = 0
     violations: Counter = field(default_factory=Counter)
     problem: str = ""          # why the run could not be judged, if so
+    host: str = ""             # where it ran, and the workers it was lost with (on a cluster)
+    lost_on: list[str] = field(default_factory=list)
 
     @property
     def failed(self) -> bool:
@@ -81,7 +83,8 @@ def run_one(scenario: Path, seed: int, steps: int, dt_s: float, record: Path,
             timeout_s: float, secure: bool = False) -> RunResult:
     n = load_scenario(scenario).robots.count
     flags = random_fault_flags(seed, n, steps, dt_s)
-    prefix = f"faults{os.getpid()}s{seed}"     # this run's keys, and how to find its processes
+    # this run's keys, and how to find its processes ("e": seed 5's is no part of seed 50's)
+    prefix = f"faults{os.getpid()}s{seed}e"
     cmd = [sys.executable, "-m", "quietswarm.cli", "run", str(scenario), "--seed", str(seed),
            "--steps", str(steps), "--dt", str(dt_s), "--record", str(record), "--quiet",
            "--prefix", prefix, *flags, *(["--secure"] if secure else [])]
@@ -135,28 +138,75 @@ def replay_command(scenario: Path, r: RunResult, steps: int, dt_s: float, secure
                        "--dt", str(dt_s), *r.flags, *(["--secure"] if secure else [])])
 
 
+@dataclass(frozen=True)
+class CampaignJob:
+    """One run of a campaign, as sent to wherever it runs (the scenario's text goes with it)."""
+    scenario: str
+    scenario_text: str
+    seed: int
+    steps: int
+    dt_s: float
+    timeout_s: float
+    secure: bool = False
+
+
+def campaign_run(job: CampaignJob) -> tuple[RunResult, bytes]:
+    """One run in a folder of its own; its result and its record's bytes (b"" if none)."""
+    with tempfile.TemporaryDirectory(prefix="swarm-faults-run-") as tmp:
+        scenario = Path(job.scenario)
+        if not (scenario.is_file() and scenario.read_text() == job.scenario_text):
+            scenario = Path(tmp) / scenario.name        # another host: the caller's scenario, written here
+            scenario.write_text(job.scenario_text)
+        record = Path(tmp) / f"run-{job.seed}.qsrec"
+        result = run_one(scenario, job.seed, job.steps, job.dt_s, record, job.timeout_s, job.secure)
+        return result, record.read_bytes() if record.exists() else b""
+
+
 def run_campaign(scenario: Path, runs: int, seed: int, steps: int, dt_s: float,
                  out_dir: Path | None = None, timeout_s: float = 120.0, echo=print,
-                 secure: bool = False) -> list[RunResult]:
-    """`secure`: every run on the locked bus, with material made for it (swarm run --secure)."""
-    results: list[RunResult] = []
-    with tempfile.TemporaryDirectory(prefix="swarm-faults-") as tmp:
-        folder = Path(out_dir or tmp)
-        folder.mkdir(parents=True, exist_ok=True)
-        for i in range(runs):
-            r = run_one(scenario, seed + i, steps, dt_s, folder / f"run-{seed + i}.qsrec", timeout_s, secure)
-            results.append(r)
-            status = "FAIL" if r.failed else "ok"
-            echo(f"run {i + 1:4d}/{runs}  seed {r.seed:6d}  steps {r.steps:4d}  faults {sum(r.faults.values()):5d}  "
-                 f"stale {r.stale:4d}  violations {sum(r.violations.values()):3d}  {status}")
-            if r.failed:
-                echo(f"    {r.problem or dict(r.violations)}\n"
-                     f"    replay: {replay_command(scenario, r, steps, dt_s, secure)}")
-    return results
+                 secure: bool = False, executor=None) -> list[RunResult]:
+    """`secure`: every run on the locked bus, with material made for it (swarm run --secure).
+    `executor` (quietswarm.cluster): where the runs go; here, one after another, without it.
+    The results come in seed order wherever the runs went; on a cluster each names its host."""
+    from quietswarm.cluster.executor import Sequential
+    executor = executor or Sequential()
+    text = Path(scenario).read_text(encoding="utf-8")
+    jobs = [CampaignJob(str(scenario), text, seed + i, steps, dt_s, timeout_s, secure) for i in range(runs)]
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    results: dict[int, RunResult] = {}
+    for done in executor.run(campaign_run, jobs, failed=lambda v: v[0].failed):
+        r, record = done.value
+        r.host, r.lost_on = done.host, done.lost_on
+        results[done.index] = r
+        if out_dir is not None and record:
+            (out_dir / f"run-{r.seed}.qsrec").write_bytes(record)
+        status = "FAIL" if r.failed else "ok"
+        where = ""
+        if executor.distributed:
+            where = f"  host {r.host}" + (f"  retried (lost on {', '.join(r.lost_on)})" if r.lost_on else "")
+        echo(f"run {done.index + 1:4d}/{runs}  seed {r.seed:6d}  steps {r.steps:4d}  "
+             f"faults {sum(r.faults.values()):5d}  stale {r.stale:4d}  "
+             f"violations {sum(r.violations.values()):3d}  {status}{where}")
+        if r.failed:
+            echo(f"    {r.problem or dict(r.violations)}\n"
+                 f"    replay: {replay_command(scenario, r, steps, dt_s, secure)}")
+    return [results[i] for i in range(runs)]
+
+
+def format_placement(results: list[RunResult]) -> str:
+    """Where the runs went (a cluster's campaign): runs per host, and every run retried."""
+    hosts = Counter(r.host for r in results)
+    lines = ["runs per host: " + ", ".join(f"{h} {n}" for h, n in sorted(hosts.items()))]
+    retried = [r for r in results if r.lost_on]
+    lines.append(f"{len(retried)} runs retried" + (":" if retried else ""))
+    lines += [f"    seed {r.seed}: lost on {', '.join(r.lost_on)}; done on {r.host}" for r in retried]
+    return "\n".join(lines)
 
 
 def format_table(results: list[RunResult]) -> str:
-    faults, violations = Counter(), Counter()
+    faults: Counter[str] = Counter()
+    violations: Counter[str] = Counter()
     for r in results:
         faults.update(r.faults)
         violations.update(r.violations)

@@ -18,6 +18,8 @@ def add(sub) -> None:
     faults.add_argument("--report", type=Path, help="also write the table (markdown) here")
     faults.add_argument("--secure", action="store_true",
                         help="every run on the locked bus (material made for each run)")
+    from quietswarm.cluster.executor import add_cluster_arguments
+    add_cluster_arguments(faults)      # --cluster, --local-workers: the runs on a Dask cluster
     faults.set_defaults(run=cmd_faults)
 
 
@@ -31,12 +33,16 @@ def must_be_writable(path: Path) -> None:
 
 
 def cmd_faults(args) -> int:
-    from quietswarm.campaign import format_table, run_campaign
+    from quietswarm.campaign import format_placement, format_table, run_campaign
+    from quietswarm.cluster.executor import open_executor
     if args.report:     # found unwritable now, not after half an hour of runs
         must_be_writable(args.report)
-    results = run_campaign(args.scenario, args.runs, args.seed, args.steps, args.dt, args.out,
-                           secure=args.secure)
+    with open_executor(args.cluster, args.local_workers, "swarm faults") as executor:
+        results = run_campaign(args.scenario, args.runs, args.seed, args.steps, args.dt, args.out,
+                               secure=args.secure, executor=executor)
     table = format_table(results)
+    if executor.distributed:    # the same table wherever the runs went; then where they went
+        table += "\n\n" + format_placement(results)
     print(table)
     if args.report:
         args.report.write_text(table + "\n")

@@ -25,6 +25,8 @@ def add(sub) -> None:
                    help="every family x --seeds x mode, in-process; print the table")
     p.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 for --study (default 20)")
     p.add_argument("--workers", type=int, default=1, help="processes for --study (default 1)")
+    from quietswarm.cluster.executor import add_cluster_arguments
+    add_cluster_arguments(p)       # --study on a Dask cluster: the same table, byte for byte
     p.set_defaults(run=cmd_maps)
 
 
@@ -36,7 +38,12 @@ def cmd_maps(args) -> int:
         return 0
     if args.study:
         from quietswarm.maps.study import markdown_table, run_study, summarize
-        rows = run_study(FAMILIES, range(args.seeds), MODES, workers=args.workers)
+        if args.cluster is None and args.local_workers is None:
+            rows = run_study(FAMILIES, range(args.seeds), MODES, workers=args.workers)
+        else:
+            from quietswarm.cluster.executor import open_executor
+            with open_executor(args.cluster, args.local_workers, "swarm maps --study") as executor:
+                rows = run_study(FAMILIES, range(args.seeds), MODES, executor=executor)
         print(markdown_table(summarize(rows)))
         return 0
     if args.family not in FAMILIES:

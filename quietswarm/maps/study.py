@@ -108,11 +108,20 @@ def _run(job: tuple[str, int, str]) -> RunMeasure:
 
 
 def run_study(families=FAMILIES, seeds=range(20), modes=MODES, workers: int | None = None,
-              progress=None) -> list[RunMeasure]:
-    """Every (family, seed, mode), in ``workers`` processes (default: the CPU count)."""
+              progress=None, executor=None) -> list[RunMeasure]:
+    """Every (family, seed, mode), in ``workers`` processes (default: the CPU count), or through
+    ``executor`` (quietswarm.cluster: one run per Dask worker). The rows come in job order
+    wherever they ran, each the same bytes: every run is in-process and seeded."""
     jobs = [(f, s, m) for f in families for s in seeds for m in modes]
     workers = workers or os.cpu_count() or 1
     rows = []
+    if executor is not None:
+        placed: dict[int, RunMeasure] = {}
+        for done in executor.run(_run, jobs):
+            placed[done.index] = done.value
+            if progress:
+                progress(len(placed), len(jobs), done.value)
+        return [placed[i] for i in range(len(jobs))]
     if workers == 1:
         for job in jobs:
             rows.append(_run(job))
