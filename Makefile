@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-hosts test-deploy clean autonomous-study
+.PHONY: install run test test-slow test-browser replay faults bench bench-state soak timing-study demo-netns deploy-setup demo-containers demo-hosts demo-cluster test-deploy clean autonomous-study
 
 install: $(STAMP)
 
@@ -64,6 +64,12 @@ demo-containers: deploy-setup
 # robots straight to the world; 100 and 200 robots at 100 ms (the table in docs/deploy.md).
 demo-hosts: install
 	$(BIN)/python -m deploy.hosts --sizes 100 200 $(ARGS)
+
+# A 40-run fault campaign on a Dask cluster of hosts (network namespaces, root): a scheduler and
+# 3 workers, one host killed mid-campaign; checked against the same seeds one after another, and
+# every namespace and process removed (docs/cluster.md). A few minutes.
+demo-cluster: install
+	$(BIN)/python -m deploy.cluster_demo --runs 40 --workers 3 $(ARGS)
 
 # The deployment's own faults, in containers and between hosts (slow tests, root; about 8 min).
 test-deploy: deploy-setup

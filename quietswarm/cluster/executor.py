@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import socket
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator, Sequence
@@ -13,12 +14,11 @@ from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Any
 
-from quietswarm.cluster.facts import TaskOutcome, quietswarm_version, run_task, worker_facts
+from quietswarm.cluster.facts import STARTS, TaskOutcome, quietswarm_version, run_task, warm_up, worker_facts
 from swarm_contract.errors import BadInput
 
 RESOURCE = "swarm"
 CONNECT_TIMEOUT_S = 5.0
-POLL_S = 0.25           # how often the caller asks the scheduler where runs are (retries seen)
 WORKER_HINT = f"dask worker ADDRESS --resources {RESOURCE}=1 --nthreads 1"
 
 
@@ -72,6 +72,9 @@ class DaskExecutor:
         self.cluster: Any = None
         self.client: Any = None
         self.workers: dict[str, str] = {}       # address -> "host (address)"
+        self._tag = ""                          # the keys of the campaign running
+        self.warm_up_s = 0.0                    # importing the runs' module on every worker
+        self._lock = threading.Lock()           # `seen` and `workers`, shared with the client's thread
 
     # ------------------------------------------------------------ connecting and checking
     def __enter__(self) -> DaskExecutor:
@@ -136,44 +139,56 @@ class DaskExecutor:
         from distributed import as_completed
         mine, tag = quietswarm_version(), uuid.uuid4().hex[:8]
         name = getattr(fn, "__name__", "run")
-        futures = [self.client.submit(run_task, fn, job, mine, key=f"{name}-{tag}-{i}",
+        self._tag = f"{name}-{tag}-"
+        warming = time.monotonic()
+        self.client.run(warm_up, fn.__module__, workers=list(self._swarm_workers()))
+        self.warm_up_s = time.monotonic() - warming
+        seen: dict[Any, list[str]] = {}     # key -> the workers its run started on, in order
+        self.client.subscribe_topic(STARTS, lambda event: self._started(event[1], seen))
+        submitted = time.time()
+        futures = [self.client.submit(run_task, fn, job, mine, key=f"{self._tag}{i}",
                                       resources={RESOURCE: 1}, pure=False, retries=0)
                    for i, job in enumerate(jobs)]
         index = {f.key: i for i, f in enumerate(futures)}
-        seen: dict[Any, list[str]] = {f.key: [] for f in futures}     # the workers each ran on, in order
         progress = Progress(len(futures), self.label, self.progress_to)
-        pending = as_completed(futures)
+        ends: dict[str, list[float]] = {}     # worker address -> its runs' ends
+        overheads: list[float] = []
         try:
-            while not pending.is_empty():
-                batch = pending.next_batch(block=False) if pending.has_ready() else []
-                if not batch:
-                    self._watch(seen)
-                    time.sleep(POLL_S)
-                    continue
-                for future in batch:
-                    outcome: TaskOutcome = future.result()      # a task's own error is raised here
-                    received = time.time()
-                    holder = next(iter(self.client.who_has([future]).get(future.key, ())), None)
-                    lost = [self._name(a) for a in dict.fromkeys(seen[future.key]) if a != holder]
-                    done = Done(index[future.key], outcome.value, outcome.host, lost, outcome.started,
-                                outcome.ended, received)
-                    future.release()
-                    progress.update(failed(done.value), bool(lost))
-                    yield done
+            for future in as_completed(futures):
+                outcome: TaskOutcome = future.result()      # a task's own error is raised here
+                received = time.time()
+                holder = next(iter(self.client.who_has([future]).get(future.key, ())), None)
+                with self._lock:
+                    lost = [self._name(a) for a in dict.fromkeys(seen.get(future.key, [])) if a != holder]
+                done = Done(index[future.key], outcome.value, outcome.host, lost, outcome.started,
+                            outcome.ended, received)
+                future.release()
+                if not lost and holder is not None:
+                    overheads.append(_overhead(done, ends.setdefault(holder, []), submitted))
+                progress.update(failed(done.value), bool(lost))
+                yield done
+            progress.finish(overheads, self.warm_up_s)
         finally:
+            self.client.unsubscribe_topic(STARTS)
             for future in futures:
                 if not future.done():
                     future.cancel()
 
-    def _watch(self, seen: dict[Any, list[str]]) -> None:
-        """Where each run is now: a run seen on two workers was lost with the first."""
-        for address, keys in self.client.processing().items():
-            for key in keys:
-                if key in seen and (not seen[key] or seen[key][-1] != address):
-                    seen[key].append(address)
-                    if address not in self.workers:     # joined since the check
-                        self.workers.update({a: f"{w.get('host', a)} ({a})" for a, w in self._swarm_workers().items()
-                                             if a not in self.workers})
+    def _started(self, msg: dict, seen: dict[Any, list[str]]) -> None:
+        """A run started on a worker (facts.STARTS, in the client's thread)."""
+        with self._lock:
+            if str(msg.get("key", "")).startswith(self._tag):     # this campaign's
+                seen.setdefault(msg["key"], []).append(msg["worker"])
+                self.workers.setdefault(msg["worker"], f"{msg['host']} ({msg['worker']})")
+
+
+def _overhead(done: Done, worker_ends: list[float], submitted: float) -> float:
+    """The scheduler's share of one run: from its worker being free (its previous run ended, or
+    the campaign was submitted) to the run starting there, and from its end to its result here.
+    Measured on the hosts' clocks, so it holds where they agree (NTP: a few ms; one machine here)."""
+    free = max([t for t in worker_ends if t <= done.started], default=submitted)
+    worker_ends.append(done.ended)
+    return max(0.0, done.started - max(free, submitted)) + max(0.0, done.received - done.ended)
 
 
 def _first_line(exc: BaseException, limit: int = 160) -> str:
@@ -199,6 +214,13 @@ class Progress:
         left = elapsed / self.done * (self.total - self.done)
         print(f"{self.label}: {self.done}/{self.total} done, {self.failed} failed, {self.retried} retried, "
               f"about {left:.0f} s left", file=self.out, flush=True)
+
+
+    def finish(self, overheads: list[float], warm_up_s: float) -> None:
+        if self.out is not None and overheads:
+            print(f"{self.label}: scheduler overhead per run {sum(overheads) / len(overheads):.3f} s mean, "
+                  f"{max(overheads):.3f} s max ({len(overheads)} runs not retried; workers warmed up in "
+                  f"{warm_up_s:.1f} s; wall {time.monotonic() - self.t0:.1f} s)", file=self.out, flush=True)
 
 
 def add_cluster_arguments(parser: argparse.ArgumentParser) -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib
 import importlib.util
 import socket
 import time
@@ -41,6 +42,12 @@ def worker_facts() -> dict[str, str]:
     return {"version": quietswarm_version(), "host": socket.gethostname()}
 
 
+def warm_up(module: str) -> None:
+    """Import a run's module ahead of the first run (numpy and the checker: a second or two,
+    once per worker), so that no run's own time holds it."""
+    importlib.import_module(module)
+
+
 @dataclass(frozen=True)
 class TaskOutcome:
     value: Any
@@ -49,12 +56,28 @@ class TaskOutcome:
     ended: float        # from these and the caller's clock (docs/cluster.md)
 
 
+STARTS = "quietswarm-run-start"     # the event topic: a run started here (the caller sees retries)
+
+
+def _announce_start() -> None:
+    """Tell the caller, through the scheduler, that this run starts on this worker: a run that
+    starts on two workers was lost with the first (a task queued on a worker that dies was not)."""
+    from distributed import get_worker
+    try:
+        worker = get_worker()
+    except ValueError:      # not on a worker
+        return
+    worker.log_event(STARTS, {"key": worker.get_current_task(), "worker": worker.address,
+                              "host": socket.gethostname()})
+
+
 def run_task(fn: Callable[[Any], Any], job: Any, expected_version: str) -> TaskOutcome:
     """One run on a worker; refused if this worker's quietswarm is not the caller's."""
     mine = quietswarm_version()
     if mine != expected_version:
         raise VersionMismatch(f"worker {socket.gethostname()} runs quietswarm {mine}, "
                               f"the caller {expected_version}")
+    _announce_start()
     started = time.time()
     value = fn(job)
     return TaskOutcome(value, socket.gethostname(), started, time.time())
