@@ -1,12 +1,12 @@
 """`make demo-cluster` (root): a fault campaign on a Dask cluster of hosts, one worker killed
 mid-campaign, the report checked against the same seeds run one after another here.
 
-    python -m deploy.cluster_demo [--runs 40] [--workers 3] [--kill-after 10] [--seed 4000] [--steps 60]
+    python -m deploy.cluster_demo [--runs 40] [--workers 3] [--kill-after 20] [--seed 4000] [--steps 60]
 
 Hosts are network namespaces on our own bridge (deploy/netns.py): "sched" holds the Dask
 scheduler and the caller (`swarm faults --cluster`), w1..wN each a `dask worker --resources
 swarm=1 --nthreads 1`, whose runs start their world and robots as children on that host. Once
---kill-after runs are done, every process of w2 is killed (the host dies, its run with it).
+--kill-after runs are done (half of them), every process of w2 is killed (the host dies, its run with it).
 Prints both wall times and their ratio, runs lost, runs retried and where, the scheduler's
 overhead per run; exit 1 if a verdict differs, a run is lost, or anything is left behind.
 """
@@ -81,7 +81,7 @@ def on_cluster(args, out: Path) -> dict:
                 print(f"  ** killed host w2 ({len(pids)} processes: its worker and its run) at "
                       f"{killed_at:.1f} s", file=sys.stderr, flush=True)
             if "scheduler overhead per run" in line:
-                overhead = line.split(": ", 1)[1].strip()
+                overhead = line.split("overhead per run", 1)[1].strip()
         status = caller.wait()
         wall = time.monotonic() - t0
         tag = hosts.tag
@@ -102,13 +102,14 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m deploy.cluster_demo", description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=40)
     p.add_argument("--workers", type=int, default=3)
-    p.add_argument("--kill-after", type=int, default=10, help="kill host w2 once this many runs are done")
+    p.add_argument("--kill-after", type=int, help="kill host w2 once this many runs are done (default: half)")
     p.add_argument("--seed", type=int, default=4000)
     p.add_argument("--steps", type=int, default=60)
     p.add_argument("--out", type=Path, help="keep logs and reports here (default: a temporary folder)")
     args = p.parse_args(argv)
     if os.geteuid() != 0:
         p.error("needs root (network namespaces)")
+    args.kill_after = args.runs // 2 if args.kill_after is None else args.kill_after
     if args.workers < 2 or not 0 < args.kill_after < args.runs:
         p.error("--workers at least 2 (w2 is killed), --kill-after between 0 and --runs")
     out = args.out or Path(tempfile.mkdtemp(prefix="qs-cluster-"))

@@ -88,3 +88,35 @@ def test_no_worker_with_the_resource_then_a_worker_of_another_version_are_refuse
         for proc in started:
             _kill_group(proc)
             proc.wait(timeout=10)
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_campaign_loses_no_run(tmp_path):
+    port = free_tcp_port()
+    address = f"tcp://127.0.0.1:{port}"
+    started: list[subprocess.Popen] = []
+
+    def start(argv):
+        started.append(subprocess.Popen(argv, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                        stdin=subprocess.DEVNULL, process_group=0))
+        return started[-1]
+    try:
+        start(scheduler_argv("127.0.0.1", port))
+        victim = start(worker_argv(address, "victim"))
+        start(worker_argv(address, "survivor"))
+        wait_for_workers(address, 2)
+        with DaskExecutor(address, progress_to=None) as executor:
+            rows: list[str] = []
+
+            def echo(line: str) -> None:
+                rows.append(line)
+                if len(rows) == 1:      # the first run is in: the victim holds the next one
+                    _kill_group(victim)
+            spread = run_campaign(Path(OPEN_FIELD), 6, 700, 40, 0.03, echo=echo, executor=executor)
+        assert [r.seed for r in spread] == list(range(700, 706))
+        assert not any(r.failed for r in spread), format_table(spread)
+        assert {r.host for r in spread} and all(len(r.lost_on) <= 1 for r in spread)
+    finally:
+        for proc in started:
+            _kill_group(proc)
+            proc.wait(timeout=10)

@@ -135,36 +135,51 @@ class DaskExecutor:
     def run(self, fn: Callable[[Any], Any], jobs: Sequence[Any],
             failed: Callable[[Any], bool] = lambda v: False) -> Iterator[Done]:
         """Every job as a task asking for ``swarm=1``; Done as each arrives (in any order).
-        A task that raises ends the whole: its error is raised here, the rest cancelled."""
+        Runs are handed out as workers free up, as many at once as the workers hold: Dask would
+        queue restricted tasks on busy workers ahead of time, where a free worker cannot take
+        them. A task that raises ends the whole: its error is raised here, the rest cancelled."""
         from distributed import as_completed
         mine, tag = quietswarm_version(), uuid.uuid4().hex[:8]
-        name = getattr(fn, "__name__", "run")
-        self._tag = f"{name}-{tag}-"
+        self._tag = f"{getattr(fn, '__name__', 'run')}-{tag}-"
         warming = time.monotonic()
         self.client.run(warm_up, fn.__module__, workers=list(self._swarm_workers()))
         self.warm_up_s = time.monotonic() - warming
         seen: dict[Any, list[str]] = {}     # key -> the workers its run started on, in order
         self.client.subscribe_topic(STARTS, lambda event: self._started(event[1], seen))
-        submitted = time.time()
-        futures = [self.client.submit(run_task, fn, job, mine, key=f"{self._tag}{i}",
-                                      resources={RESOURCE: 1}, pure=False, retries=0)
-                   for i, job in enumerate(jobs)]
-        index = {f.key: i for i, f in enumerate(futures)}
-        progress = Progress(len(futures), self.label, self.progress_to)
+        waiting = list(enumerate(jobs))[::-1]
+        index: dict[Any, int] = {}
+        handed: dict[Any, float] = {}       # key -> when it was handed out (time.time())
+        in_flight = as_completed()
+        futures = []
+
+        def hand_out() -> None:
+            room = max(1, self._slots()) - in_flight.count()
+            while waiting and room > 0:
+                i, job = waiting.pop()
+                future = self.client.submit(run_task, fn, job, mine, key=f"{self._tag}{i}",
+                                            resources={RESOURCE: 1}, pure=False, retries=0)
+                index[future.key], handed[future.key] = i, time.time()
+                futures.append(future)
+                in_flight.add(future)
+                room -= 1
+
+        progress = Progress(len(jobs), self.label, self.progress_to)
         ends: dict[str, list[float]] = {}     # worker address -> its runs' ends
         overheads: list[float] = []
         try:
-            for future in as_completed(futures):
+            hand_out()
+            for future in in_flight:
                 outcome: TaskOutcome = future.result()      # a task's own error is raised here
                 received = time.time()
+                hand_out()          # the freed worker's next run, before this one is looked at
                 holder = next(iter(self.client.who_has([future]).get(future.key, ())), None)
+                future.release()
                 with self._lock:
                     lost = [self._name(a) for a in dict.fromkeys(seen.get(future.key, [])) if a != holder]
                 done = Done(index[future.key], outcome.value, outcome.host, lost, outcome.started,
                             outcome.ended, received)
-                future.release()
                 if not lost and holder is not None:
-                    overheads.append(_overhead(done, ends.setdefault(holder, []), submitted))
+                    overheads.append(_overhead(done, ends.setdefault(holder, []), handed[future.key]))
                 progress.update(failed(done.value), bool(lost))
                 yield done
             progress.finish(overheads, self.warm_up_s)
@@ -174,6 +189,10 @@ class DaskExecutor:
                 if not future.done():
                     future.cancel()
 
+    def _slots(self) -> int:
+        """Runs the workers hold at once now (the sum of their ``swarm`` resource)."""
+        return int(sum(w["resources"][RESOURCE] for w in self._swarm_workers().values()))
+
     def _started(self, msg: dict, seen: dict[Any, list[str]]) -> None:
         """A run started on a worker (facts.STARTS, in the client's thread)."""
         with self._lock:
@@ -182,13 +201,14 @@ class DaskExecutor:
                 self.workers.setdefault(msg["worker"], f"{msg['host']} ({msg['worker']})")
 
 
-def _overhead(done: Done, worker_ends: list[float], submitted: float) -> float:
-    """The scheduler's share of one run: from its worker being free (its previous run ended, or
-    the campaign was submitted) to the run starting there, and from its end to its result here.
+def _overhead(done: Done, worker_ends: list[float], handed: float) -> float:
+    """The scheduler's share of one run: from its worker being free (its previous run ended) or
+    the run being handed out, whichever is later, to the run starting there, and from its end to
+    its result here.
     Measured on the hosts' clocks, so it holds where they agree (NTP: a few ms; one machine here)."""
-    free = max([t for t in worker_ends if t <= done.started], default=submitted)
+    free = max([t for t in worker_ends if t <= done.started], default=handed)
     worker_ends.append(done.ended)
-    return max(0.0, done.started - max(free, submitted)) + max(0.0, done.received - done.ended)
+    return max(0.0, done.started - max(free, handed)) + max(0.0, done.received - done.ended)
 
 
 def _first_line(exc: BaseException, limit: int = 160) -> str:
