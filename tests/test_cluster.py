@@ -66,57 +66,55 @@ def test_an_unreachable_scheduler_is_one_line_within_seconds():
     assert "no Dask scheduler" in line and time.monotonic() - started < 20, line
 
 
-def test_no_worker_with_the_resource_then_a_worker_of_another_version_are_refused():
-    port = free_tcp_port()
-    address = f"tcp://127.0.0.1:{port}"
-    started: list[subprocess.Popen] = []
+class _HandStarted:
+    """A scheduler and workers started by hand (dask's own commands) on loopback; all killed."""
 
-    def start(argv):
-        started.append(subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                        stdin=subprocess.DEVNULL, process_group=0))
-    try:
-        start(scheduler_argv("127.0.0.1", port))
-        start(worker_argv(address, "plain", resource=False))
-        wait_for_workers(address, 1)
-        line = _refused(["--cluster", address])
-        assert "none holding the resource swarm" in line, line
-        start(worker_argv(address, "elsewhere", preload=OTHER_VERSION))
-        wait_for_workers(address, 2)
-        line = _refused(["--cluster", address])
-        assert "0.0.9+elsewhere" in line and quietswarm_version() in line, line
-    finally:
-        for proc in started:
+    def __init__(self, folder: Path):
+        self.folder, self.procs = folder, []
+        self.port = free_tcp_port()
+        self.address = f"tcp://127.0.0.1:{self.port}"
+
+    def start(self, argv: list[str]) -> subprocess.Popen:
+        self.procs.append(subprocess.Popen(argv, cwd=self.folder, stdout=subprocess.DEVNULL,
+                                           stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, process_group=0))
+        return self.procs[-1]
+
+    def __enter__(self) -> _HandStarted:
+        self.start(scheduler_argv("127.0.0.1", self.port))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for proc in self.procs:
             _kill_group(proc)
             proc.wait(timeout=10)
+
+
+def test_no_worker_with_the_resource_then_a_worker_of_another_version_are_refused(tmp_path):
+    with _HandStarted(tmp_path) as cluster:
+        cluster.start(worker_argv(cluster.address, "plain", resource=False))
+        wait_for_workers(cluster.address, 1)
+        line = _refused(["--cluster", cluster.address])
+        assert "none holding the resource swarm" in line, line
+        cluster.start(worker_argv(cluster.address, "elsewhere", preload=OTHER_VERSION))
+        wait_for_workers(cluster.address, 2)
+        line = _refused(["--cluster", cluster.address])
+        assert "0.0.9+elsewhere" in line and quietswarm_version() in line, line
 
 
 @pytest.mark.slow
 def test_a_worker_killed_mid_campaign_loses_no_run(tmp_path):
-    port = free_tcp_port()
-    address = f"tcp://127.0.0.1:{port}"
-    started: list[subprocess.Popen] = []
+    with _HandStarted(tmp_path) as cluster:
+        victim = cluster.start(worker_argv(cluster.address, "victim"))
+        cluster.start(worker_argv(cluster.address, "survivor"))
+        wait_for_workers(cluster.address, 2)
+        rows: list[str] = []
 
-    def start(argv):
-        started.append(subprocess.Popen(argv, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                        stdin=subprocess.DEVNULL, process_group=0))
-        return started[-1]
-    try:
-        start(scheduler_argv("127.0.0.1", port))
-        victim = start(worker_argv(address, "victim"))
-        start(worker_argv(address, "survivor"))
-        wait_for_workers(address, 2)
-        with DaskExecutor(address, progress_to=None) as executor:
-            rows: list[str] = []
-
-            def echo(line: str) -> None:
-                rows.append(line)
-                if len(rows) == 1:      # the first run is in: the victim holds the next one
-                    _kill_group(victim)
+        def echo(line: str) -> None:
+            rows.append(line)
+            if len(rows) == 1:      # the first run is in: the victim holds one now, or soon
+                _kill_group(victim)
+        with DaskExecutor(cluster.address, progress_to=None) as executor:
             spread = run_campaign(Path(OPEN_FIELD), 6, 700, 40, 0.03, echo=echo, executor=executor)
-        assert [r.seed for r in spread] == list(range(700, 706))
-        assert not any(r.failed for r in spread), format_table(spread)
-        assert {r.host for r in spread} and all(len(r.lost_on) <= 1 for r in spread)
-    finally:
-        for proc in started:
-            _kill_group(proc)
-            proc.wait(timeout=10)
+    assert [r.seed for r in spread] == list(range(700, 706))
+    assert not any(r.failed for r in spread), format_table(spread)
+    assert all(len(r.lost_on) <= 1 for r in spread)
