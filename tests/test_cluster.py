@@ -70,7 +70,8 @@ class _HandStarted:
     """A scheduler and workers started by hand (dask's own commands) on loopback; all killed."""
 
     def __init__(self, folder: Path):
-        self.folder, self.procs = folder, []
+        self.folder = folder
+        self.procs: list[subprocess.Popen] = []
         self.port = free_tcp_port()
         self.address = f"tcp://127.0.0.1:{self.port}"
 
