@@ -14,7 +14,8 @@ from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Any
 
-from quietswarm.cluster.facts import STARTS, TaskOutcome, quietswarm_version, run_task, warm_up, worker_facts
+from quietswarm.cluster.facts import (STARTS, TaskOutcome, VersionMismatch, quietswarm_version, run_task, warm_up,
+                                     worker_facts)
 from swarm_contract.errors import BadInput
 
 RESOURCE = "swarm"
@@ -124,7 +125,7 @@ class DaskExecutor:
             if isinstance(fact, BaseException):
                 raise BadInput(f"worker {address} cannot run quietswarm ({type(fact).__name__}: {fact})")
             if fact["version"] != mine:
-                raise BadInput(f"worker {fact['host']} ({address}) runs quietswarm {fact['version']}, "
+                raise VersionMismatch(f"worker {fact['host']} ({address}) runs quietswarm {fact['version']}, "
                                f"this caller {mine}: install the same tree on every worker")
             self.workers[address] = f"{fact['host']} ({address})"
 
