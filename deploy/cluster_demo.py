@@ -1,12 +1,13 @@
 """`make demo-cluster` (root): a fault campaign on a Dask cluster of hosts, one worker killed
 mid-campaign, the report checked against the same seeds run one after another here.
 
-    python -m deploy.cluster_demo [--runs 40] [--workers 3] [--kill-after 20] [--seed 4000] [--steps 60]
+    python -m deploy.cluster_demo [--runs 40] [--workers 3] [--kill-after 20] [--cut-link] [--seed 4000] [--steps 60]
 
 Hosts are network namespaces on our own bridge (deploy/netns.py): "sched" holds the Dask
 scheduler and the caller (`swarm faults --cluster`), w1..wN each a `dask worker --resources
 swarm=1 --nthreads 1`, whose runs start their world and robots as children on that host. Once
---kill-after runs are done (half of them), every process of w2 is killed (the host dies, its run with it).
+--kill-after runs are done (half of them), every process of w2 is killed (the host dies, its run
+with it); with --cut-link its cable is pulled instead (the host lives on, unheard).
 Prints both wall times and their ratio, runs lost, runs retried and where, the scheduler's
 overhead per run; exit 1 if a verdict differs, a run is lost, or anything is left behind.
 """
@@ -31,6 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SWARM = [sys.executable, "-m", "quietswarm.cli"]
 SCENARIO = ROOT / "scenarios" / "open_field.toml"
 PORT = 8786
+WORKER_TTL_S = 15
 ROW = re.compile(r"run\s+\d+/\d+\s+seed\s+(\d+)\s+steps\s+\d+.*violations\s+(\d+)\s+(ok|FAIL)")
 
 
@@ -57,7 +59,9 @@ def on_cluster(args, out: Path) -> dict:
                                             stderr=kw.pop("stderr", subprocess.STDOUT), **kw))
             return started[-1]
 
-        start("sched", scheduler_argv(hosts["sched"].address, PORT), "scheduler")
+        # a worker unheard for WORKER_TTL is lost (Dask's default, 5 minutes, is for long tasks)
+        ttl = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__WORKER_TTL=f"{WORKER_TTL_S}s")
+        start("sched", scheduler_argv(hosts["sched"].address, PORT), "scheduler", env=ttl)
         for w in workers:
             start(w, worker_argv(address, w, host=hosts[w].address), f"worker-{w}")
         waiter = [sys.executable, "-c", "import sys; from quietswarm.cluster.processes import wait_for_workers; "
@@ -73,13 +77,16 @@ def on_cluster(args, out: Path) -> dict:
         for line in caller.stderr:
             sys.stderr.write("  " + line)
             if killed_at is None and line.startswith(f"swarm faults: {args.kill_after}/"):
-                victim = hosts["w2"].netns
-                pids = [int(p) for p in ip("netns", "pids", victim, check=False).stdout.split()]
-                for pid in pids:
-                    os.kill(pid, signal.SIGKILL)
                 killed_at = time.monotonic() - t0
-                print(f"  ** killed host w2 ({len(pids)} processes: its worker and its run) at "
-                      f"{killed_at:.1f} s", file=sys.stderr, flush=True)
+                if args.cut_link:       # the host lives on, unheard: the scheduler's TTL tells
+                    hosts.link("w2", up=False)
+                    what = "cut the link of host w2"
+                else:
+                    pids = [int(p) for p in ip("netns", "pids", hosts["w2"].netns, check=False).stdout.split()]
+                    for pid in pids:
+                        os.kill(pid, signal.SIGKILL)
+                    what = f"killed host w2 ({len(pids)} processes: its worker and its run)"
+                print(f"  ** {what} at {killed_at:.1f} s", file=sys.stderr, flush=True)
             if "scheduler overhead per run" in line:
                 overhead = line.split("overhead per run", 1)[1].strip()
         status = caller.wait()
@@ -103,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int, default=40)
     p.add_argument("--workers", type=int, default=3)
     p.add_argument("--kill-after", type=int, help="kill host w2 once this many runs are done (default: half)")
+    p.add_argument("--cut-link", action="store_true",
+                   help="pull host w2's cable instead of killing it (seen after the worker TTL)")
     p.add_argument("--seed", type=int, default=4000)
     p.add_argument("--steps", type=int, default=60)
     p.add_argument("--out", type=Path, help="keep logs and reports here (default: a temporary folder)")
@@ -126,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n{args.runs} runs of {SCENARIO.name} ({args.steps} steps), seeds {seeds}; "
           f"load {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end ({os.cpu_count()} CPUs)")
     print("| measure | figure | target |\n| --- | ---: | ---: |")
-    killed = f"one killed at {spread['killed_at'] or 0:.0f} s"
+    killed = f"one {'cut off' if args.cut_link else 'killed'} at {spread['killed_at'] or 0:.0f} s"
     print(f"| wall, {args.workers} workers ({killed}) | {spread['wall']:.1f} s | |")
     print(f"| wall, one after another | {here['wall']:.1f} s | |")
     print(f"| ratio | {ratio:.2f} | <= 0.6 |")
