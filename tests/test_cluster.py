@@ -17,7 +17,7 @@ from quietswarm.cluster.processes import scheduler_argv, wait_for_workers, worke
 from quietswarm.maps.generator import MODES
 from quietswarm.maps.study import run_study
 from quietswarm.processes.ports import free_tcp_port
-from tests.conftest import ROOT, _kill_group, run_swarm
+from tests.helpers import ROOT, _kill_group, run_swarm
 
 OPEN_FIELD = str(ROOT / "scenarios" / "open_field.toml")
 OTHER_VERSION = ROOT / "tests" / "cluster_preload_other_version.py"
