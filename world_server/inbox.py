@@ -16,11 +16,12 @@ from swarm_contract.wire import Command, WireError, decode_command
 
 
 class CommandInbox:
-    def __init__(self, dim: int, lease_of, drops: DropCounter, faults=None, on_arrival=None):
+    def __init__(self, dim: int, lease_of, drops: DropCounter, faults=None, on_arrival=None, on_accepted=None):
         self.dim = dim
         # Free-running runs: every command is handed to on_arrival(cmd, arrival) at once, however
         # old its scan (breaking synchrony on purpose); nothing is kept for the tick.
         self.on_arrival = on_arrival
+        self.on_accepted = on_accepted     # (cmd, arrival): every command kept or applied (scan_log.py)
         self._lease_of = lease_of          # slot -> current lease or None (SlotTable.lease_of)
         self.drops = drops
         self.faults = faults               # NetworkFaults or None
@@ -73,6 +74,7 @@ class CommandInbox:
             if future:
                 self.drops.drop("future_seq", f"slot {cmd.slot}: seq {cmd.seq} while scan {self._open_seq} is open")
             else:
+                self._accepted(cmd, arrival)
                 self.on_arrival(cmd, arrival)
             return
         with self._cond:
@@ -93,6 +95,11 @@ class CommandInbox:
                 return
             self._pending[cmd.slot] = (cmd, arrival)
             self._cond.notify_all()
+        self._accepted(cmd, arrival)
+
+    def _accepted(self, cmd: Command, arrival: float) -> None:
+        if self.on_accepted is not None:
+            self.on_accepted(cmd, arrival)
 
     def wait_for(self, slots, timeout_s: float) -> bool:
         """Lockstep: block until each of `slots` (a callable giving the live ones) has answered."""

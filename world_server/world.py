@@ -41,6 +41,7 @@ from world_server.locked_bus import DEFAULT_TENANCIES, LockedBus
 from world_server.membership import Membership
 from world_server.netfaults import NetworkFaults
 from world_server.run_log import RunLog
+from world_server.scan_log import scan_log_of
 from world_server.scan_publishers import ScanRound
 from world_server.public_state import StateOut
 
@@ -72,6 +73,7 @@ class WorldOptions:
     formation: Callable[[Path], dict] | None = None
     secure: Path | None = None      # the locked bus's material (world_server/locked_bus.py)
     tenancies: int = DEFAULT_TENANCIES      # locked bus: how often each slot may be given out
+    record_scans: bool = False      # each robot's scan and command in the record (world_server/scan_log.py)
 
 
 @dataclass
@@ -102,6 +104,7 @@ class WorldServer:
         self.drops = DropCounter("world")
         self.t_start = time.monotonic()
         self.log = RunLog(self.now)
+        self.scan_log = scan_log_of(scenario, options.record_scans, self.t_start)
         self.bus = (LockedBus(options.secure, self.keys, self.n, options.zenoh.listen, options.tenancies)
                     if options.secure is not None else None)
         self.membership = Membership(scenario, self.keys, self.drops, self.log.events, self.now,
@@ -113,7 +116,8 @@ class WorldServer:
         self.motion_on_arrival = (loop_free_running.MotionOnArrival(self)
                                   if self.mode == "free_running" else None)
         self.inbox = CommandInbox(scenario.dim, self.slots.lease_of, self.drops, self.netfaults,
-                                  on_arrival=self.motion_on_arrival.apply if self.motion_on_arrival else None)
+                                  on_arrival=self.motion_on_arrival.apply if self.motion_on_arrival else None,
+                                  on_accepted=self.scan_log.accepted)
         self.scans = ScanRound(self.n, self.netfaults, self.inbox.excuse)
         self.state_out = StateOut(scenario, self.keys, self.mode)    # the public state
         self.clock: PeriodClock | None = None
@@ -153,7 +157,8 @@ class WorldServer:
         header = record_header(self.scenario, self.core.positions, os.getpid(), self.mode,
                                self.answer_window, self.host.header(), clock_s=self.now())
         bus = {"bus": "open"} if self.bus is None else {"bus": "locked", "tenancies": self.bus.tenancies.per_slot}
-        self.log.open(self.options.record_path, {**header, **bus, "faults": self.faults.to_dict()})
+        self.log.open(self.options.record_path, {**header, **bus, "faults": self.faults.to_dict(),
+                                                  **self.scan_log.header()})
         s, k, m = self.session, self.keys, self.membership
         self._held.append(s.liveliness().declare_token(k.world_alive))
         # Presence and joins are handled on Zenoh's receiving thread, in the order they arrive:
@@ -211,7 +216,9 @@ class WorldServer:
 
     def publish(self, seq: int, obs: Observation) -> float:
         """Scan `seq` to every held slot; returns the seconds it took."""
-        return self.scans.publish(seq, obs, self.slots.tenants(), self.now())
+        tenants, t = self.slots.tenants(), self.now()
+        self.scan_log.sent(seq, obs, list(tenants), t)
+        return self.scans.publish(seq, obs, tenants, t)
 
     def publish_state(self, k: int, obs: Observation, applied: np.ndarray, timing: dict) -> float:
         """Step k's public state (once the scans are out); returns the seconds it took."""
@@ -222,6 +229,8 @@ class WorldServer:
                     moves: np.ndarray | None = None) -> None:
         self.log.step(k, self.core.positions, applied, obs.pairs, timing, moves,
                       self.core.leader_at_end())
+        for entry in self.scan_log.entries(k):
+            self.log.write(entry)
         if self.on_progress:
             self.on_progress(Progress(k, self.scenario.run.steps, len(obs.pairs),
                                       int(applied.sum()), len(self.slots.held()),

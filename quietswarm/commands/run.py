@@ -42,6 +42,8 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, help="override run.seed")
     p.add_argument("--robots", type=int, help="override robots.count (random placements only)")
     p.add_argument("--record", type=Path, help="record file (default: runs/<scenario>.qsrec)")
+    p.add_argument("--record-scans", action="store_true", dest="record_scans",
+                   help="also record each robot's scan as sent and its command (docs/record-format.md)")
     p.add_argument("--lockstep", action="store_true",
                    help="wait for every live robot's answer each period instead of keeping real "
                         "time: fast, deterministic runs")
@@ -113,7 +115,8 @@ def _run_world(args, scenario: Scenario, secure: Path | None, spawn_robots: bool
         _say_if_open(zargs.listen)
     record = args.record or Path("runs") / f"{scenario.name}.qsrec"
     options = LaunchOptions(record, zargs, Keys(args.prefix), args.lockstep, args.quiet,
-                            secure=secure, tenancies=args.tenancies, remove_at_end=remove_at_end)
+                            secure=secure, tenancies=args.tenancies, remove_at_end=remove_at_end,
+                            record_scans=args.record_scans)
     return run_world(scenario, options, fleet_size=scenario.robots.count if spawn_robots else 0)
 
 

@@ -32,6 +32,7 @@ class LaunchOptions:
     secure: Path | None = None      # the locked bus's material (swarm secure init)
     tenancies: int = DEFAULT_TENANCIES
     remove_at_end: Path | None = None   # a folder of this run's, gone with its last robot
+    record_scans: bool = False          # each robot's scan and command in the record
 
 
 # Robots this world did not start end on the first of its stop and its own token going. Closed
@@ -108,7 +109,8 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     world = WorldServer(scenario, WorldOptions(options.record_path, options.zenoh, options.keys,
                                                options.lockstep, scenario.faults,
                                                formation=summary_formation, secure=options.secure,
-                                               tenancies=options.tenancies),
+                                               tenancies=options.tenancies,
+                                               record_scans=options.record_scans),
                         on_progress=progress)
     fleet = None
     process_faults = None
