@@ -29,8 +29,10 @@ def test_parquet_tables(record, tmp_path):
     run = load_record(record)
     slots = pq.read_table(tmp_path / "out" / "slots.parquet")
     assert slots.num_rows == (STEPS + 1) * N
-    assert slots.column_names == ["step", "t_s", "slot", "x", "y", "applied", "held", "latency_s",
+    assert slots.column_names == ["step", "sim_t_s", "wall_t_s", "slot", "x", "y", "vx", "vy", "speed",
+                                  "heading_deg", "step_x", "step_y", "applied", "held", "latency_s",
                                   "compute_s", "mode", "leader"]
+    assert slots.column("step_x").null_count == slots.num_rows      # no --record-scans: no step asked
     assert set(slots.column("mode").to_pylist()) == {"blob", "line"}
     assert slots.column("latency_s").null_count == int((~run.applied).sum())   # no command: null
     links = pq.read_table(tmp_path / "out" / "links.parquet")
@@ -58,7 +60,7 @@ def test_csv_matches_parquet_and_the_documented_loads_work(record, tmp_path):
     per_mode = lazy.filter(pl.col("step") == STEPS).group_by("mode").len().collect()
     assert per_mode["len"].sum() == N
     links = pl.read_csv(tmp_path / "c" / "links.csv")
-    assert links.columns == ["step", "i", "j"] and (links["i"] < links["j"]).all()
+    assert links.columns == ["step", "sim_t_s", "wall_t_s", "i", "j"] and (links["i"] < links["j"]).all()
 
 
 def test_a_cut_short_record_exports_its_whole_steps(tmp_path):
@@ -91,3 +93,75 @@ def test_cli(record, tmp_path, capsys):
     assert len(capsys.readouterr().out.split()) == 5
     assert main(["export", str(tmp_path / "nothing.qsrec")]) == 2
     assert "no such record file" in capsys.readouterr().err
+
+
+def test_one_time_base_and_units_in_every_table(record, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    export_record(record, tmp_path / "p", "parquet")
+    for name in ("slots", "links", "events", "steps"):
+        table = pq.read_table(tmp_path / "p" / f"{name}.parquet")
+        assert {"sim_t_s", "wall_t_s"} <= set(table.column_names), name
+        units = json.loads(table.schema.metadata[b"units"])
+        assert units["sim_t_s"] == units["wall_t_s"] == "s", name
+        steps, sim = table.column("step").to_numpy(), table.column("sim_t_s").to_numpy()
+        assert (abs(sim - steps * 0.05) < 1e-12).all(), name      # step x dt
+
+
+def test_recorded_scans_become_tables(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    rec = synthetic_record(tmp_path / "s.qsrec", n=N, steps=STEPS, scans=True, beams=8)
+    paths = export_record(rec, tmp_path / "p", "parquet")
+    assert {"scans.parquet", "beams.parquet", "commands.parquet"} <= {p.name for p in paths}
+    run = load_record(rec)
+    scans = pq.read_table(tmp_path / "p" / "scans.parquet").to_pandas()
+    k, slot = 10, 0
+    mine = scans[(scans.step == k) & (scans.slot == slot)]
+    # the points drawn from where the robot stood land on its neighbours' true positions
+    assert len(mine) and ((mine[["world_x", "world_y"]].to_numpy()[:, None, :] - run.positions[k][None]) ** 2
+                          ).sum(-1).min(axis=1).max() < 1e-18
+    commands = pq.read_table(tmp_path / "p" / "commands.parquet").to_pandas()
+    assert len(commands) == int(run.applied.sum()) and (commands.seq == commands.step - 1).all()
+    assert commands.applied.all() and (commands.clamp_bound > 0).all()
+    beams = pq.read_table(tmp_path / "p" / "beams.parquet")
+    assert beams.num_rows == 8 * len(scans.groupby(["step", "slot"]).size())
+    slots = pq.read_table(tmp_path / "p" / "slots.parquet").to_pandas()
+    assert slots.step_x.notna().sum() == len(commands)
+
+
+def test_mcap_has_poses_frames_labels_and_each_robots_scan(tmp_path):
+    pytest.importorskip("foxglove")
+    pytest.importorskip("google.protobuf")
+    from tests.foxglove_decode import read_mcap
+    rec = synthetic_record(tmp_path / "s.qsrec", n=N, steps=STEPS, scans=True, beams=8)
+    (path,) = export_record(rec, tmp_path / "m", "mcap")
+    run = load_record(rec)
+    topics = read_mcap(path)
+    leader = N - 1
+    # one time base: log time = step x dt
+    assert [t for t, _ in topics["/tf"]] == [round(k * 0.05 * 1e9) for k in range(STEPS + 1)]
+    tf = topics["/tf"][7][1]
+    assert [t.child_frame_id for t in tf.transforms] == [f"slot_{i}" for i in range(N)]
+    assert abs(tf.transforms[3].translation.x - run.positions[7, 3, 0]) < 1e-12
+    poses = topics["/swarm/poses"][7][1]
+    assert poses.frame_id == "world" and len(poses.poses) == N
+    assert topics["/swarm/leader"][7][1].pose.position.x == poses.poses[leader].position.x
+    robots = topics["/swarm/robots"][7][1]
+    labels = [e.texts[0].text for e in robots.entities]
+    assert labels[leader] == f"{leader} leader" and labels[0] == "0"
+    cloud = topics["/swarm/scans/slot_0"][7][1]
+    assert cloud.frame_id == "slot_0" and cloud.point_stride == 12
+    assert len(cloud.data) == 12 * len(load_seen_points(run, 7, 0))
+    assert len(topics["/swarm/beams/slot_0"][7][1].ranges) == 8
+    assert len(topics["/swarm/scans/slot_2"]) == 20          # slot 2 left at step 20: no more scans
+    figures = topics["/swarm/figures"][7][1]
+    assert figures["sim_t_s"] == 7 * 0.05 and figures["wall_t_s"] == run.t_s[7]
+    layout = json.loads((tmp_path / "m" / "s.layout.json").read_text())
+    panel = layout["content"]["items"][0]["content"]
+    assert panel["panelType"] == "ThreeDee" and panel["config"]["cameraState"]["phi"] == 0.0
+    assert panel["config"]["topics"]["/swarm/scans/slot_0"]["visible"]
+    assert not panel["config"]["topics"]["/swarm/scans/slot_1"]["visible"]
+
+
+def load_seen_points(run, k, slot):
+    from quietswarm.analysis.scan_data import run_seen
+    return run_seen(run).scans[k][slot].points

@@ -1,136 +1,105 @@
-"""A record as an MCAP file that opens in Foxglove (`swarm export RECORD --format mcap`).
+"""A record as an MCAP file that opens in Foxglove (`swarm export --format mcap`), and the
+layout beside it that opens the run from above (`<name>.layout.json`).
 
 Written with Foxglove's own SDK (``foxglove-sdk``: its protobuf schemas, the ones its panels
-know), in an isolated context so nothing else logs into it:
+know), in an isolated context so nothing else logs into it. The topics are
+quietswarm/analysis/foxglove_topics.py's (the live server's too): poses, transforms world ->
+slot_k, robots with their IDs, links, the arena, events, figures; with --record-scans also each
+robot's scan (a PointCloud per robot, toggled per topic), its beams and its command.
 
-    /swarm/robots    foxglove.SceneUpdate, one a step: an entity per robot ("slot k"), a
-                     sphere of the robot's diameter coloured by its mode (the leader red), its
-                     mode, whether its command was applied and its latency as metadata
-    /swarm/links     foxglove.SceneUpdate: the step's links as one line list
-    /swarm/arena     foxglove.SceneUpdate, once: the walls and the leader's waypoint path
-    /swarm/events    foxglove.Log: joins, leaves, faults (warning), refused answers
-    /swarm/figures   JSON, one a step: links, applied share, latency p50 / p99 (Plot panel)
-
-Times are the world's wall clock: the header's started_at plus each step's world time.
-Everything sits in the frame "world" (3-D runs in x, y, z; 2-D ones at z = 0).
+Log time is the run's own, sim_t_s = step x dt: the page's time, the Parquet's `sim_t_s`.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from quietswarm.analysis.foxglove_topics import StepView, SwarmTopics, frame_of, need_sdk
 from quietswarm.analysis.frames import Frames
-
-PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#bcbd22",
-           "#17becf", "#7f7f7f", "#393b79", "#637939", "#8c6d31"]     # as the replay's
-LEADER, NO_PLAN = "#d62728", "#aaaaaa"
-FIGURES_SCHEMA = {"type": "object", "properties": {
-    "step": {"type": "integer"}, "links": {"type": "integer"},
-    "applied_share": {"type": ["number", "null"]}, "latency_p50_ms": {"type": ["number", "null"]},
-    "latency_p99_ms": {"type": ["number", "null"]}, "refused": {"type": "integer"}}}
+from quietswarm.analysis.scan_data import Seen
 
 
-def _need_sdk():
-    try:
-        import foxglove
-        from foxglove import messages
-    except ImportError:
-        raise ValueError("--format mcap needs foxglove-sdk (pip install 'quietswarm[export]')") from None
-    return foxglove, messages
+def figures_of(frames: Frames, k: int) -> dict:
+    nothing = lambda x: None if not math.isfinite(x) else float(x)
+    return {"links": int(frames.link_counts[k]), "applied_share": nothing(frames.applied_share[k]),
+            "latency_p50_ms": nothing(1e3 * frames.latency_p50_s[k]),
+            "latency_p99_ms": nothing(1e3 * frames.latency_p99_s[k]), "refused": int(frames.refused[k])}
 
 
-def write_mcap(frames: Frames, events: list[dict], path: Path) -> Path:
-    foxglove, m = _need_sdk()
-    from foxglove.channels import LogChannel, SceneUpdateChannel
+def event_text(e: dict) -> str:
+    """An event in words: "step 12: slot 3 left (liveliness lost)"."""
+    slot = f"slot {e['slot']} " if isinstance(e.get("slot"), int) else ""
+    kind, detail = e.get("kind") or "", e.get("detail") or ""
+    verb = {"join": "joined", "leave": "left", "refused": "answer refused as stale"}.get(e["type"])
+    what = f"{slot}{verb}" if verb else f"fault {kind}" + (f" on {slot.strip()}" if slot else "")
+    return f"step {e['step']}: {what}" + (f" ({detail})" if detail else "")
 
+
+def write_mcap(frames: Frames, events: list[dict], path: Path, seen: Seen | None = None) -> Path:
+    foxglove, _m = need_sdk()
     h = frames.run.header
     T, n = frames.applied.shape
     dim = frames.positions.shape[-1]
-    started = float(h.get("started_at") or 0.0)
-    t_s = np.where(np.isfinite(frames.t_s), frames.t_s, frames.step * float(h.get("dt", 0.0)))
-    stamp_ns = [int(round((started + t) * 1e9)) for t in t_s]
-    stamps = [m.Timestamp(sec=ns // 10**9, nsec=ns % 10**9) for ns in stamp_ns]
-
-    def colour(hex_: str, alpha: float = 1.0):
-        return m.Color(r=int(hex_[1:3], 16) / 255, g=int(hex_[3:5], 16) / 255,
-                       b=int(hex_[5:7], 16) / 255, a=alpha)
-
-    def xyz(p) -> list[float]:
-        return [float(x) for x in p][:3] + [0.0] * (3 - min(len(p), 3))
-
-    def point(p):
-        x, y, z = xyz(p)
-        return m.Point3(x=x, y=y, z=z)
-
-    mode_colours = [colour(PALETTE[i % len(PALETTE)]) for i in range(len(frames.mode_names))]
+    dt = float(h.get("dt", 0.0))
     leader = int(h.get("leader", -1))
-    size = float(h.get("robot_diameter", 1.5))
-    orientation = m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
     ctx = foxglove.Context()
     with foxglove.open_mcap(path, allow_overwrite=True, context=ctx):
-        robots = SceneUpdateChannel("/swarm/robots", context=ctx)
-        links = SceneUpdateChannel("/swarm/links", context=ctx)
-        arena = SceneUpdateChannel("/swarm/arena", context=ctx)
-        log = LogChannel("/swarm/events", context=ctx)
-        figures = foxglove.Channel("/swarm/figures", schema=FIGURES_SCHEMA, context=ctx)
+        topics = SwarmTopics(ctx, n, leader, frames.mode_names, float(h.get("robot_diameter", 1.5)), dt)
+        walls = np.array(h.get("walls") or [], dtype=float).reshape(-1, 2, 2)
+        start = h.get("initial_positions", [[0.0] * dim] * n)
+        path_points = ([start[leader]] if 0 <= leader < n else []) + list(h.get("leader_path") or [])
         if T:
-            walls = np.array(h.get("walls") or [], dtype=float).reshape(-1, 2, 2)
-            path_points = [h.get("initial_positions", [[0.0] * dim] * n)[leader]] if 0 <= leader < n else []
-            path_points += list(h.get("leader_path") or [])
-            lines = [m.LinePrimitive(type=m.LinePrimitiveLineType.LineList, thickness=0.3,
-                                     points=[point(p) for seg in walls for p in seg],
-                                     color=colour("#111111"))] if len(walls) else []
-            if len(path_points) > 1:
-                lines.append(m.LinePrimitive(type=m.LinePrimitiveLineType.LineStrip, thickness=2.0,
-                                             scale_invariant=True, points=[point(p) for p in path_points],
-                                             color=colour("#8d8d92", 0.8)))
-            arena.log(m.SceneUpdate(entities=[m.SceneEntity(
-                id="arena", frame_id="world", timestamp=stamps[0], lines=lines)]), log_time=stamp_ns[0])
-        names = frames.mode_names
+            topics.log_arena(walls, path_points, 0.0)
         for k in range(T):
-            pos, modes, applied, lat = (frames.positions[k], frames.modes[k], frames.applied[k],
-                                        frames.latency_s[k])
-            entities = []
-            for i in range(n):
-                mode = int(modes[i])
-                fill = colour(LEADER) if i == leader else (mode_colours[mode] if mode < len(names) else colour(NO_PLAN))
-                if not applied[i] and k > 0 and i != leader:      # no command applied: faded
-                    fill = colour(PALETTE[mode % len(PALETTE)] if mode < len(names) else NO_PLAN, 0.35)
-                x, y, z = xyz(pos[i])
-                entities.append(m.SceneEntity(
-                    id=f"slot {i}", frame_id="world", timestamp=stamps[k],
-                    spheres=[m.SpherePrimitive(pose=m.Pose(position=m.Vector3(x=x, y=y, z=z),
-                                                           orientation=orientation),
-                                               size=m.Vector3(x=size, y=size, z=size), color=fill)],
-                    metadata=[m.KeyValuePair(key="mode", value=names[mode] if mode < len(names) else "no plan"),
-                              m.KeyValuePair(key="applied", value=str(bool(applied[i])).lower()),
-                              m.KeyValuePair(key="latency_ms",
-                                             value="" if not math.isfinite(lat[i]) else f"{1e3 * lat[i]:.3f}"),
-                              m.KeyValuePair(key="leader", value=str(i == leader).lower())]))
-            robots.log(m.SceneUpdate(entities=entities), log_time=stamp_ns[k])
-            pairs = frames.run.links[k]
-            links.log(m.SceneUpdate(entities=[m.SceneEntity(
-                id="links", frame_id="world", timestamp=stamps[k],
-                lines=[m.LinePrimitive(type=m.LinePrimitiveLineType.LineList, thickness=1.0,
-                                       scale_invariant=True, points=[point(pos[v]) for pair in pairs for v in pair],
-                                       color=colour("#6e6e73", 0.7))])]), log_time=stamp_ns[k])
-            nothing = lambda x: None if not math.isfinite(x) else float(x)
-            figures.log({"step": int(frames.step[k]), "links": int(frames.link_counts[k]),
-                         "applied_share": nothing(frames.applied_share[k]),
-                         "latency_p50_ms": nothing(1e3 * frames.latency_p50_s[k]),
-                         "latency_p99_ms": nothing(1e3 * frames.latency_p99_s[k]),
-                         "refused": int(frames.refused[k])}, log_time=stamp_ns[k])
-        row_of = {int(s): i for i, s in enumerate(frames.step)}
-        levels = {"fault": m.LogLevel.Warning, "leave": m.LogLevel.Warning}
+            step = int(frames.step[k])
+            topics.step(StepView(
+                step, step * dt, float(frames.t_s[k]), frames.positions[k], frames.run.links[k],
+                frames.applied[k], frames.modes[k], frames.latency_s[k], figures_of(frames, k),
+                scans=None if seen is None else seen.scans.get(step),
+                commands=None if seen is None else seen.commands.get(step, {})))
         for e in events:
-            i = row_of.get(int(e["step"]), 0)
-            slot = f" slot {e['slot']}" if isinstance(e["slot"], int) else ""
-            log.log(m.Log(timestamp=stamps[i] if T else m.Timestamp(sec=0, nsec=0),
-                          level=levels.get(e["type"], m.LogLevel.Info), name="world",
-                          message=f"step {e['step']}: {e['type']} {e['kind']}{slot}"
-                                  + (f" ({e['detail']})" if e["detail"] else "")),
-                    log_time=stamp_ns[i] if T else 0)
+            topics.event(event_text(e), e["type"] in ("fault", "leave"), int(e["step"]) * dt)
+    layout_path = path.with_suffix(".layout.json")
+    layout_path.write_text(foxglove_layout(frames, seen) + "\n")
     return path
+
+
+def foxglove_layout(frames: Frames, seen: Seen | None = None) -> str:
+    """A Foxglove layout (the SDK's own types): a 3D panel from above on the arena, frame world,
+    a grid of 10 length units, the robots, links, poses and the first robot's scan shown; the
+    other robots' scans listed, off. Beside it the events' Log and the links against time."""
+    import foxglove.layouts as fl
+    pos = frames.positions.reshape(-1, frames.positions.shape[-1])[:, :2] if len(frames) else np.zeros((1, 2))
+    lo, hi = np.nanmin(pos, axis=0), np.nanmax(pos, axis=0)
+    centre, span = (lo + hi) / 2, float(max(hi - lo)) + 10.0
+    cells = math.ceil(span / 10)        # grid cells of 10 length units
+    topics: dict = {t: fl.BaseRendererSceneUpdateTopicSettings(visible=True)
+                    for t in ("/swarm/robots", "/swarm/links", "/swarm/arena", "/swarm/commands")}
+    topics["/swarm/poses"] = fl.BaseRendererPosesTopicSettings(visible=False)
+    if seen is not None:
+        first = min((s for row in seen.scans.values() for s in row), default=0)
+        for slot in range(frames.n):
+            topics[f"/swarm/scans/{frame_of(slot)}"] = fl.BaseRendererPointCloudTopicSettings(
+                visible=slot == first, point_size=6.0, decay_time=0.0, color_mode="flat", flat_color="#d62728")
+            if seen.beams:
+                topics[f"/swarm/beams/{frame_of(slot)}"] = fl.BaseRendererLaserScanTopicSettings(
+                    visible=slot == first, point_size=3.0, decay_time=0.0, color_mode="flat", flat_color="#17becf")
+    three = fl.ThreeDeePanel(title="swarm from above", config=fl.ThreeDeeConfig(
+        camera_state=fl.ThreeDeeCameraState(perspective=False, distance=span * 1.2, phi=0.0, theta_offset=0.0,
+                                            target_offset=(float(centre[0]), float(centre[1]), 0.0)),
+        follow_mode="follow-none", follow_tf="world", topics=topics,
+        layers={"grid": fl.BaseRendererGridLayerSettings(
+            visible=True, frame_id="world", size=10.0 * cells, divisions=cells,
+            position=(float(centre[0]), float(centre[1]), 0.0))}))
+    side = fl.SplitContainer(direction="column", items=[
+        fl.SplitItem(proportion=1, content=fl.LogPanel(
+            title="events", config=fl.LogConfig(topic_to_render="/swarm/events"))),
+        fl.SplitItem(proportion=1, content=fl.PlotPanel(title="links", config=fl.PlotConfig(
+            paths=[fl.PlotSeries(value="/swarm/figures.links", label="links")])))])
+    layout = fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=3, content=three), fl.SplitItem(proportion=1, content=side)]))
+    return json.dumps(json.loads(layout.to_json()), indent=1)
