@@ -7,6 +7,7 @@ from pathlib import Path
 
 from quietswarm.analysis.frames import run_events, run_frames
 from quietswarm.analysis.run_data import load_record
+from quietswarm.analysis.scan_data import run_seen
 from quietswarm.web.page import render
 from quietswarm.web.replay_data import replay_data
 
@@ -33,6 +34,10 @@ def replay_html(record_path: str | Path) -> tuple[str, ReplayFile]:
         raise ValueError(f"{record_path}: the record has no steps to replay")
     frames = run_frames(run)
     data = replay_data(frames, run_events(run))
+    seen = run_seen(run)
+    if seen is not None:        # --record-scans: each robot's scan and answer, on click
+        from quietswarm.web.seen_data import seen_data
+        data["seen"] = seen_data(frames, seen)
     title = f"{data['scene']['name']}: replay of {Path(record_path).name}"
     html = render(title, SCRIPTS, data)
     return html, ReplayFile(Path(record_path), len(html.encode()), frames.n, len(frames),

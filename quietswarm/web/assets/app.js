@@ -15,6 +15,7 @@ QS.App = class {
     this.following = source.live;   // live: stay on the newest period
     this.speed = 1;
     this.selected = null;
+    this.picked = null;             // clicked: its scan and its answer are drawn (--record-scans)
     this.dirty = true;
     this.drawn = { robots: 0, links: 0 };
     this.smooth = null;             // "follow" view: the eased box
@@ -74,6 +75,7 @@ QS.App = class {
       if (k === " ") { e.preventDefault(); this.playing ? this.pause() : this.play(); }
       else if (k === "ArrowLeft") { e.preventDefault(); this.seek(Math.round(this.index) - 1); }
       else if (k === "ArrowRight") { e.preventDefault(); this.seek(Math.round(this.index) + 1); }
+      else if (k === "Escape") this.pick(null);
       else if (k === "Home") this.seek(0);
       else if (k === "End") this.seek(this.src.length() - 1);
     });
@@ -85,9 +87,15 @@ QS.App = class {
       this.view.zoom(e.clientX - r.left, e.clientY - r.top, Math.exp(-e.deltaY * 0.0015));
       this.dirty = true;
     }, { passive: false });
-    let drag = null;
-    a.addEventListener("mousedown", (e) => { drag = [e.clientX, e.clientY]; a.classList.add("dragging"); });
-    window.addEventListener("mouseup", () => { drag = null; a.classList.remove("dragging"); });
+    let drag = null, down = null;
+    a.addEventListener("mousedown", (e) => { drag = [e.clientX, e.clientY]; down = drag; a.classList.add("dragging"); });
+    window.addEventListener("mouseup", (e) => {
+      if (down && e.target === a && Math.hypot(e.clientX - down[0], e.clientY - down[1]) < 4) {
+        const r = a.getBoundingClientRect();       // a click, not a drag: pick the robot under it
+        this.pick(this.nearest(e.clientX - r.left, e.clientY - r.top));
+      }
+      drag = null; down = null; a.classList.remove("dragging");
+    });
     a.addEventListener("mousemove", (e) => {
       if (drag) {
         this.view.pan(e.clientX - drag[0], e.clientY - drag[1]);
@@ -161,8 +169,11 @@ QS.App = class {
     const frame = this.src.frame(i);
     this.view.measure();
     if (!this.view.user) this.view.fit(this.viewBox(frame));
-    const opts = { colour: ui.colour.value, links: ui.links.checked, trail: ui.trail.checked, selected: this.selected };
+    const seen = this.src.seen && this.picked !== null ? this.src.seen.at(i, this.picked) : null;
+    const opts = { colour: ui.colour.value, links: ui.links.checked, trail: ui.trail.checked, selected: this.selected,
+                   picked: this.picked, seen, seenInfo: this.src.seen };
     this.drawn = QS.drawArena(this.arena, this.view, this.scene, frame, this.src.trail(i), opts);
+    this.renderSeen(frame, seen);
     this.current = { i, frame };
     ui.scrub.max = String(n - 1);
     ui.scrub.value = String(i);
@@ -221,14 +232,49 @@ QS.App = class {
     $("qs-latency-label").innerHTML = `scan → command latency p99 <b>${QS.fmt(at(ser.latency_p99_ms), 2)} ms</b> · dashed red: dt = ${QS.fmt(1e3 * s.dt_s, 0)} ms`;
   }
 
-  hover(px, py) {
-    if (!this.current) return;
-    const { frame } = this.current, s = this.scene, pos = frame.pos;
+  nearest(px, py) {
+    if (!this.current) return null;
+    const s = this.scene, pos = this.current.frame.pos;
     let best = null, bestD = Math.max(8, (s.robot_diameter / 2) * this.view.scale + 3);
     for (let i = 0; i < s.n; i++) {
       const d = Math.hypot(this.view.sx(pos[2 * i]) - px, this.view.sy(pos[2 * i + 1]) - py);
       if (d < bestD) { bestD = d; best = i; }
     }
+    return best;
+  }
+
+  pick(i) { this.picked = i; this.dirty = true; }
+
+  // The picked robot's scan and answer in words (the drawing is core.js's drawSeen).
+  renderSeen(frame, seen) {
+    const box = QS.$("qs-seen"), i = this.picked, s = this.scene;
+    if (!box) return;
+    if (i === null) { box.hidden = true; return; }
+    const lines = [`<b>slot ${i}${i === s.leader ? " (leader)" : ""}</b> at step ${frame.step} <span class="x" title="Esc">click elsewhere or Esc to close</span>`];
+    if (!this.src.seen) lines.push(this.src.live ? "the live state carries no scans: replay a record made with <code>--record-scans</code>" : "recorded without its scans: run with <code>--record-scans</code> to see what it sensed");
+    else if (!seen) lines.push("no scan sent to it this step (slot vacant, or the run's last step)");
+    else {
+      const m = seen.points.length / 2, info = this.src.seen;
+      const off = Math.hypot(seen.fix[0] - frame.pos[2 * i], seen.fix[1] - frame.pos[2 * i + 1]);
+      lines.push(`scan: <b>${m}</b> robots sensed (squares; shaded: ±${QS.fmt(info.angleErrorDeg, 1)}° bearing, ±${QS.fmt(info.rangeError, 2)} range) within d<sub>max</sub> ${QS.fmt(info.dmax, 1)} (dashed)`);
+      lines.push(`fix (×): off its true position by ${QS.fmt(off, 3)}` + (seen.beams ? ` · ${seen.beams.length} beams (cyan), nearest ${QS.fmt(Math.min(...seen.beams), 2)}` : ""));
+      const c = seen.answer;
+      if (!c) lines.push("answer: none arrived in time for the next step");
+      else {
+        const len = Math.hypot(c.dx, c.dy);
+        lines.push(`answer: step (${QS.fmt(c.dx, 3)}, ${QS.fmt(c.dy, 3)}), |step| ${QS.fmt(len, 3)} of a bound ${QS.fmt(c.bound, 3)} along it` +
+                   (c.atClamp ? " · <b class=\"clamp\">at its clamp</b>" : "") + ` · latency ${QS.fmt(1e3 * c.latency, 2)} ms`);
+        lines.push(`arrow: one second at that speed (${QS.fmt(len / s.dt_s, 2)} units/s)${c.atClamp ? ", red: clamped" : ""}`);
+      }
+    }
+    box.innerHTML = lines.map((l) => `<div>${l}</div>`).join("");
+    box.hidden = false;
+  }
+
+  hover(px, py) {
+    if (!this.current) return;
+    const { frame } = this.current, s = this.scene, pos = frame.pos;
+    const best = this.nearest(px, py);
     if (best !== this.selected) { this.selected = best; this.dirty = true; }
     const tip = this.ui.tip;
     if (best === null) { tip.hidden = true; return; }
@@ -266,12 +312,18 @@ QS.App = class {
         const n = this.src.length(), i = Math.max(0, Math.min(n - 1, Math.floor(this.index)));
         return { ready: true, live: this.src.live, frames: n, index: n ? i : -1,
                  step: n ? this.src.steps[i] : null, robots: this.scene.n,
-                 robotsDrawn: this.drawn.robots, linksDrawn: this.drawn.links,
+                 robotsDrawn: this.drawn.robots, linksDrawn: this.drawn.links, picked: this.picked,
+                 seenDrawn: this.drawn.seen || null, seenText: QS.$("qs-seen") && !QS.$("qs-seen").hidden ? QS.$("qs-seen").textContent : "",
                  playing: this.playing, following: this.following, speed: this.speed,
                  renderMs: this.renderMs, decodeMs: this.src.decodeMs,
                  status: this.src.status().text, errors: QS.errors.slice() };
       },
-      play: () => this.play(), pause: () => this.pause(), seek: (i) => this.seek(i),
+      play: () => this.play(), pause: () => this.pause(), seek: (i) => this.seek(i), pick: (i) => this.pick(i),
+      robotAt: (i) => {         // where robot i is drawn, in page pixels (for a test's click)
+        if (!this.current) return null;
+        const r = this.arena.getBoundingClientRect(), p = this.current.frame.pos;
+        return [r.left + this.view.sx(p[2 * i]), r.top + this.view.sy(p[2 * i + 1])];
+      },
       setSpeed: (x) => { this.speed = x; },
     };
   }

@@ -111,6 +111,7 @@ const QS = (() => {
     view.measure();
     const sx = (x) => view.sx(x), sy = (y) => view.sy(y);
     const n = scene.n, pos = frame.pos;
+    if (opts.axes !== false) drawAxes(ctx, view, "grid");
     // walls
     ctx.lineCap = "square"; ctx.strokeStyle = "#111"; ctx.lineWidth = Math.max(1.5, Math.min(4, 0.35 * view.scale));
     ctx.beginPath();
@@ -143,6 +144,8 @@ const QS = (() => {
       }
       ctx.stroke();
     }
+    let seenDrawn = null;
+    if (opts.seen && opts.picked !== null && opts.picked !== undefined) seenDrawn = drawSeen(ctx, view, scene, pos, opts.picked, opts.seen, opts.seenInfo);
     // disks, batched by colour: filled if the robot's command moved it, hollow if not, dashed
     // grey if no process holds its slot
     const r = Math.max(1.6, (scene.robot_diameter / 2) * view.scale);
@@ -183,7 +186,100 @@ const QS = (() => {
       ctx.beginPath(); ctx.arc(x, y, r + 4, 0, 2 * Math.PI);
       ctx.strokeStyle = "#000"; ctx.lineWidth = 1.5; ctx.stroke();
     }
-    return { robots: drawn, links };
+    if (opts.picked !== null && opts.picked !== undefined && opts.picked < n) {
+      const i = opts.picked, x = sx(pos[2 * i]), y = sy(pos[2 * i + 1]);
+      ctx.beginPath(); ctx.arc(x, y, r + 6, 0, 2 * Math.PI);
+      ctx.strokeStyle = "#e6007e"; ctx.lineWidth = 2.5; ctx.stroke();
+    }
+    if (opts.axes !== false) drawAxes(ctx, view, "bar");
+    return { robots: drawn, links, seen: seenDrawn };
+  }
+
+  // The picked robot's scan, drawn from where it truly stood: its sensing range, its beams, each
+  // point with its cone (bearing +- the angle error, range +- the range error), its noisy fix,
+  // and the step it asked in answer, as the motion of one second at that speed.
+  const SEEN = "#e6007e";
+  function drawSeen(ctx, view, scene, pos, i, s, info) {
+    const sx = (x) => view.sx(x), sy = (y) => view.sy(y);
+    const ox = pos[2 * i], oy = pos[2 * i + 1], X = sx(ox), Y = sy(oy);
+    if (info.dmax > 0) {
+      ctx.beginPath(); ctx.arc(X, Y, info.dmax * view.scale, 0, 2 * Math.PI);
+      ctx.fillStyle = "rgba(230, 0, 126, 0.04)"; ctx.fill();
+      ctx.setLineDash([5, 4]); ctx.strokeStyle = "rgba(230, 0, 126, 0.5)"; ctx.lineWidth = 1; ctx.stroke(); ctx.setLineDash([]);
+    }
+    let beams = 0;
+    if (s.beams) {
+      const B = s.beams.length;
+      ctx.strokeStyle = "rgba(23, 190, 207, 0.75)"; ctx.lineWidth = 0.8; ctx.beginPath();
+      for (let b = 0; b < B; b++) {
+        const r = s.beams[b]; if (!isFinite(r)) continue;
+        const a = (2 * Math.PI * b) / B;
+        ctx.moveTo(X, Y); ctx.lineTo(sx(ox + r * Math.cos(a)), sy(oy + r * Math.sin(a))); beams++;
+      }
+      ctx.stroke();
+    }
+    const m = s.points.length / 2, da = (info.angleErrorDeg * Math.PI) / 180, dr = info.rangeError;
+    for (let k = 0; k < m; k++) {
+      const px = s.points[2 * k], py = s.points[2 * k + 1], d = Math.hypot(px, py), a = Math.atan2(py, px);
+      const r0 = Math.max(0, d - dr) * view.scale, r1 = (d + dr) * view.scale;
+      ctx.beginPath();           // the cone: screen y runs down, so angles go negative
+      ctx.arc(X, Y, r1, -a - da, -a + da); ctx.arc(X, Y, r0, -a + da, -a - da, true); ctx.closePath();
+      ctx.fillStyle = "rgba(230, 0, 126, 0.16)"; ctx.fill();
+      ctx.strokeStyle = "rgba(230, 0, 126, 0.35)"; ctx.lineWidth = 0.6; ctx.beginPath();
+      ctx.moveTo(X, Y); ctx.lineTo(sx(ox + px), sy(oy + py)); ctx.stroke();
+    }
+    ctx.fillStyle = SEEN;
+    for (let k = 0; k < m; k++) {
+      const x = sx(ox + s.points[2 * k]), y = sy(oy + s.points[2 * k + 1]);
+      ctx.fillRect(x - 3, y - 3, 6, 6);
+    }
+    if (isFinite(s.fix[0])) {           // its fix: a cross where it believes it is
+      const fx = sx(s.fix[0]), fy = sy(s.fix[1]);
+      ctx.strokeStyle = "#000"; ctx.lineWidth = 1.5; ctx.beginPath();
+      ctx.moveTo(fx - 5, fy - 5); ctx.lineTo(fx + 5, fy + 5); ctx.moveTo(fx - 5, fy + 5); ctx.lineTo(fx + 5, fy - 5); ctx.stroke();
+    }
+    let arrow = false;
+    const c = s.answer;
+    if (c && (c.dx || c.dy)) {
+      const ex = sx(ox + c.dx / scene.dt_s), ey = sy(oy + c.dy / scene.dt_s), a = Math.atan2(ey - Y, ex - X);
+      ctx.strokeStyle = c.atClamp ? "#d62728" : "#111"; ctx.fillStyle = ctx.strokeStyle; ctx.lineWidth = 2.2;
+      ctx.beginPath(); ctx.moveTo(X, Y); ctx.lineTo(ex, ey); ctx.stroke();
+      ctx.beginPath(); ctx.moveTo(ex, ey);
+      ctx.lineTo(ex - 9 * Math.cos(a - 0.4), ey - 9 * Math.sin(a - 0.4)); ctx.lineTo(ex - 9 * Math.cos(a + 0.4), ey - 9 * Math.sin(a + 0.4));
+      ctx.closePath(); ctx.fill();
+      arrow = true;
+    }
+    return { slot: i, points: m, beams, arrow };
+  }
+
+  // A scale bar (a round length) in the lower left, and x / y axes at the world's origin when
+  // it is in view; grid lines every bar length, faint.
+  function drawAxes(ctx, view, part) {
+    const [w, h] = view.size();
+    const want = 120 / view.scale, pow = 10 ** Math.floor(Math.log10(want));
+    const unit = [1, 2, 5, 10].map((f) => f * pow).find((u) => u >= want * 0.5) || pow;
+    const [wx0, wy1] = view.world(0, 0), [wx1, wy0] = view.world(w, h);
+    if (part === "bar") {
+      const len = unit * view.scale, x0 = 40, y0 = h - 22;
+      ctx.fillStyle = "rgba(255,255,255,0.8)"; ctx.fillRect(x0 - 6, y0 - 12, len + 90, 20);
+      ctx.strokeStyle = "#111"; ctx.lineWidth = 2; ctx.beginPath();
+      ctx.moveTo(x0, y0 - 4); ctx.lineTo(x0, y0); ctx.lineTo(x0 + len, y0); ctx.lineTo(x0 + len, y0 - 4); ctx.stroke();
+      ctx.fillStyle = "#111"; ctx.font = "11px system-ui, sans-serif";
+      ctx.fillText(`${fmt(unit, unit < 1 ? 1 : 0)} units`, x0 + len + 6, y0 + 3);
+      return;
+    }
+    ctx.strokeStyle = "rgba(0, 0, 0, 0.06)"; ctx.lineWidth = 1; ctx.beginPath();
+    for (let x = Math.ceil(wx0 / unit) * unit; x <= wx1; x += unit) { ctx.moveTo(view.sx(x), 0); ctx.lineTo(view.sx(x), h); }
+    for (let y = Math.ceil(wy0 / unit) * unit; y <= wy1; y += unit) { ctx.moveTo(0, view.sy(y)); ctx.lineTo(w, view.sy(y)); }
+    ctx.stroke();
+    ctx.fillStyle = "#555"; ctx.font = "10px system-ui, sans-serif";
+    for (let x = Math.ceil(wx0 / unit) * unit; x <= wx1; x += unit) ctx.fillText(fmt(x, unit < 1 ? 1 : 0), view.sx(x) + 2, h - 4);
+    for (let y = Math.ceil(wy0 / unit) * unit; y <= wy1; y += unit) ctx.fillText(fmt(y, unit < 1 ? 1 : 0), 2, view.sy(y) - 2);
+    if (wx0 <= 0 && 0 <= wx1 && wy0 <= 0 && 0 <= wy1) {      // the world's axes through its origin
+      ctx.strokeStyle = "rgba(0, 0, 0, 0.25)"; ctx.beginPath();
+      ctx.moveTo(view.sx(0), 0); ctx.lineTo(view.sx(0), h); ctx.moveTo(0, view.sy(0)); ctx.lineTo(w, view.sy(0)); ctx.stroke();
+      ctx.fillText("x", w - 10, view.sy(0) - 3); ctx.fillText("y", view.sx(0) + 3, 10);
+    }
   }
 
   // ------------------------------------------------------------------ strips

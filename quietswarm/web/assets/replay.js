@@ -87,6 +87,7 @@ QS.replaySource = async function (data) {
              modes: raw.modes.subarray(t * n, (t + 1) * n), lat };
     return last;
   };
+  const seen = data.seen ? await QS.seenSource(data.seen, T, n) : null;
   const first = data.steps.length ? data.steps[0] : 0;
   const contiguous = data.steps.every((s, k) => s === first + k);
   const rec = data.record;
@@ -101,7 +102,31 @@ QS.replaySource = async function (data) {
     length: () => T, frame,
     trail: (t) => leaderTrail.subarray(0, 2 * (t + 1)),
     indexOf: (step) => (contiguous ? (step - first >= 0 && step - first < T ? step - first : null) : (data.steps.indexOf(step) >= 0 ? data.steps.indexOf(step) : null)),
-    status: () => status, decodeMs: performance.now() - started,
+    status: () => status, decodeMs: performance.now() - started, seen,
+  };
+};
+
+// --record-scans: each robot's scan and its answer by frame (quietswarm/web/seen_data.py).
+QS.seenSource = async function (seen, T, n) {
+  const raw = {};
+  for (const key of ["counts", "points", "fix", "answer", "beams"]) if (seen[key]) raw[key] = await QS.gunzip(QS.bytesOf(seen[key]));
+  const view = (bytes, Type) => new Type(bytes.buffer, bytes.byteOffset, bytes.byteLength / Type.BYTES_PER_ELEMENT);
+  const counts = view(raw.counts, Uint16Array), points = view(raw.points, Float32Array);
+  const fix = view(raw.fix, Float32Array), answer = view(raw.answer, Float32Array);
+  const beams = raw.beams ? view(raw.beams, Float32Array) : null, B = seen.beam_count;
+  const NONE = 0xffff;
+  const offsets = new Uint32Array(T * n + 1);       // where each (frame, robot)'s points start
+  for (let c = 0; c < T * n; c++) offsets[c + 1] = offsets[c] + (counts[c] === NONE ? 0 : counts[c]);
+  return {
+    dmax: seen.dmax, rangeError: seen.range_error, angleErrorDeg: seen.angle_error_deg, beams: B,
+    at: (t, i) => {
+      const c = t * n + i;
+      if (t < 0 || t >= T || i < 0 || i >= n || counts[c] === NONE) return null;
+      const a = answer.subarray(5 * c, 5 * c + 5);
+      return { points: points.subarray(2 * offsets[c], 2 * offsets[c + 1]), fix: [fix[2 * c], fix[2 * c + 1]],
+               answer: isFinite(a[0]) ? { dx: a[0], dy: a[1], bound: a[2], atClamp: a[3] > 0.5, latency: a[4] } : null,
+               beams: beams ? beams.subarray(B * c, B * (c + 1)) : null };
+    },
   };
 };
 

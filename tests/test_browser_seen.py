@@ -1,0 +1,53 @@
+"""The replay of a run recorded with --record-scans, in headless Chromium: a click on a robot
+draws what it sensed (its points from where it stood, their cones, its range, its beams) and
+the command it answered with, and says so beside the picture; Escape closes it. Screenshots are
+kept in the test's folder (look at them)."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.browser import CHROMIUM, Chromium, colours_in, file_url
+from tests.conftest import ROOT, run_swarm
+
+pytestmark = [pytest.mark.browser,
+              pytest.mark.skipif(CHROMIUM is None, reason="no chromium (make test-browser installs it)")]
+
+READY = "window.quietswarm && window.quietswarm.state().ready && window.quietswarm.state()"
+
+
+def click(page, x: float, y: float) -> None:
+    for kind in ("mousePressed", "mouseReleased"):
+        page.browser.send("Input.dispatchMouseEvent", {"type": kind, "x": x, "y": y, "button": "left",
+                                                       "clickCount": 1}, session=page.session)
+
+
+@pytest.mark.parametrize("scenario, steps, beams", [("paper_corridor", 120, False),
+                                                    ("autonomous_corridors", 60, True)])
+def test_a_click_shows_the_robots_scan_and_answer(tmp_path, scenario, steps, beams):
+    record, out = tmp_path / f"{scenario}.qsrec", tmp_path / f"{scenario}.html"
+    done = run_swarm(["run", str(ROOT / "scenarios" / f"{scenario}.toml"), "--lockstep", "--steps", str(steps),
+                      "--record-scans", "--record", str(record), "--quiet"], timeout=240)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert run_swarm(["replay", str(record), "--out", str(out)], timeout=60).returncode == 0
+    with Chromium(width=1400, height=957) as browser:
+        page = browser.open(file_url(out))
+        page.wait_for(READY, 30, "the replay to decode")
+        page.evaluate("window.quietswarm.seek(40)")
+        page.wait_for("window.quietswarm.state().step === 40", 5, "the seek")
+        x, y = page.evaluate("window.quietswarm.robotAt(3)")
+        click(page, x, y)
+        state = page.wait_for("window.quietswarm.state().picked === 3 && window.quietswarm.state().seenDrawn "
+                              "&& window.quietswarm.state()", 5, "the click to pick robot 3")
+        seen = state["seenDrawn"]
+        assert seen["slot"] == 3 and seen["points"] >= 1 and seen["arrow"]
+        assert (seen["beams"] > 0) == beams
+        text = state["seenText"]
+        assert "slot 3" in text and "robots sensed" in text and "answer: step" in text, text
+        png = page.screenshot()
+        (tmp_path / f"{scenario}-picked.png").write_bytes(png)
+        colours, top = colours_in(png)
+        assert colours > 50 and top < 0.95
+        page.evaluate("document.dispatchEvent(new KeyboardEvent('keydown', {key: 'Escape'}))")
+        page.wait_for("window.quietswarm.state().picked === null", 5, "Escape to close it")
+        assert page.errors == [] and state["errors"] == []
