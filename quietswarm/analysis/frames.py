@@ -22,6 +22,7 @@ import numpy as np
 
 from quietswarm.analysis.formation import plans_from_header
 from quietswarm.analysis.run_data import RunData
+from swarm_contract.event_words import event_detail
 from swarm_contract.mode_replay import cost_names, replay_modes
 
 LEADER_MODE = "leader"      # the leader's plan is replayed too; this names the leader itself
@@ -135,16 +136,14 @@ def run_events(run: RunData) -> list[dict]:
 
     for e in run.record.joins:
         out.append({"step": step_at(e.get("t")), "t_s": e.get("t"), "type": "join", "kind": "join",
-                    "slot": e.get("slot"), "detail": f"pid {e.get('pid')} on {e.get('host')}"})
+                    "slot": e.get("slot"), "detail": event_detail({"type": "join", **e})})
     for e in run.record.events.get("leave", []):
         out.append({"step": step_at(e.get("t")), "t_s": e.get("t"), "type": "leave",
-                    "kind": "leave", "slot": e.get("slot"), "detail": str(e.get("reason", ""))})
+                    "kind": "leave", "slot": e.get("slot"), "detail": event_detail(e)})
     for e in run.record.events.get("fault", []):
         step = e.get("step") if isinstance(e.get("step"), int) else step_at(e.get("t"))
-        extra = {k: v for k, v in e.items() if k not in ("type", "kind", "step", "slot", "t")}
         out.append({"step": int(step), "t_s": e.get("t"), "type": "fault",
-                    "kind": str(e.get("kind", "fault")), "slot": e.get("slot"),
-                    "detail": ", ".join(f"{k} {v}" for k, v in sorted(extra.items()))})
+                    "kind": str(e.get("kind", "fault")), "slot": e.get("slot"), "detail": event_detail(e)})
     for entry in run.record.events.get("timing", []):
         for row in entry.get("refused") or []:
             if isinstance(row, list) and len(row) >= 4:

@@ -21,6 +21,7 @@ import numpy as np
 from quietswarm.analysis.foxglove_topics import StepView, SwarmTopics, frame_of, need_sdk
 from quietswarm.analysis.frames import Frames
 from quietswarm.analysis.scan_data import Seen
+from swarm_contract.event_words import event_sentence
 
 
 def figures_of(frames: Frames, k: int) -> dict:
@@ -32,11 +33,7 @@ def figures_of(frames: Frames, k: int) -> dict:
 
 def event_text(e: dict) -> str:
     """An event in words: "step 12: slot 3 left (liveliness lost)"."""
-    slot = f"slot {e['slot']} " if isinstance(e.get("slot"), int) else ""
-    kind, detail = e.get("kind") or "", e.get("detail") or ""
-    verb = {"join": "joined", "leave": "left", "refused": "answer refused as stale"}.get(e["type"])
-    what = f"{slot}{verb}" if verb else f"fault {kind}" + (f" on {slot.strip()}" if slot else "")
-    return f"step {e['step']}: {what}" + (f" ({detail})" if detail else "")
+    return event_sentence(int(e["step"]), e["type"], e.get("kind") or "", e.get("slot"), e.get("detail") or "")
 
 
 def write_mcap(frames: Frames, events: list[dict], path: Path, seen: Seen | None = None) -> Path:

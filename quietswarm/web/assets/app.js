@@ -225,7 +225,7 @@ QS.App = class {
     for (const e of src.events) counts[e.type] = (counts[e.type] || 0) + 1;
     const here = src.events.filter((e) => e.step === src.steps[i]);
     $("qs-timeline-label").innerHTML = `events: <b>${counts.fault}</b> faults (red) · <b>${counts.refused}</b> refused as stale (orange) · ${counts.join} joins, ${counts.leave} leaves (top)` +
-      (here.length ? ` · this step: ${esc(here.slice(0, 3).map((e) => `${e.type} ${e.kind}${e.slot !== null && e.slot !== undefined ? " slot " + e.slot : ""}`).join("; "))}${here.length > 3 ? " …" : ""}` : "");
+      (here.length ? ` · this step: ${esc(here.slice(0, 3).map((e) => QS.eventText(e, false)).join("; "))}${here.length > 3 ? " …" : ""}` : "");
     $("qs-links-label").innerHTML = `links <b>${at(ser.links) ?? "–"}</b> · dashed: N−1 = ${s.n - 1}, the fewest that can keep ${s.n} robots connected`;
     const share = at(ser.applied_share), held = at(ser.held);
     $("qs-applied-label").innerHTML = `commands applied <b>${share === null ? "–" : QS.fmt(100 * share, 1) + " %"}</b> of ${held ?? "–"} held slots`;
@@ -297,7 +297,7 @@ QS.App = class {
     const near = this.src.events.filter((ev) => { const j = this.src.indexOf(ev.step); return j !== null && Math.abs(j - i) <= Math.max(1, n / r.width * 3); });
     const tip = this.ui.tip;
     if (!near.length) { tip.hidden = true; return; }
-    tip.textContent = near.slice(0, 8).map((ev) => `step ${ev.step}: ${ev.type} ${ev.kind}${ev.slot !== null && ev.slot !== undefined ? " slot " + ev.slot : ""}${ev.detail ? " (" + ev.detail + ")" : ""}`).join("\n") + (near.length > 8 ? `\n… ${near.length - 8} more` : "");
+    tip.textContent = near.slice(0, 8).map((ev) => QS.eventText(ev, true)).join("\n") + (near.length > 8 ? `\n… ${near.length - 8} more` : "");
     tip.hidden = false;
     const stage = QS.$("qs-stage").getBoundingClientRect();
     tip.style.left = Math.max(0, Math.min(e.clientX - stage.left, stage.width - 320)) + "px";

@@ -349,6 +349,16 @@ const QS = (() => {
     }
   }
 
-  return { errors, bytesOf, gunzip, $, fmt, View, boxOf, drawArena, drawStrip, drawTimeline,
+  // An event in words, as swarm_contract/event_words.py says it: "step 12: slot 3 left (liveliness lost)".
+  function eventText(e, full) {
+    const who = e.slot !== null && e.slot !== undefined && e.slot >= 0 ? `slot ${e.slot}` : "";
+    const verbs = { join: "joined", leave: "left" };
+    const what = verbs[e.type] ? `${who} ${verbs[e.type]}`.trim()
+      : e.type === "refused" ? `${who} answer refused as ${e.kind || "stale"}`.trim()
+      : `fault ${e.kind}${who ? " on " + who : ""}`;
+    return full ? `step ${e.step}: ${what}${e.detail ? " (" + e.detail + ")" : ""}` : what;
+  }
+
+  return { errors, bytesOf, eventText, gunzip, $, fmt, View, boxOf, drawArena, drawStrip, drawTimeline,
            modeColour, latencyColour, LEADER, NO_PLAN };
 })();
