@@ -9,6 +9,9 @@ independent of the robots' WIRE_VERSION) and a ``type``:
     state   one period: positions, links, who moved, who holds a slot, each robot's mode
             (the cost its plan gives on its true track: swarm_contract/mode_replay.py), each slot's
             scan-to-command latency and the world's own times.
+    events  joins, leaves and faults the world wrote to its record since the last one (sent
+            before the period's state, only while someone listens; each a type, kind, slot,
+            world time and a short text: swarm_contract/event_words.py).
     end     the run is over, and why.
 
 Arrays travel as little-endian byte strings (``<f4`` positions, ``<u2`` link pairs, bit-packed
@@ -79,6 +82,26 @@ class State:
         return len(self.positions)
 
 
+EVENT_TYPES = ("join", "leave", "fault")
+MAX_EVENTS = 200                # per message (more wait for the next one)
+
+
+@dataclass(frozen=True)
+class Event:
+    type: str                   # "join", "leave", "fault"
+    kind: str                   # the fault's kind ("crash", "drop", ...); "" for joins and leaves
+    slot: int                   # -1: none
+    t_s: float                  # world clock, s
+    detail: str                 # "pid 4242 on host-a", "liveliness lost", ...
+
+
+@dataclass(frozen=True)
+class Events:
+    run: str
+    step: int                   # the period whose state follows (they happened before it)
+    events: tuple[Event, ...]
+
+
 @dataclass(frozen=True)
 class End:
     run: str
@@ -127,6 +150,12 @@ def pack_state(run: str, step: int, t_s: float, positions: np.ndarray, links: np
         "refused": int(refused)})
 
 
+def encode_events(m: Events) -> bytes:
+    return _pack("events", {"run": m.run, "step": int(m.step), "events": [
+        {"type": e.type, "kind": e.kind, "slot": int(e.slot), "t_s": float(e.t_s), "detail": e.detail}
+        for e in m.events[:MAX_EVENTS]]})
+
+
 def encode_end(m: End) -> bytes:
     return _pack("end", {"run": m.run, "step": m.step, "reason": m.reason})
 
@@ -138,8 +167,10 @@ FIELDS = {
               "walls", "waypoints", "costs", "kinds"},
     "state": {"run", "step", "t_s", "n", "dim", "positions", "links", "applied", "held", "modes",
               "latency_s", "timing", "refused"},
+    "events": {"run", "step", "events"},
     "end": {"run", "step", "reason"},
 }
+EVENT_FIELDS = {"type", "kind", "slot", "t_s", "detail"}
 
 
 def _unpack(payload: bytes) -> dict[str, Any]:
@@ -148,7 +179,7 @@ def _unpack(payload: bytes) -> dict[str, Any]:
         raise WireError("version", f"state version {obj.get('v')!r}, this build reads {STATE_VERSION}")
     kind = obj.get("type")
     if kind not in FIELDS:
-        raise WireError("type", f"expected a scene, state or end message, got {kind!r}")
+        raise WireError("type", f"expected a scene, state, events or end message, got {kind!r}")
     keys = set(obj) - {"v", "type"}
     if keys != FIELDS[kind]:
         missing, extra = sorted(FIELDS[kind] - keys), sorted(keys - FIELDS[kind])
@@ -196,10 +227,25 @@ def _names(obj: dict, key: str) -> tuple[str, ...]:
     return tuple(raw)
 
 
-def decode_observation(payload: bytes) -> Scene | State | End:
+def decode_observation(payload: bytes) -> Scene | State | Events | End:
     """Any message on the state key; raises WireError (its ``kind`` names the counter)."""
     obj = _unpack(payload)
-    return {"scene": _scene, "state": _state, "end": _end}[obj["type"]](obj)
+    return {"scene": _scene, "state": _state, "events": _events, "end": _end}[obj["type"]](obj)
+
+
+def _events(obj: dict) -> Events:
+    raw = obj["events"]
+    if not isinstance(raw, list) or len(raw) > MAX_EVENTS:
+        raise WireError("field", f"'events' must be a list of at most {MAX_EVENTS} maps")
+    out = []
+    for e in raw:
+        if not isinstance(e, dict) or set(e) != EVENT_FIELDS:
+            raise WireError("field", f"an event must be a map of exactly {', '.join(sorted(EVENT_FIELDS))}")
+        if e["type"] not in EVENT_TYPES:
+            raise WireError("field", f"event type {e['type']!r}: not one of {', '.join(EVENT_TYPES)}")
+        out.append(Event(type=e["type"], kind=_str(e, "kind"), slot=_int(e, "slot", -1, MAX_ROBOTS),
+                         t_s=_float(e, "t_s"), detail=_str(e, "detail")))
+    return Events(run=_str(obj, "run"), step=_int(obj, "step"), events=tuple(out))
 
 
 def _scene(obj: dict) -> Scene:

@@ -24,7 +24,9 @@ import zenoh
 from swarm_contract.keys import Keys
 from swarm_contract.mode_replay import ModeTracker, cost_names
 from swarm_contract.scenario import Scenario
-from swarm_contract.state import TIMING_KEYS, End, Scene, encode_end, encode_scene, pack_state
+from swarm_contract.event_words import event_detail
+from swarm_contract.state import (EVENT_TYPES, MAX_EVENTS, TIMING_KEYS, End, Event, Events, Scene, encode_end,
+                                  encode_events, encode_scene, pack_state)
 from swarm_runtime.zenoh_threads import on_network_thread
 
 
@@ -53,6 +55,7 @@ class StateOut:
         self.dropped = 0                # states superseded before the thread got to them
         self._cond = threading.Condition()
         self._job = None                # the newest period not yet put: a tuple, or ("end", ...)
+        self._events: list[Event] = []  # joins, leaves, faults not yet put (kept while listened to)
         self._stopping = False
         self._thread: threading.Thread | None = None
 
@@ -87,6 +90,26 @@ class StateOut:
                 self._cond.notify()
         return time.perf_counter() - started
 
+    def note_event(self, entry: dict, now: float) -> None:
+        """A join, leave or fault the world has just written to its record (the loop's thread):
+        it goes out before the next state, to whoever listens then."""
+        if entry.get("type") not in EVENT_TYPES or not self.listening:
+            return
+        slot = entry.get("slot")
+        t = entry.get("t")
+        event = Event(entry["type"], str(entry.get("kind") or "") if entry["type"] == "fault" else "",
+                      slot if isinstance(slot, int) else -1, float(t) if isinstance(t, (int, float)) else now,
+                      event_detail(entry))
+        with self._cond:
+            if len(self._events) < 10 * MAX_EVENTS:     # a flood waits no further
+                self._events.append(event)
+
+    def _put_events(self, k: int) -> None:
+        with self._cond:
+            events, self._events = self._events, []
+        for start in range(0, len(events), MAX_EVENTS):
+            self.publisher.put(encode_events(Events(self.run, k, tuple(events[start:start + MAX_EVENTS]))))
+
     def _send(self) -> None:
         since_scene = None              # periods since the scene last went out; None: never
         while True:
@@ -96,6 +119,7 @@ class StateOut:
                 if job is None:
                     return
             if job[0] == "end":
+                self._put_events(self.last_step)
                 self.publisher.put(encode_end(End(self.run, self.last_step, job[1])))
                 job[2].set()
                 continue
@@ -107,6 +131,7 @@ class StateOut:
                 since_scene = 0
             since_scene += 1
             k, t_s, positions, pairs, applied, held, modes, latency, timing, refused = job
+            self._put_events(k)
             held_flags = np.zeros(len(positions), dtype=bool)
             held_flags[held] = True
             self.publisher.put(pack_state(self.run, k, t_s, positions, pairs, applied, held_flags,

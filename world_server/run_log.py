@@ -27,6 +27,7 @@ class RunLog:
         self.leader_reached_step: int | None = None
         self.last_step = -1
         self.writer: RecordWriter | None = None
+        self.on_event: Callable[[dict], None] | None = None     # each event as written (the live state)
 
     def open(self, path: Path, header: dict) -> None:
         """Create the record: the file, once it exists, starts with its header."""
@@ -43,6 +44,8 @@ class RunLog:
             if event.get("type") == "fault":
                 self.counts["fault:" + event["kind"]] += 1
             self.writer.write(event)
+            if self.on_event is not None:
+                self.on_event(event)
 
     def step(self, k: int, positions: np.ndarray, applied: np.ndarray, pairs: np.ndarray,
              timing: dict, moves: np.ndarray | None, leader_at_end: bool) -> None:

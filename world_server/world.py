@@ -120,6 +120,7 @@ class WorldServer:
                                   on_accepted=self.scan_log.accepted)
         self.scans = ScanRound(self.n, self.netfaults, self.inbox.excuse)
         self.state_out = StateOut(scenario, self.keys, self.mode)    # the public state
+        self.log.on_event = lambda entry: self.state_out.note_event(entry, self.now())
         self.clock: PeriodClock | None = None
         self.host: HostStalls | None = None         # the watch on the host's stalls, once open
         self.session = None

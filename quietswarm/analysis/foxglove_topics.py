@@ -15,7 +15,8 @@
     /swarm/beams/slot_k    foxglove.LaserScan in frame slot_k: its beams (range-finder runs)
     /swarm/arena           foxglove.SceneUpdate, once: the walls and the leader's waypoints
     /swarm/events          foxglove.Log: joins, leaves, faults (warning), refused answers
-    /swarm/figures         JSON, a step: sim_t_s, wall_t_s, links, applied share, latency
+    /swarm/figures         JSON, a step: sim_t_s, wall_t_s, links, applied share, latency, slots
+                           held, and the joins, leaves and faults so far (a late client's count)
 
 Times: every message's time is the run's own, sim_t_s = step x dt (the page's, the Parquet's
 `sim_t_s`); `wall_t_s` (the world's clock) rides in /swarm/figures.
@@ -36,7 +37,8 @@ FIGURES_SCHEMA = {"type": "object", "properties": {
     "step": {"type": "integer"}, "sim_t_s": {"type": "number"}, "wall_t_s": {"type": ["number", "null"]},
     "links": {"type": "integer"}, "applied_share": {"type": ["number", "null"]},
     "latency_p50_ms": {"type": ["number", "null"]}, "latency_p99_ms": {"type": ["number", "null"]},
-    "refused": {"type": "integer"}}}
+    "refused": {"type": "integer"}, "held": {"type": "integer"}, "joins": {"type": "integer"},
+    "leaves": {"type": "integer"}, "faults": {"type": "integer"}}}
 
 
 def need_sdk():
@@ -73,14 +75,16 @@ def ns(t_s: float) -> int:
 
 
 class SwarmTopics:
-    """The channels on one Foxglove context; `step` logs a step on all of them."""
+    """The channels on one Foxglove context (declared at once, so a live client can subscribe
+    before a run starts); `run` says what the run is, `step` logs a step on all of them."""
 
-    def __init__(self, ctx, n: int, leader: int, mode_names: list[str], diameter: float, dt: float):
+    def __init__(self, ctx, n: int = 0, leader: int = -1, mode_names: list[str] | None = None,
+                 diameter: float = 1.5, dt: float = 1.0):
         foxglove, m = need_sdk()
         from foxglove.channels import (FrameTransformsChannel, LogChannel, PoseInFrameChannel,
                                        PosesInFrameChannel, SceneUpdateChannel)
-        self.m, self.ctx, self.n, self.leader, self.dt = m, ctx, n, leader, dt
-        self.names, self.size = list(mode_names), diameter
+        self.m, self.ctx = m, ctx
+        self.run(n, leader, mode_names or [], diameter, dt)
         self.tf = FrameTransformsChannel("/tf", context=ctx)
         self.poses = PosesInFrameChannel("/swarm/poses", context=ctx)
         self.leader_pose = PoseInFrameChannel("/swarm/leader", context=ctx)
@@ -93,9 +97,18 @@ class SwarmTopics:
             name="quietswarm.Figures", encoding="jsonschema", data=json.dumps(FIGURES_SCHEMA).encode()))
         self._scan_channels: dict[int, object] = {}
         self._beam_channels: dict[int, object] = {}
+
+    def run(self, n: int, leader: int, mode_names: list[str], diameter: float, dt: float) -> None:
+        """The run the next steps are of (a live server's next run: the same channels)."""
+        self.n, self.leader, self.dt, self.names, self.size = n, leader, dt, list(mode_names), diameter
         self._heading = np.zeros(n)             # rad: the last direction each robot moved
         self._last: np.ndarray | None = None
-        self._white = self.colour("#ffffff")
+
+    def close(self) -> None:
+        """Every channel away (a live server's clients see them go)."""
+        for channel in [self.tf, self.poses, self.leader_pose, self.robots, self.links, self.arena, self.commands,
+                        self.log, self.figures, *self._scan_channels.values(), *self._beam_channels.values()]:
+            channel.close()
 
     # ------------------------------------------------------------ primitives
     def colour(self, hex_: str, alpha: float = 1.0):

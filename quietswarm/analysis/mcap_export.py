@@ -24,11 +24,12 @@ from quietswarm.analysis.scan_data import Seen
 from swarm_contract.event_words import event_sentence
 
 
-def figures_of(frames: Frames, k: int) -> dict:
+def figures_of(frames: Frames, k: int, so_far: dict[str, int]) -> dict:
     nothing = lambda x: None if not math.isfinite(x) else float(x)
     return {"links": int(frames.link_counts[k]), "applied_share": nothing(frames.applied_share[k]),
             "latency_p50_ms": nothing(1e3 * frames.latency_p50_s[k]),
-            "latency_p99_ms": nothing(1e3 * frames.latency_p99_s[k]), "refused": int(frames.refused[k])}
+            "latency_p99_ms": nothing(1e3 * frames.latency_p99_s[k]), "refused": int(frames.refused[k]),
+            "held": int(frames.held[k].sum()), **so_far}
 
 
 def event_text(e: dict) -> str:
@@ -51,11 +52,16 @@ def write_mcap(frames: Frames, events: list[dict], path: Path, seen: Seen | None
         path_points = ([start[leader]] if 0 <= leader < n else []) + list(h.get("leader_path") or [])
         if T:
             topics.log_arena(walls, path_points, 0.0)
+        so_far, pending = {"joins": 0, "leaves": 0, "faults": 0}, sorted(events, key=lambda e: e["step"])
         for k in range(T):
             step = int(frames.step[k])
+            while pending and pending[0]["step"] <= step:
+                kind = {"join": "joins", "leave": "leaves", "fault": "faults"}.get(pending.pop(0)["type"])
+                if kind:
+                    so_far[kind] += 1
             topics.step(StepView(
                 step, step * dt, float(frames.t_s[k]), frames.positions[k], frames.run.links[k],
-                frames.applied[k], frames.modes[k], frames.latency_s[k], figures_of(frames, k),
+                frames.applied[k], frames.modes[k], frames.latency_s[k], figures_of(frames, k, dict(so_far)),
                 scans=None if seen is None else seen.scans.get(step),
                 commands=None if seen is None else seen.commands.get(step, {})))
         for e in events:

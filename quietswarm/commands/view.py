@@ -15,6 +15,7 @@ from swarm_runtime.zenoh_session import ZenohArgs, add_zenoh_args, zenoh_args_fr
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"     # swarm world's default
 DEFAULT_PORT = 8470
+DEFAULT_FOXGLOVE_PORT = 8765      # Foxglove's own default
 
 
 def add(sub) -> None:
@@ -25,6 +26,9 @@ def add(sub) -> None:
                    help="address the page is served on (default 127.0.0.1; 0.0.0.0: every interface)")
     p.add_argument("--port", type=int, default=DEFAULT_PORT,
                    help=f"port the page is served on (default {DEFAULT_PORT}; 0: any free port)")
+    p.add_argument("--foxglove", nargs="?", const=DEFAULT_FOXGLOVE_PORT, type=int, metavar="PORT",
+                   help=f"also serve Foxglove's WebSocket protocol on --bind:PORT (default {DEFAULT_FOXGLOVE_PORT}): "
+                        "the run live in Foxglove, the MCAP export's channels")
     p.add_argument("--secure", metavar="DIR", type=Path,
                    help="the locked bus: DIR/observer.json5 (from `swarm secure init`) is the view's "
                         "whole Zenoh configuration, the observer credential, which reads the state only")
@@ -41,6 +45,7 @@ def cmd_view(args) -> int:
         zargs = dataclasses.replace(zargs, config_file=str(config), credential=credential_of(config))
     elif not zargs.connect and not zargs.config_file:
         zargs = ZenohArgs(zargs.mode, (DEFAULT_ENDPOINT,), zargs.listen, zargs.config_file)
-    if not 0 <= args.port <= 65535:
-        raise ValueError(f"--port {args.port}: must be in 0..65535")
-    return serve(zargs, Keys(args.prefix), args.bind, args.port, say=say_stderr)
+    for flag, value in (("--port", args.port), ("--foxglove", args.foxglove)):
+        if value is not None and not 0 <= value <= 65535:
+            raise ValueError(f"{flag} {value}: must be in 0..65535")
+    return serve(zargs, Keys(args.prefix), args.bind, args.port, say=say_stderr, foxglove_port=args.foxglove)

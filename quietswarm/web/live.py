@@ -35,7 +35,8 @@ from quietswarm.analysis.plots import _xy      # the x-y plane, as swarm plot dr
 from quietswarm.web.page import inline_json, render
 from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.keys import Keys
-from swarm_contract.state import End, Scene, State, decode_observation
+from swarm_contract.event_words import event_sentence
+from swarm_contract.state import End, Events, Scene, State, decode_observation
 from swarm_contract.wire import WireError
 from swarm_runtime.zenoh_session import ZenohArgs, close_session, open_session
 
@@ -85,6 +86,8 @@ class Feed:
     status: dict = field(default_factory=dict)
     status_seq: int = 0
     run: str | None = None
+    events: deque = field(default_factory=lambda: deque(maxlen=BACKLOG))    # (seq, JSON): joins, leaves, faults
+    event_seq: int = 0
     cond: threading.Condition = field(default_factory=threading.Condition)
 
     def set_status(self, text: str, cls: str, connected: bool) -> None:
@@ -102,12 +105,19 @@ class Feed:
                 if message.run != self.run:         # a new run: the old periods are not its
                     self.run = message.run
                     self.periods.clear()
+                    self.events.clear()
                 self.scene = inline_json(scene_event(message))
             elif isinstance(message, State):
                 if message.run != self.run:
                     return                          # its scene comes within a second
                 self.seq += 1
                 self.periods.append((self.seq, inline_json(state_event(message))))
+            elif isinstance(message, Events) and message.run == self.run:
+                self.event_seq += 1
+                self.events.append((self.event_seq, inline_json([
+                    {"step": message.step, "type": e.type, "kind": e.kind, "slot": e.slot if e.slot >= 0 else None,
+                     "detail": e.detail, "text": event_sentence(message.step, e.type, e.kind, e.slot, e.detail)}
+                    for e in message.events])))
             elif isinstance(message, End) and message.run == self.run:
                 self.seq += 1
                 self.periods.append((self.seq, inline_json({"end": True, "step": message.step,
@@ -118,8 +128,9 @@ class Feed:
 class Observer:
     """The Zenoh half: connect (again and again until it works), subscribe, watch the link."""
 
-    def __init__(self, zargs: ZenohArgs, keys: Keys, feed: Feed, say=print):
+    def __init__(self, zargs: ZenohArgs, keys: Keys, feed: Feed, say=print, also=None):
         self.zargs, self.keys, self.feed, self.say = zargs, keys, feed, say
+        self.also = also                # a second listener (the Foxglove server), or None
         self.drops = DropCounter("swarm view")
         self.stopping = threading.Event()
 
@@ -130,6 +141,8 @@ class Observer:
             self.drops.drop(exc.kind, f"on {self.keys.state}: {exc}")
             return
         self.feed.heard(message)
+        if self.also is not None:
+            self.also.heard(message)
 
     def run(self) -> None:
         where = self.feed.endpoint
@@ -230,17 +243,18 @@ class _Handler(BaseHTTPRequestHandler):
         self.send_header("Content-Type", "text/event-stream")
         self.send_header("Cache-Control", "no-store")
         self.end_headers()
-        sent_seq, sent_status, sent_scene = 0, -1, None
+        sent_seq, sent_status, sent_scene, sent_events = 0, -1, None, 0
         try:
             self.wfile.write(b"retry: 1000\n\n")
             while True:
                 with feed.cond:
                     feed.cond.wait_for(lambda: feed.seq != sent_seq or feed.status_seq != sent_status  # noqa: B023
-                                       or feed.scene != sent_scene,  # noqa: B023 (called here)
+                                       or feed.scene != sent_scene or feed.event_seq != sent_events,  # noqa: B023
                                        timeout=10.0)
                     status, status_seq, scene = feed.status, feed.status_seq, feed.scene
                     fresh = [(s, text) for s, text in feed.periods if s > sent_seq]
-                    newest = feed.seq
+                    news = [text for s, text in feed.events if s > sent_events]
+                    newest, newest_event = feed.seq, feed.event_seq
                 out = []
                 if status_seq != sent_status:
                     out.append(_event("status", json.dumps(status)))
@@ -248,12 +262,13 @@ class _Handler(BaseHTTPRequestHandler):
                     out.append(_event("scene", scene))
                 if len(fresh) > MAX_BEHIND and sent_seq:    # behind: the newest only
                     fresh = fresh[-1:]
+                out += [_event("events", text) for text in news]     # before the state they precede
                 out += [_event("state", text) for _, text in fresh]
                 if not out:
                     out.append(b": still here\n\n")         # keeps proxies from timing out
                 self.wfile.write(b"".join(out))
                 self.wfile.flush()
-                sent_seq, sent_status, sent_scene = newest, status_seq, scene
+                sent_seq, sent_status, sent_scene, sent_events = newest, status_seq, scene, newest_event
         except (BrokenPipeError, ConnectionResetError, TimeoutError, OSError):
             return
 
@@ -262,8 +277,10 @@ def _event(name: str, data: str) -> bytes:
     return f"event: {name}\ndata: {data}\n\n".encode()
 
 
-def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print) -> int:
-    """Serve the live view until Ctrl-C; returns the exit status."""
+def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print, foxglove_port: int | None = None,
+          on_ready=None) -> int:
+    """Serve the live view until Ctrl-C (with `foxglove_port`, Foxglove's WebSocket too);
+    `on_ready(url)` is called once the page is served. Returns the exit status."""
     endpoint = ", ".join(zargs.connect) or (f"the endpoints in {zargs.config_file}"
                                             if zargs.config_file else "the default endpoint")
     feed = Feed(endpoint)
@@ -277,7 +294,20 @@ def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print) -> int:
     say(f"swarm view: open http://{'127.0.0.1' if host in ('0.0.0.0', '') else shown}:{bound}/ "
         f"(serving on {shown}:{bound}; Ctrl-C to stop)")
     threading.Thread(target=server.serve_forever, name="page-server", daemon=True).start()
-    observer = Observer(zargs, keys, feed, say)
+    fox = None
+    if foxglove_port is not None:
+        from quietswarm.web.foxglove_live import FoxgloveFeed
+        try:
+            fox = FoxgloveFeed(bind, foxglove_port)
+        except ValueError:
+            server.shutdown()
+            server.server_close()
+            raise
+        say(f"swarm view: Foxglove: open connection ws://{'127.0.0.1' if host in ('0.0.0.0', '') else shown}:"
+            f"{fox.port} (Foxglove WebSocket)")
+    if on_ready is not None:
+        on_ready(f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else shown}:{bound}/")
+    observer = Observer(zargs, keys, feed, say, also=fox)
     signal.signal(signal.SIGTERM, _interrupt)       # SIGTERM ends it as Ctrl-C does
     try:
         observer.run()
@@ -287,6 +317,8 @@ def serve(zargs: ZenohArgs, keys: Keys, bind: str, port: int, say=print) -> int:
         observer.stopping.set()
         server.shutdown()
         server.server_close()
+        if fox is not None:
+            fox.close()
     return 0
 
 

@@ -29,7 +29,8 @@
       return b;
     },
     status() {
-      if (ended) return { text: `run over (${ended.reason}) at step ${ended.step} · ${status.text}`, cls: ended.reason === "completed" ? "ok" : "warn" };
+      // Over: the world has gone, so "lost it: reconnecting" is what follows, not news.
+      if (ended) return { text: `run over (${ended.reason}) at step ${ended.step} · waiting for the next run on ${status.endpoint || "the endpoint"}`, cls: ended.reason === "completed" ? "ok" : "warn" };
       if (status.connected && !this.frames.length) return { text: `${status.text}: waiting for the world's state`, cls: "warn" };
       return status;
     },
@@ -83,6 +84,11 @@
       if (app) { app.scene = scene; app.describe(); app.view.user = false; app.index = 0; app.following = true; }
     }
     if (!app) { loading.hidden = true; app = new QS.App(src); }
+    changed();
+  });
+  events.addEventListener("events", (e) => {      // joins, leaves, faults (before their period's state)
+    if (!src.scene) return;
+    for (const ev of JSON.parse(e.data)) src.events.push(ev);
     changed();
   });
   events.addEventListener("state", (e) => {
