@@ -55,7 +55,7 @@ class StateOut:
         self.dropped = 0                # states superseded before the thread got to them
         self._cond = threading.Condition()
         self._job = None                # the newest period not yet put: a tuple, or ("end", ...)
-        self._events: list[Event] = []  # joins, leaves, faults not yet put (kept while listened to)
+        self._events: list[Event] = []  # joins, leaves, faults not yet put
         self._stopping = False
         self._thread: threading.Thread | None = None
 
@@ -92,8 +92,9 @@ class StateOut:
 
     def note_event(self, entry: dict, now: float) -> None:
         """A join, leave or fault the world has just written to its record (the loop's thread):
-        it goes out before the next state, to whoever listens then."""
-        if entry.get("type") not in EVENT_TYPES or not self.listening:
+        it goes out before the next state, to whoever listens then. Kept while nobody listens
+        (the newest 2,000): the joins come before Zenoh has told us of an observer that was there."""
+        if entry.get("type") not in EVENT_TYPES:
             return
         slot = entry.get("slot")
         t = entry.get("t")
@@ -101,8 +102,9 @@ class StateOut:
                       slot if isinstance(slot, int) else -1, float(t) if isinstance(t, (int, float)) else now,
                       event_detail(entry))
         with self._cond:
-            if len(self._events) < 10 * MAX_EVENTS:     # a flood waits no further
-                self._events.append(event)
+            self._events.append(event)
+            if len(self._events) > 10 * MAX_EVENTS:
+                del self._events[0]
 
     def _put_events(self, k: int) -> None:
         with self._cond:
