@@ -51,3 +51,31 @@ def test_a_click_shows_the_robots_scan_and_answer(tmp_path, scenario, steps, bea
         page.evaluate("document.dispatchEvent(new KeyboardEvent('keydown', {key: 'Escape'}))")
         page.wait_for("window.quietswarm.state().picked === null", 5, "Escape to close it")
         assert page.errors == [] and state["errors"] == []
+
+
+def test_polish_at_1400x957(tmp_path):
+    """The strips all fit at 1400x957; the leader's red is not the late latency's colour; the
+    events read as words; a grid and a scale bar are drawn (the screenshot shows them)."""
+    from tests.records import synthetic_record
+    rec = synthetic_record(tmp_path / "s.qsrec", n=8, steps=60, scans=True)
+    out = tmp_path / "s.html"
+    assert run_swarm(["replay", str(rec), "--out", str(out)], timeout=60).returncode == 0
+    with Chromium(width=1400, height=957) as browser:
+        page = browser.open(file_url(out))
+        page.wait_for(READY, 30, "the replay to decode")
+        bottom, height = page.evaluate("[document.getElementById('qs-strip-latency').getBoundingClientRect().bottom,"
+                                       " window.innerHeight]")
+        assert bottom <= height, (bottom, height)
+        assert page.evaluate("QS.latencyColour(1.5) !== QS.LEADER && QS.latencyColour(1.5) === QS.LATE")
+        page.evaluate("const c = document.getElementById('qs-colour'); c.value = 'latency'; c.onchange()")
+        page.wait_for("/a period or longer/.test(document.getElementById('qs-legend').textContent)", 5,
+                      "the latency legend")
+        page.evaluate("window.quietswarm.seek(30)")     # the leave and the fault (steps // 2)
+        page.wait_for("window.quietswarm.state().step === 30", 5, "the seek")
+        label = page.wait_for("/this step/.test(document.getElementById('qs-timeline-label').textContent) && "
+                              "document.getElementById('qs-timeline-label').textContent", 5, "the step's events")
+        assert "slot 2 left" in label and "fault drop on slot 1" in label, label
+        assert "leave leave" not in label and "join join" not in label
+        png = page.screenshot()
+        (tmp_path / "polish.png").write_bytes(png)
+        assert colours_in(png)[0] > 50 and page.errors == []

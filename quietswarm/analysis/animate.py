@@ -150,6 +150,9 @@ def animate_record(record_path: str | Path, out: str | Path, fps: int = 20,
                if (frames.modes == i).any()]
     if leader is not None:
         handles.append(Line2D([], [], ls="none", marker="o", color=LEADER_COLOUR, label="leader"))
+    if (~frames.held).any():
+        handles.append(Line2D([], [], ls="none", marker="o", markerfacecolor="white", markeredgecolor="0.5",
+                              label="slot vacant (left, crashed)"))
     if handles:
         ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.9)
 
@@ -172,20 +175,26 @@ def animate_record(record_path: str | Path, out: str | Path, fps: int = 20,
     out.parent.mkdir(parents=True, exist_ok=True)
     sink = sink_type(out, fps, np.asarray(canvas.buffer_rgba()))
     moving = [(ax, link_lines), (ax, trail), (ax, disks), (ax, title), (strip, cursor)]
+    # The animation's pace against the run's: `every` steps a frame at `fps` frames a second,
+    # where the run took dt a step.
+    speed = len(frames) / max(len(picked), 1) * fps * run.dt_s
     for k in picked:
         modes = frames.modes[k].astype(int)
         fill = colours[np.where(modes == 255, len(names), modes)]
         if leader is not None:
             fill[leader] = LEADER_COLOUR
+        vacant = ~frames.held[k]            # no process holds it: hollow, grey (a crashed robot)
+        fill[vacant] = "white"
         disks.set_offsets(pos[k])
         disks.set_facecolors(list(fill))
+        disks.set_edgecolors(["0.55" if v else "black" for v in vacant])
         if links:
             link_lines.set_segments(pos[k][run.links[k]] if len(run.links[k]) else [])
         if leader is not None:
             trail.set_data(pos[: k + 1, leader, 0], pos[: k + 1, leader, 1])
         cursor.set_xdata([frames.step[k]])
         title.set_text(f"{name}: step {frames.step[k]}, t = {frames.step[k] * run.dt_s:.2f} s, "
-                       f"{frames.link_counts[k]} links"
+                       f"{frames.link_counts[k]} links, played at {speed:.2g}x"
                        + ("  (record cut short)" if run.truncated and k == len(frames) - 1 else ""))
         canvas.restore_region(background)
         for axes, artist in moving:

@@ -44,6 +44,8 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--record", type=Path, help="record file (default: runs/<scenario>.qsrec)")
     p.add_argument("--record-scans", action="store_true", dest="record_scans",
                    help="also record each robot's scan as sent and its command (docs/record-format.md)")
+    p.add_argument("--view", action="store_true",
+                   help="open the browser view of this run (a `swarm view` on its endpoint, ended with it)")
     p.add_argument("--lockstep", action="store_true",
                    help="wait for every live robot's answer each period instead of keeping real "
                         "time: fast, deterministic runs")
@@ -116,7 +118,7 @@ def _run_world(args, scenario: Scenario, secure: Path | None, spawn_robots: bool
     record = args.record or Path("runs") / f"{scenario.name}.qsrec"
     options = LaunchOptions(record, zargs, Keys(args.prefix), args.lockstep, args.quiet,
                             secure=secure, tenancies=args.tenancies, remove_at_end=remove_at_end,
-                            record_scans=args.record_scans)
+                            record_scans=args.record_scans, view=args.view)
     return run_world(scenario, options, fleet_size=scenario.robots.count if spawn_robots else 0)
 
 

@@ -33,6 +33,7 @@ class LaunchOptions:
     tenancies: int = DEFAULT_TENANCIES
     remove_at_end: Path | None = None   # a folder of this run's, gone with its last robot
     record_scans: bool = False          # each robot's scan and command in the record
+    view: bool = False                  # the browser view of the run (quietswarm/processes/view_process.py)
 
 
 # Robots this world did not start end on the first of its stop and its own token going. Closed
@@ -115,8 +116,14 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
     fleet = None
     process_faults = None
     summary = None
+    view = None
     try:
         world.open()
+        if options.view:
+            from quietswarm.processes.view_process import RunView
+            view = RunView(options.zenoh.listen[0].replace("0.0.0.0", "127.0.0.1"), options.keys.prefix,
+                           options.secure)
+            view.open_browser()
         if fleet_size:
             fleet = RobotFleet(robot_args(options), world_label(world),
                                remove_at_end=str(options.remove_at_end) if options.remove_at_end else None)
@@ -148,6 +155,8 @@ def run_world(scenario: Scenario, options: LaunchOptions, fleet_size: int = 0) -
             if fleet is not None:
                 fleet.signal_all(signal.SIGKILL)
         world.close()
+        if view is not None:
+            view.stop()
     if summary is not None:
         print(format_summary(summary, options.record_path), flush=True)
     return EXIT_OK if summary is not None and summary["reason"] == "completed" else EXIT_FAILED

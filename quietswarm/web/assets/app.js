@@ -178,7 +178,8 @@ QS.App = class {
     ui.scrub.max = String(n - 1);
     ui.scrub.value = String(i);
     const steps = this.scene.steps_planned;
-    ui.clock.textContent = `step ${frame.step}${steps ? " / " + steps : ""} · t ${QS.fmt(frame.step * this.scene.dt_s, 2)} s`;
+    ui.clock.textContent = `step ${frame.step}${steps ? " / " + steps : ""} · sim t ${QS.fmt(frame.step * this.scene.dt_s, 2)} s`;
+    ui.clock.title = "sim t = step × dt, the exports' sim_t_s and the MCAP's time";
     this.renderLegend(frame, opts.colour);
     this.renderStrips(i);
     this.renderMs = performance.now() - started;
@@ -204,7 +205,7 @@ QS.App = class {
     } else if (how === "latency") {
       const stops = [0, 0.25, 0.5, 0.75, 0.999].map((f) => QS.latencyColour(f)).join(",");
       rows.push(`<div class="row">0 <span class="bar" style="background:linear-gradient(90deg,${stops})"></span> ${QS.fmt(1e3 * s.dt_s, 0)} ms</div>`);
-      rows.push(`<div class="row">${sw("#d62728")}a period or longer · ${sw("#fff", "#555")}no command</div>`);
+      rows.push(`<div class="row">${sw(QS.LATE)}a period or longer · ${sw("#fff", "#555")}no command</div>`);
     } else {
       rows.push(`<div class="row">${sw("#4c78a8")}applied · ${sw("#f58518")}not applied</div>`);
     }

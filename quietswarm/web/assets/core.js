@@ -30,14 +30,16 @@ const QS = (() => {
   const PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2",
                    "#bcbd22", "#17becf", "#7f7f7f", "#393b79", "#637939", "#8c6d31"];
   const LEADER = "#d62728";
+  const LATE = "#111111";        // a latency of a period or longer
   const NO_PLAN = "#aaaaaa";
   const LINK = "rgba(110, 110, 115, 0.55)";
   const modeColour = (m) => (m === 255 ? NO_PLAN : PALETTE[m % PALETTE.length]);
-  // Latency as a share of dt: viridis-like from 0 to dt, red beyond (missed its period).
+  // Latency as a share of dt: viridis-like from 0 to dt, black beyond (missed its period; red
+  // is the leader's).
   const RAMP = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
   function latencyColour(frac) {
     if (!isFinite(frac)) return "#ffffff";
-    if (frac >= 1) return "#d62728";
+    if (frac >= 1) return LATE;
     const x = Math.max(0, frac) * (RAMP.length - 1), i = Math.min(Math.floor(x), RAMP.length - 2);
     const t = x - i, a = RAMP[i], b = RAMP[i + 1];
     return `rgb(${Math.round(a[0] + t * (b[0] - a[0]))},${Math.round(a[1] + t * (b[1] - a[1]))},${Math.round(a[2] + t * (b[2] - a[2]))})`;
@@ -360,5 +362,5 @@ const QS = (() => {
   }
 
   return { errors, bytesOf, eventText, gunzip, $, fmt, View, boxOf, drawArena, drawStrip, drawTimeline,
-           modeColour, latencyColour, LEADER, NO_PLAN };
+           modeColour, latencyColour, LEADER, LATE, NO_PLAN };
 })();

@@ -11,7 +11,7 @@
     const bytes = QS.bytesOf(b64);
     return new Type(bytes.buffer, 0, bytes.length / Type.BYTES_PER_ELEMENT);
   };
-  let status = { text: "connecting…", cls: "warn" }, ended = null, app = null;
+  let status = { text: "connecting…", cls: "warn" }, ended = null, app = null, serverGone = false;
   const src = {
     scene: null, live: true, steps: [], events: [], frames: [], trailXY: [], bytes: 0,
     series: { links: [], applied_share: [], latency_p50_ms: [], latency_p99_ms: [], refused: [], held: [] },
@@ -30,7 +30,8 @@
     },
     status() {
       // Over: the world has gone, so "lost it: reconnecting" is what follows, not news.
-      if (ended) return { text: `run over (${ended.reason}) at step ${ended.step} · waiting for the next run on ${status.endpoint || "the endpoint"}`, cls: ended.reason === "completed" ? "ok" : "warn" };
+      if (ended) return { text: `run over (${ended.reason}) at step ${ended.step} · ` + (serverGone ? "the view has stopped (scrub back through the run above)"
+        : `waiting for the next run on ${status.endpoint || "the endpoint"}`), cls: ended.reason === "completed" ? "ok" : "warn" };
       if (status.connected && !this.frames.length) return { text: `${status.text}: waiting for the world's state`, cls: "warn" };
       return status;
     },
@@ -73,7 +74,7 @@
   const changed = () => { if (src.onchange) src.onchange(); };
   const events = new EventSource("events");
   events.addEventListener("status", (e) => {
-    status = JSON.parse(e.data);
+    status = JSON.parse(e.data); serverGone = false;
     if (!app) loading.textContent = src.status().text;
     changed();
   });
@@ -101,6 +102,7 @@
     changed();
   });
   events.onerror = () => {
+    serverGone = true;
     status = { text: "lost the page's server (swarm view stopped?): the browser keeps trying", cls: "bad" };
     if (!app) loading.textContent = status.text;
     changed();
