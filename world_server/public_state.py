@@ -109,6 +109,7 @@ class StateOut:
     def _put_events(self, k: int) -> None:
         with self._cond:
             events, self._events = self._events, []
+        assert self.publisher is not None
         for start in range(0, len(events), MAX_EVENTS):
             self.publisher.put(encode_events(Events(self.run, k, tuple(events[start:start + MAX_EVENTS]))))
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -95,8 +96,8 @@ class SwarmTopics:
         self.log = LogChannel("/swarm/events", context=ctx)
         self.figures = foxglove.Channel("/swarm/figures", message_encoding="json", context=ctx, schema=foxglove.Schema(
             name="quietswarm.Figures", encoding="jsonschema", data=json.dumps(FIGURES_SCHEMA).encode()))
-        self._scan_channels: dict[int, object] = {}
-        self._beam_channels: dict[int, object] = {}
+        self._scan_channels: dict[int, Any] = {}
+        self._beam_channels: dict[int, Any] = {}
 
     def run(self, n: int, leader: int, mode_names: list[str], diameter: float, dt: float) -> None:
         """The run the next steps are of (a live server's next run: the same channels)."""
@@ -106,8 +107,10 @@ class SwarmTopics:
 
     def close(self) -> None:
         """Every channel away (a live server's clients see them go)."""
-        for channel in [self.tf, self.poses, self.leader_pose, self.robots, self.links, self.arena, self.commands,
-                        self.log, self.figures, *self._scan_channels.values(), *self._beam_channels.values()]:
+        channels: list[Any] = [self.tf, self.poses, self.leader_pose, self.robots, self.links, self.arena,
+                               self.commands, self.log, self.figures, *self._scan_channels.values(),
+                               *self._beam_channels.values()]
+        for channel in channels:
             channel.close()
 
     # ------------------------------------------------------------ primitives

@@ -28,6 +28,7 @@ class RunView:
         threading.Thread(target=self._read, name="view-lines", daemon=True).start()
 
     def _read(self) -> None:
+        assert self.proc.stderr is not None
         for line in self.proc.stderr:           # its lines on ours: the address, what it says
             print(line.rstrip("\n"), file=sys.stderr, flush=True)
             found = re.search(r"open (http://\S+/)", line)

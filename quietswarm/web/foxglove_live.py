@@ -49,12 +49,12 @@ class FoxgloveFeed:
                 return                      # its scene comes within a second
             elif isinstance(message, State):
                 self._state(message)
-            elif isinstance(message, Events):
+            elif isinstance(message, Events) and self.scene is not None:
                 for e in message.events:
                     self.counts[{"join": "joins", "leave": "leaves"}.get(e.type, "faults")] += 1
                     self.topics.event(event_sentence(message.step, e.type, e.kind, e.slot, e.detail),
                                       e.type != "join", message.step * self.scene.dt_s)
-            elif isinstance(message, End):
+            elif isinstance(message, End) and self.scene is not None:
                 self.topics.event(f"step {message.step}: the run is over ({message.reason})", False,
                                   max(message.step, 0) * self.scene.dt_s)
 
@@ -66,6 +66,7 @@ class FoxgloveFeed:
                               [list(p) for p in np.asarray(scene.waypoints, float)], 0.0)
 
     def _state(self, m: State) -> None:
+        assert self.scene is not None
         latency = m.latency_s.astype(float)
         fig = period_figures(len(m.links), m.applied, m.held, latency)
         ms = lambda x: None if x is None or not math.isfinite(x) else 1e3 * x

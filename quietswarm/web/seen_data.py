@@ -42,11 +42,11 @@ def seen_data(frames: Frames, seen: Seen) -> dict:
             fix[i, slot] = s.fix[:2]
             if beams is not None and s.ranges is not None:
                 beams[i, slot] = s.ranges
-    for k, row in seen.commands.items():
-        i = row_of.get(int(k) - 1)      # the scan it answered was sent at the step before
-        for slot, c in row.items():
-            if i is not None and c.seq == int(k) - 1:
-                answer[i, slot] = (c.step[0], c.step[1], c.bound, float(c.at_clamp), c.latency_s)
+    for k, answers in seen.commands.items():
+        at = row_of.get(int(k) - 1)     # the scan it answered was sent at the step before
+        for slot, c in answers.items():
+            if at is not None and c.seq == int(k) - 1:
+                answer[at, slot] = (c.step[0], c.step[1], c.bound, float(c.at_clamp), c.latency_s)
     points = np.concatenate(chunks) if chunks else np.zeros((0, 2), "<f4")
     out = {"counts": _blob(counts), "points": _blob(points), "fix": _blob(fix), "answer": _blob(answer),
            "beam_count": seen.beams, "dmax": float(h.get("dmax", 0.0)),
