@@ -165,3 +165,22 @@ def test_mcap_has_poses_frames_labels_and_each_robots_scan(tmp_path):
 def load_seen_points(run, k, slot):
     from quietswarm.analysis.scan_data import run_seen
     return run_seen(run).scans[k][slot].points
+
+
+def test_rrd_is_a_rerun_recording_rerun_itself_verifies(tmp_path):
+    pytest.importorskip("rerun")
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+    rerun = shutil.which("rerun", path=str(Path(sys.executable).parent))
+    if rerun is None:
+        pytest.skip("no rerun command beside this Python")
+    rec = synthetic_record(tmp_path / "s.qsrec", n=N, steps=STEPS, scans=True)
+    (path,) = export_record(rec, tmp_path / "r", "rrd")
+    verified = subprocess.run([rerun, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
+    assert verified.returncode == 0, verified.stderr[-2000:]
+    printed = subprocess.run([rerun, "rrd", "print", str(path)], capture_output=True, text=True, timeout=120)
+    for entity in ("/world/robots", "/world/links", "/world/arena", "/world/scans/slot_0", "/world/commands",
+                   "/events", "/figures/links"):
+        assert entity in printed.stdout, entity

@@ -29,7 +29,7 @@ from quietswarm.analysis.frames import Frames, run_events, run_frames
 from quietswarm.analysis.run_data import load_record
 from quietswarm.analysis.scan_data import Seen, beam_table, command_table, run_seen, scan_table
 
-FORMATS = ("parquet", "csv", "mcap")
+FORMATS = ("parquet", "csv", "mcap", "rrd")
 STEP_PHASES = ("apply", "move", "sense", "publish", "state", "record", "busy", "wait", "late",
                "woke", "slip", "hold", "stall")
 
@@ -181,6 +181,9 @@ def export_record(record_path: str | Path, out_dir: str | Path, fmt: str) -> lis
     if fmt == "mcap":
         from quietswarm.analysis.mcap_export import write_mcap
         return [write_mcap(frames, events, out / f"{Path(record_path).stem}.mcap", seen)]
+    if fmt == "rrd":
+        from quietswarm.analysis.rrd_export import write_rrd
+        return [write_rrd(frames, events, out / f"{Path(record_path).stem}.rrd", seen)]
     write = _parquet if fmt == "parquet" else _csv
     paths = []
     tables = [("slots", slot_table(frames, seen)), ("links", link_table(frames)),

@@ -1,10 +1,11 @@
-"""`swarm export RECORD --format parquet|csv|mcap --out DIR`: the run for notebooks and Foxglove."""
+"""`swarm export RECORD --format parquet|csv|mcap|rrd --out DIR`: the run for notebooks, Foxglove
+and Rerun."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-FORMATS = ("parquet", "csv", "mcap")
+FORMATS = ("parquet", "csv", "mcap", "rrd")
 
 
 def add(sub) -> None:
@@ -12,7 +13,7 @@ def add(sub) -> None:
     p.add_argument("record", type=Path)
     p.add_argument("--format", choices=FORMATS, default="parquet",
                    help="parquet (default) or csv: tables per (step, slot), link, event and step; "
-                        "mcap: one file for Foxglove")
+                        "mcap: one file for Foxglove (and its layout); rrd: a Rerun recording")
     p.add_argument("--out", type=Path, metavar="DIR", help="where to write (default: <record>-export/)")
     p.set_defaults(run=cmd_export)
 
