@@ -63,8 +63,8 @@ def write_rrd(frames: Frames, events: list[dict], path: Path, seen: Seen | None 
                    for i, m in enumerate(modes.tolist())]
         rec.log("world/robots", rr.Points2D(pos[k], radii=radius, colors=colours, labels=labels))
         pairs = frames.run.links[k]
-        rec.log("world/links", rr.LineStrips2D(pos[k][pairs] if len(pairs) else np.zeros((0, 2, 2)),
-                                               colors=[110, 110, 115], radii=0.05))
+        segments = (pos[k][pairs] if len(pairs) else np.zeros((0, 2, 2))).astype(np.float32)
+        rec.log("world/links", rr.LineStrips2D(list(segments), colors=[110, 110, 115], radii=0.05))
         p99 = frames.latency_p99_s[k]
         rec.log("figures/links", rr.Scalars(float(frames.link_counts[k])))
         if math.isfinite(p99):
