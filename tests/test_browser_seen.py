@@ -35,15 +35,26 @@ def test_a_click_shows_the_robots_scan_and_answer(tmp_path, scenario, steps, bea
         page.wait_for(READY, 30, "the replay to decode")
         page.evaluate("window.quietswarm.seek(40)")
         page.wait_for("window.quietswarm.state().step === 40", 5, "the seek")
-        x, y = page.evaluate("window.quietswarm.robotAt(3)")
+        # the follower drawn farthest from any other robot: a click there can only mean it
+        slot, x, y = page.evaluate("""(() => {
+            const q = window.quietswarm, n = q.state().robots, at = [...Array(n).keys()].map((i) => q.robotAt(i));
+            let best = null, far = -1;
+            for (let i = 0; i < n - 1; i++) {        // the leader is the last slot in both scenarios
+                const gap = (p, j) => (j === i ? Infinity : Math.hypot(p[0] - at[i][0], p[1] - at[i][1]));
+                const d = Math.min(...at.map(gap));
+                if (d > far) { far = d; best = i; }
+            }
+            return [best, at[best][0], at[best][1]];
+        })()""")
         click(page, x, y)
-        state = page.wait_for("window.quietswarm.state().picked === 3 && window.quietswarm.state().seenDrawn "
-                              "&& window.quietswarm.state()", 5, "the click to pick robot 3")
+        state = page.wait_for(f"window.quietswarm.state().picked === {slot} && window.quietswarm.state().seenDrawn "
+                              "&& window.quietswarm.state()", 5, f"the click to pick robot {slot}")
         seen = state["seenDrawn"]
-        assert seen["slot"] == 3 and seen["points"] >= 1 and seen["arrow"]
-        assert (seen["beams"] > 0) == beams
         text = state["seenText"]
-        assert "slot 3" in text and "robots sensed" in text and "answer: step" in text, text
+        assert seen["slot"] == slot and seen["points"] >= 1
+        assert seen["arrow"] or "|step| 0.000" in text, text        # a step clamped to nothing has no arrow
+        assert (seen["beams"] > 0) == beams
+        assert f"slot {slot}" in text and "robots sensed" in text and "answer: step" in text, text
         png = page.screenshot()
         (tmp_path / f"{scenario}-picked.png").write_bytes(png)
         colours, top = colours_in(png)

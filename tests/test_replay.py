@@ -156,3 +156,30 @@ def test_cli_writes_and_reports_and_refuses_bad_input(tmp_path, capsys):
     assert main(["replay", str(tmp_path / "missing.qsrec")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no such record file" in err[0]
+
+
+def test_recorded_scans_decode_back_from_the_page(tmp_path):
+    """--record-scans: each robot's points come back within a quantum, its answer exactly (float32)."""
+    from quietswarm.analysis.scan_data import run_seen
+    from quietswarm.web.seen_data import seen_data
+    rec = synthetic_record(tmp_path / "s.qsrec", steps=20, scans=True, beams=8)
+    run = load_record(rec)
+    seen = run_seen(run)
+    data = seen_data(run_frames(run), seen)
+    unzip = lambda key: gzip.decompress(base64.b64decode(data[key]))
+    T, n = len(run.step), run.n_robots
+    counts = np.frombuffer(unzip("counts"), "<u2").reshape(T, n)
+    points = np.frombuffer(unzip("points"), "<i2").reshape(-1, 2) * data["points_quantum"]
+    at = 0
+    for k in range(T):
+        for slot in range(n):
+            if counts[k, slot] == 0xFFFF:
+                assert slot not in seen.scans.get(k, {})
+                continue
+            mine = points[at:at + counts[k, slot]]
+            at += counts[k, slot]
+            assert np.abs(mine - seen.scans[k][slot].points).max() <= data["points_quantum"]
+    answer = np.frombuffer(unzip("answer"), "<f4").reshape(T, n, 5)
+    c = seen.commands[5][0]                         # applied at step 5, answering scan 4
+    assert np.allclose(answer[4, 0, :2], c.step) and answer[4, 0, 4] == np.float32(c.latency_s)
+    assert np.frombuffer(unzip("beams"), "<f4").reshape(T, n, 8).shape == (T, n, 8)

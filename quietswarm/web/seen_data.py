@@ -4,7 +4,8 @@ scan of that step is drawn from where it stood, with each point's cone of bearin
 error, its sensing range, its beams, and the command it answered the scan with.
 
     counts   uint16 per (step, robot): points in its scan (65535: no scan that step)
-    points   float32 x, y per point, robot frame (= world axes), in (step, robot) order
+    points   int16 x, y per point, robot frame (= world axes), in (step, robot) order, in quanta
+             of `points_quantum` (the farthest coordinate / 32,767: 0.001 units at d_max 30)
     fix      float32 x, y per (step, robot): its noisy own position (NaN: no scan)
     answer   float32 per (step, robot): step x, y asked in answer to that scan, the clamp's
              bound along it, 1 if the step reached it, its latency in s (NaN: no answer)
@@ -48,7 +49,11 @@ def seen_data(frames: Frames, seen: Seen) -> dict:
             if at is not None and c.seq == int(k) - 1:
                 answer[at, slot] = (c.step[0], c.step[1], c.bound, float(c.at_clamp), c.latency_s)
     points = np.concatenate(chunks) if chunks else np.zeros((0, 2), "<f4")
-    out = {"counts": _blob(counts), "points": _blob(points), "fix": _blob(fix), "answer": _blob(answer),
+    reach = float(np.abs(points).max()) if len(points) else 1.0
+    quantum = max(reach, 1e-9) / 32767
+    packed = np.rint(points / quantum).clip(-32767, 32767).astype("<i2")
+    out = {"counts": _blob(counts), "points": _blob(packed), "points_quantum": quantum,
+           "fix": _blob(fix), "answer": _blob(answer),
            "beam_count": seen.beams, "dmax": float(h.get("dmax", 0.0)),
            "range_error": float(h.get("range_error", 0.0)), "angle_error_deg": float(h.get("angle_error_deg", 0.0))}
     if beams is not None:

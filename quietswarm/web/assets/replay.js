@@ -111,7 +111,9 @@ QS.seenSource = async function (seen, T, n) {
   const raw = {};
   for (const key of ["counts", "points", "fix", "answer", "beams"]) if (seen[key]) raw[key] = await QS.gunzip(QS.bytesOf(seen[key]));
   const view = (bytes, Type) => new Type(bytes.buffer, bytes.byteOffset, bytes.byteLength / Type.BYTES_PER_ELEMENT);
-  const counts = view(raw.counts, Uint16Array), points = view(raw.points, Float32Array);
+  const counts = view(raw.counts, Uint16Array), packed = view(raw.points, Int16Array);
+  const points = new Float32Array(packed.length);
+  for (let k = 0; k < packed.length; k++) points[k] = packed[k] * seen.points_quantum;
   const fix = view(raw.fix, Float32Array), answer = view(raw.answer, Float32Array);
   const beams = raw.beams ? view(raw.beams, Float32Array) : null, B = seen.beam_count;
   const NONE = 0xffff;
