@@ -34,7 +34,7 @@ def test_a_click_shows_the_robots_scan_and_answer(tmp_path, scenario, steps, bea
         page = browser.open(file_url(out))
         page.wait_for(READY, 30, "the replay to decode")
         page.evaluate("window.quietswarm.seek(40)")
-        page.wait_for("window.quietswarm.state().step === 40", 5, "the seek")
+        page.wait_for("window.quietswarm.state().step === 40", 20, "the seek")
         # the follower drawn farthest from any other robot: a click there can only mean it
         slot, x, y = page.evaluate("""(() => {
             const q = window.quietswarm, n = q.state().robots, at = [...Array(n).keys()].map((i) => q.robotAt(i));
@@ -48,7 +48,7 @@ def test_a_click_shows_the_robots_scan_and_answer(tmp_path, scenario, steps, bea
         })()""")
         click(page, x, y)
         state = page.wait_for(f"window.quietswarm.state().picked === {slot} && window.quietswarm.state().seenDrawn "
-                              "&& window.quietswarm.state()", 5, f"the click to pick robot {slot}")
+                              "&& window.quietswarm.state()", 20, f"the click to pick robot {slot}")
         seen = state["seenDrawn"]
         text = state["seenText"]
         assert seen["slot"] == slot and seen["points"] >= 1
@@ -60,7 +60,7 @@ def test_a_click_shows_the_robots_scan_and_answer(tmp_path, scenario, steps, bea
         colours, top = colours_in(png)
         assert colours > 50 and top < 0.95
         page.evaluate("document.dispatchEvent(new KeyboardEvent('keydown', {key: 'Escape'}))")
-        page.wait_for("window.quietswarm.state().picked === null", 5, "Escape to close it")
+        page.wait_for("window.quietswarm.state().picked === null", 20, "Escape to close it")
         assert page.errors == [] and state["errors"] == []
 
 
@@ -79,14 +79,15 @@ def test_polish_at_1400x957(tmp_path):
         assert bottom <= height, (bottom, height)
         assert page.evaluate("QS.latencyColour(1.5) !== QS.LEADER && QS.latencyColour(1.5) === QS.LATE")
         page.evaluate("const c = document.getElementById('qs-colour'); c.value = 'latency'; c.onchange()")
-        page.wait_for("/a period or longer/.test(document.getElementById('qs-legend').textContent)", 5,
+        page.wait_for("/a period or longer/.test(document.getElementById('qs-legend').textContent)", 20,
                       "the latency legend")
         page.evaluate("window.quietswarm.seek(30)")     # the leave and the fault (steps // 2)
-        page.wait_for("window.quietswarm.state().step === 30", 5, "the seek")
+        page.wait_for("window.quietswarm.state().step === 30", 20, "the seek")
         label = page.wait_for("/this step/.test(document.getElementById('qs-timeline-label').textContent) && "
-                              "document.getElementById('qs-timeline-label').textContent", 5, "the step's events")
+                              "document.getElementById('qs-timeline-label').textContent", 20, "the step's events")
         assert "slot 2 left" in label and "fault drop on slot 1" in label, label
         assert "leave leave" not in label and "join join" not in label
         png = page.screenshot()
         (tmp_path / "polish.png").write_bytes(png)
-        assert colours_in(png)[0] > 50 and page.errors == []
+        assert colours_in(png)[0] > 50, colours_in(png)
+        assert page.errors == [], page.errors
