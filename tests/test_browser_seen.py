@@ -34,7 +34,7 @@ def test_a_click_shows_the_robots_scan_and_answer(tmp_path, scenario, steps, bea
         page = browser.open(file_url(out))
         page.wait_for(READY, 30, "the replay to decode")
         page.evaluate("window.quietswarm.seek(40)")
-        page.wait_for("window.quietswarm.state().step === 40", 20, "the seek")
+        page.wait_for("window.quietswarm.state().drawnStep === 40", 20, "step 40 drawn")
         # the follower drawn farthest from any other robot: a click there can only mean it
         slot, x, y = page.evaluate("""(() => {
             const q = window.quietswarm, n = q.state().robots, at = [...Array(n).keys()].map((i) => q.robotAt(i));
@@ -82,7 +82,7 @@ def test_polish_at_1400x957(tmp_path):
         page.wait_for("/a period or longer/.test(document.getElementById('qs-legend').textContent)", 20,
                       "the latency legend")
         page.evaluate("window.quietswarm.seek(30)")     # the leave and the fault (steps // 2)
-        page.wait_for("window.quietswarm.state().step === 30", 20, "the seek")
+        page.wait_for("window.quietswarm.state().drawnStep === 30", 20, "step 30 drawn")
         label = page.wait_for("/this step/.test(document.getElementById('qs-timeline-label').textContent) && "
                               "document.getElementById('qs-timeline-label').textContent", 20, "the step's events")
         assert "slot 2 left" in label and "fault drop on slot 1" in label, label

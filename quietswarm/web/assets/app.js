@@ -314,6 +314,7 @@ QS.App = class {
         return { ready: true, live: this.src.live, frames: n, index: n ? i : -1,
                  step: n ? this.src.steps[i] : null, robots: this.scene.n,
                  robotsDrawn: this.drawn.robots, linksDrawn: this.drawn.links, picked: this.picked,
+                 drawnStep: this.current ? this.current.frame.step : null,
                  seenDrawn: this.drawn.seen || null, seenText: QS.$("qs-seen") && !QS.$("qs-seen").hidden ? QS.$("qs-seen").textContent : "",
                  playing: this.playing, following: this.following, speed: this.speed,
                  renderMs: this.renderMs, decodeMs: this.src.decodeMs,
@@ -322,7 +323,7 @@ QS.App = class {
       play: () => this.play(), pause: () => this.pause(), seek: (i) => this.seek(i), pick: (i) => this.pick(i),
       robotAt: (i) => {         // where robot i is drawn, in page pixels (for a test's click)
         if (!this.current) return null;
-        const r = this.arena.getBoundingClientRect(), p = this.current.frame.pos;
+        const r = this.arena.getBoundingClientRect(), p = this.current.frame.pos;   // as last drawn
         return [r.left + this.view.sx(p[2 * i]), r.top + this.view.sy(p[2 * i + 1])];
       },
       setSpeed: (x) => { this.speed = x; },
