@@ -1,4 +1,5 @@
-"""`swarm export RECORD --format parquet|csv|mcap|ros2bag --out DIR`: the run for notebooks, Foxglove and ROS 2."""
+"""`swarm export RECORD --format parquet|csv|mcap|ros2bag|rrd --out DIR`: the run for notebooks,
+Foxglove, ROS 2 and Rerun."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ def add(sub) -> None:
     p.add_argument("record", type=Path)
     p.add_argument("--format", choices=FORMATS, default="parquet",
                    help="parquet (default) or csv: tables per (step, slot), link, event and step; "
-                        "mcap: one file for Foxglove; ros2bag: a ROS 2 bag (MCAP storage) of the swarm's ROS 2 topics")
+                        "mcap: one file for Foxglove (and its layout); ros2bag: a ROS 2 bag (MCAP storage) of "
+                        "the swarm's ROS 2 topics; rrd: a Rerun recording")
     p.add_argument("--out", type=Path, metavar="DIR", help="where to write (default: <record>-export/)")
     p.set_defaults(run=cmd_export)
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quietswarm.analysis.mcap_export import LEADER, NO_PLAN, PALETTE
+from quietswarm.analysis.foxglove_topics import LEADER, NO_PLAN, PALETTE
 from quietswarm.ros2.type_hash import rihs01, type_store
 
 FRAME = "world"
