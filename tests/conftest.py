@@ -60,6 +60,8 @@ FILE_TIERS = {
     "test_kubernetes.py": "process", "test_fleet.py": "process", "test_deploy_kube.py": "deploy",
     "test_docs_links.py": "pure", "test_cli_reference.py": "pure", "test_ros2.py": "pure",
     "test_ros2_live.py": "process", "test_processes.py": "pure", "test_cluster.py": "process",
+    "test_browser_seen.py": "browser", "test_live_events.py": "process", "test_record_scans.py": "process",
+    "test_run_view.py": "browser", "test_view_foxglove.py": "process",
 }
 # A test that names one of these (or calls a function of its module that does) runs processes.
 PROCESS_NAMES = frozenset({"procs", "run_swarm", "SWARM", "subprocess", "Popen", "open_session",

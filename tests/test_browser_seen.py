@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from tests.browser import CHROMIUM, Chromium, colours_in, file_url
-from tests.conftest import ROOT, run_swarm
+from tests.helpers import ROOT, run_swarm
 
 pytestmark = [pytest.mark.browser,
               pytest.mark.skipif(CHROMIUM is None, reason="no chromium (make test-browser installs it)")]

@@ -13,7 +13,7 @@ import pytest
 from quietswarm.processes.ports import free_tcp_port
 from swarm_contract.state import Event, Events, decode_observation, encode_events
 from swarm_contract.wire import WireError
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 from tests.test_view import OPEN_FIELD, start_view
 
 

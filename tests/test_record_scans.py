@@ -8,7 +8,7 @@ import numpy as np
 
 from quietswarm.analysis.run_data import load_record
 from quietswarm.analysis.scan_data import run_seen
-from tests.conftest import run_swarm
+from tests.helpers import run_swarm
 
 STEPS = 15
 

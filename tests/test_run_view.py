@@ -10,7 +10,7 @@ import time
 import pytest
 
 from tests.browser import CHROMIUM, Chromium, colours_in
-from tests.conftest import ROOT, SWARM, wait_until
+from tests.helpers import ROOT, SWARM, wait_until
 
 pytestmark = [pytest.mark.browser,
               pytest.mark.skipif(CHROMIUM is None, reason="no chromium (make test-browser installs it)")]

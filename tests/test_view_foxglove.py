@@ -15,7 +15,7 @@ import time
 import pytest
 
 from quietswarm.processes.ports import free_tcp_port
-from tests.conftest import ROOT, wait_until
+from tests.helpers import ROOT, wait_until
 from tests.test_view import start_view
 
 websockets = pytest.importorskip("websockets.sync.client")

@@ -188,8 +188,8 @@ def animate_record(record_path: str | Path, out: str | Path, fps: int = 20,
         vacant = ~frames.held[k]            # no process holds it: hollow, grey (a crashed robot)
         fill[vacant] = "white"
         disks.set_offsets(pos[k])
-        disks.set_facecolors(list(fill))
-        disks.set_edgecolors(["0.55" if v else "black" for v in vacant])
+        disks.set_facecolor(list(fill))
+        disks.set_edgecolor(["0.55" if v else "black" for v in vacant])
         if links:
             link_lines.set_segments(pos[k][run.links[k]] if len(run.links[k]) else [])
         if leader is not None:

@@ -142,7 +142,8 @@ def run_events(run: RunData) -> list[dict]:
         out.append({"step": step_at(e.get("t")), "t_s": e.get("t"), "type": "leave",
                     "kind": "leave", "slot": e.get("slot"), "detail": event_detail(e)})
     for e in run.record.events.get("fault", []):
-        step = e.get("step") if isinstance(e.get("step"), int) else step_at(e.get("t"))
+        at = e.get("step")
+        step = at if isinstance(at, int) else step_at(e.get("t"))
         out.append({"step": int(step), "t_s": e.get("t"), "type": "fault",
                     "kind": str(e.get("kind", "fault")), "slot": e.get("slot"), "detail": event_detail(e)})
     for entry in run.record.events.get("timing", []):
