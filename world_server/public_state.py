@@ -26,6 +26,7 @@ from swarm_contract.mode_replay import ModeTracker, cost_names
 from swarm_contract.scenario import Scenario
 from swarm_contract.state import TIMING_KEYS, End, Scene, encode_end, encode_scene, pack_state
 from swarm_runtime.zenoh_threads import on_network_thread
+from world_server.period_timing import PeriodTiming
 
 
 class StateOut:
@@ -46,41 +47,41 @@ class StateOut:
             costs=tuple(names),
             kinds=tuple(scenario.costs[c].kind if c in scenario.costs else "" for c in names)))
         self.scene_every = max(1, round(1.0 / scenario.run.dt_s))     # periods: once a second
-        self.publisher = None
+        self.publisher: zenoh.Publisher | None = None
         self.listening = False          # some observer matches the key (Zenoh tells us)
         self.last_step = -1
         self.sent = 0                   # states put (the thread's count)
         self.dropped = 0                # states superseded before the thread got to them
         self._cond = threading.Condition()
-        self._job = None                # the newest period not yet put: a tuple, or ("end", ...)
+        self._job: tuple | None = None  # the newest period not yet put: a tuple, or ("end", ...)
         self._stopping = False
         self._thread: threading.Thread | None = None
 
     def declare(self, session: zenoh.Session) -> list:
         """The publisher, its matching listener and this (its thread): what the world
         undeclares at its close, newest first, so the thread ends before the publisher."""
-        self.publisher = session.declare_publisher(
+        self.publisher = publisher = session.declare_publisher(
             self.key, priority=zenoh.Priority.DATA_LOW,
             congestion_control=zenoh.CongestionControl.DROP)
         # Told, not asked: a call into Zenoh on the loop would give up the GIL.
-        listener = self.publisher.declare_matching_listener(
+        listener = publisher.declare_matching_listener(
             on_network_thread(lambda status: setattr(self, "listening", bool(status.matching))))
         self._thread = threading.Thread(target=self._send, name="state-out", daemon=True)
         self._thread.start()
         return [self.publisher, listener, self]
 
     def period(self, k: int, t_s: float, positions: np.ndarray, pairs: np.ndarray,
-               applied: np.ndarray, held: list[int], timing: dict) -> float:
+               applied: np.ndarray, held: list[int], timing: PeriodTiming | None) -> float:
         """Step k's state to the thread, if anyone listens; returns the seconds the loop spent
         (the mode tracker included). The arrays are the period's own: none is changed later."""
         started = time.perf_counter()
         modes = self.tracker.update(positions).copy()
         self.last_step = k
         if self.publisher is not None and self.listening:
-            latency = timing.get("latency_s")
             job = (k, t_s, positions, pairs, applied, held, modes,
-                   latency if latency is not None else np.full(len(positions), np.nan),
-                   {key: timing.get(key) for key in TIMING_KEYS}, len(timing.get("refused") or ()))
+                   timing.latency_s if timing is not None else np.full(len(positions), np.nan),
+                   timing.state_times(TIMING_KEYS) if timing is not None else {},
+                   len(timing.refused) if timing is not None else 0)
             with self._cond:
                 self.dropped += self._job is not None
                 self._job = job
@@ -88,6 +89,8 @@ class StateOut:
         return time.perf_counter() - started
 
     def _send(self) -> None:
+        publisher = self.publisher      # declared before this thread starts
+        assert publisher is not None
         since_scene = None              # periods since the scene last went out; None: never
         while True:
             with self._cond:
@@ -96,20 +99,20 @@ class StateOut:
                 if job is None:
                     return
             if job[0] == "end":
-                self.publisher.put(encode_end(End(self.run, self.last_step, job[1])))
+                publisher.put(encode_end(End(self.run, self.last_step, job[1])))
                 job[2].set()
                 continue
             if not self.listening:
                 since_scene = None      # a new observer gets the scene with its first state
                 continue
             if since_scene is None or since_scene >= self.scene_every:
-                self.publisher.put(self.scene)
+                publisher.put(self.scene)
                 since_scene = 0
             since_scene += 1
             k, t_s, positions, pairs, applied, held, modes, latency, timing, refused = job
             held_flags = np.zeros(len(positions), dtype=bool)
             held_flags[held] = True
-            self.publisher.put(pack_state(self.run, k, t_s, positions, pairs, applied, held_flags,
+            publisher.put(pack_state(self.run, k, t_s, positions, pairs, applied, held_flags,
                                           modes, latency, timing, refused))
             self.sent += 1
 

@@ -1,5 +1,6 @@
 """The record as the world's loop writes it: one `step` entry a period (and its `timing`), the
-events that Zenoh threads queue (joins, leaves, faults), and the counts the summary is made of.
+events that Zenoh threads queue (joins, leaves, faults), and what the summary takes from the
+record: the fault events written, the links seen, when the leader reached its goal.
 
 Zenoh threads only put events on the queue; every write happens on the loop's thread, in order.
 """
@@ -15,14 +16,14 @@ from collections.abc import Callable
 import numpy as np
 
 from swarm_contract.record import RecordWriter
-from world_server.timing_entry import timing_entry
+from world_server.period_timing import PeriodTiming
 
 
 class RunLog:
     def __init__(self, now: Callable[[], float]):
         self.now = now
         self.events: queue.SimpleQueue[dict] = queue.SimpleQueue()   # from any thread
-        self.counts: Counter[str] = Counter()       # applied, missing, vacant, fault:*, age:*
+        self.faults: Counter[str] = Counter()       # fault events written, by kind
         self.links_seen: list[int] = []
         self.leader_reached_step: int | None = None
         self.last_step = -1
@@ -41,11 +42,11 @@ class RunLog:
             except queue.Empty:
                 return
             if event.get("type") == "fault":
-                self.counts["fault:" + event["kind"]] += 1
-            self.writer.write(event)
+                self.faults[event["kind"]] += 1
+            self._write(event)
 
     def step(self, k: int, positions: np.ndarray, applied: np.ndarray, pairs: np.ndarray,
-             timing: dict, moves: np.ndarray | None, leader_at_end: bool) -> None:
+             timing: PeriodTiming | None, moves: np.ndarray | None, leader_at_end: bool) -> None:
         """Step k's entry (after the events before it) and, past step 0, its timing entry.
         `moves`: free running only, how many times each body moved since the last step."""
         started = time.perf_counter()
@@ -54,15 +55,20 @@ class RunLog:
         if self.leader_reached_step is None and leader_at_end:
             self.leader_reached_step = k
         self.last_step = k
-        entry = {"type": "step", "step": k, "t": self.now(), "positions": positions.tolist(),
+        entry: dict = {"type": "step", "step": k, "t": self.now(), "positions": positions.tolist(),
                  "applied": applied.tolist(), "links": pairs.tolist()}
         if moves is not None:
             entry["moves"] = moves.tolist()     # free running: a body may move 0, 1, 2... times
-        self.writer.write(entry)
-        if timing:
-            self.writer.write(timing_entry(k, timing, time.perf_counter() - started))
+        self._write(entry)
+        if timing is not None:
+            self._write(timing.entry(k, time.perf_counter() - started))
 
     def write(self, entry: dict) -> None:
+        self._write(entry)
+
+    def _write(self, entry: dict) -> None:
+        if self.writer is None:
+            raise RuntimeError("the record is not open")
         self.writer.write(entry)
 
     def close(self) -> None:

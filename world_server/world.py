@@ -2,12 +2,13 @@
 
 This module is the session's lifecycle: open (the Zenoh session, the record's header, the
 world's token, joins, commands, one scan publisher per slot), wait for robots, run, finish
-(the stop, the summary), close. What a period does lives in world_server/period.py; how a
-period ends is the clock mode's own loop (docs/architecture.md draws one period):
+(the stop, the summary), close. What a period does is world_server/period.py's `Period`, with
+one strategy per clock mode in world_server/period_modes.py (docs/architecture.md draws one
+period):
 
-    realtime        world_server/loop_realtime.py      deadlines, the answer window, host holds
-    lockstep        world_server/loop_lockstep.py      every live robot's answer, or a timeout
-    free_running    world_server/loop_free_running.py  commands move bodies on arrival
+    realtime        RealTime        deadlines, the answer window, host holds
+    lockstep        Lockstep        every live robot's answer, or a timeout
+    free_running    FreeRunning     commands move bodies on arrival
 
 Zenoh threads only decode and hand on (joins, liveliness, commands); every record write and every
 change of positions happens on the loop's thread.
@@ -23,6 +24,7 @@ from pathlib import Path
 from collections.abc import Callable
 
 import numpy as np
+import zenoh
 
 from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.faults import NO_FAULTS, FaultSpec
@@ -31,7 +33,6 @@ from swarm_contract.scenario import Scenario
 from swarm_contract.wire import Stop, encode_bus_table, encode_stop
 from swarm_runtime.zenoh_session import ZenohArgs, open_session, undeclare_all
 from swarm_runtime.zenoh_threads import on_network_thread
-from world_server import loop_free_running, loop_lockstep, loop_realtime, period
 from world_server.clock import PeriodClock, real_time_factor
 from world_server.ground_truth import Observation, WorldCore
 from world_server.record_header import record_header
@@ -40,13 +41,11 @@ from world_server.inbox import CommandInbox
 from world_server.locked_bus import DEFAULT_TENANCIES, LockedBus
 from world_server.membership import Membership
 from world_server.netfaults import NetworkFaults
+from world_server.period import Period, PeriodParts, Schedule, clock_mode
+from world_server.period_timing import RunCounts
 from world_server.run_log import RunLog
 from world_server.scan_publishers import ScanRound
 from world_server.public_state import StateOut
-
-LOOPS = {"realtime": loop_realtime.run_periods, "lockstep": loop_lockstep.run_periods,
-         "free_running": loop_free_running.run_periods}
-
 
 def router_sessions(n: int) -> tuple[tuple[str, str], ...]:
     """Room in the world's router for every robot twice over (on the locked bus a robot's
@@ -110,15 +109,13 @@ class WorldServer:
         self.netfaults = (NetworkFaults(self.faults, scenario.run.seed, scenario.run.dt_s,
                                         self.log.events.put) if self.faults.any_network else None)
         self.answer_window = effective_window(scenario, options.lockstep)
-        self.motion_on_arrival = (loop_free_running.MotionOnArrival(self)
-                                  if self.mode == "free_running" else None)
-        self.inbox = CommandInbox(scenario.dim, self.slots.lease_of, self.drops, self.netfaults,
-                                  on_arrival=self.motion_on_arrival.apply if self.motion_on_arrival else None)
+        self.inbox = CommandInbox(scenario.dim, self.slots.lease_of, self.drops, self.netfaults)
         self.scans = ScanRound(self.n, self.netfaults, self.inbox.excuse)
         self.state_out = StateOut(scenario, self.keys, self.mode)    # the public state
-        self.clock: PeriodClock | None = None
+        self.counts = RunCounts()
         self.host: HostStalls | None = None         # the watch on the host's stalls, once open
-        self.session = None
+        self.period: Period | None = None           # the run's periods, once open
+        self.session: zenoh.Session | None = None
         # Every declared Zenoh entity, undeclared in close(). Dropping a token or a publisher
         # would undeclare it; a subscriber or queryable with a callback lives on until then.
         self._held: list = []
@@ -143,18 +140,19 @@ class WorldServer:
         if self.bus is not None:
             zenoh = dataclasses.replace(zenoh, settings=zenoh.settings + self.bus.router_settings())
         try:
-            self.session = open_session(zenoh)
+            self.session = session = open_session(zenoh)
         finally:
             if self.bus is not None:
                 self.bus.router_open()
         # The watch and the header before the record: the file, once it exists, starts with it.
         self.host = HostStalls(self.scenario.timing.host_stalls, watched=not self.options.lockstep,
                                may_give_back=self.answer_window > 0)
+        self.period = self._period(self.host)
         header = record_header(self.scenario, self.core.positions, os.getpid(), self.mode,
                                self.answer_window, self.host.header(), clock_s=self.now())
         bus = {"bus": "open"} if self.bus is None else {"bus": "locked", "tenancies": self.bus.tenancies.per_slot}
         self.log.open(self.options.record_path, {**header, **bus, "faults": self.faults.to_dict()})
-        s, k, m = self.session, self.keys, self.membership
+        s, k, m = session, self.keys, self.membership
         self._held.append(s.liveliness().declare_token(k.world_alive))
         # Presence and joins are handled on Zenoh's receiving thread, in the order they arrive:
         # a robot declares its token before it asks to join, so the join never overtakes the
@@ -170,6 +168,13 @@ class WorldServer:
             table = encode_bus_table(self.bus.table())
             self._held.append(s.declare_queryable(k.bus_table, lambda q: q.reply(k.bus_table, table)))
         self._held.extend(self.state_out.declare(s))
+
+    def _period(self, host: HostStalls) -> Period:
+        run = self.scenario.run
+        parts = PeriodParts(self.core, self.inbox, self.scans, self.log, self.slots, host, self.state_out, self.now)
+        mode = clock_mode(self.mode, parts, self.counts, run.dt_s, run.lockstep_timeout_s)
+        schedule = Schedule(run.steps, run.dt_s, self.answer_window, self.faults.kill_world)
+        return Period(parts, mode, self.counts, schedule, self.step_hooks, self._progress)
 
     def now(self) -> float:
         return time.monotonic() - self.t_start
@@ -199,29 +204,19 @@ class WorldServer:
     def run(self) -> dict:
         """All periods in the clock mode's loop, then the summary (also on Ctrl-C and SIGTERM)."""
         reason = "completed"
+        if self.period is None:
+            raise RuntimeError("open() the world before it runs")
         try:
-            clock = period.start(self)
-            LOOPS[self.mode](self, clock, self.scenario.run.steps)
+            self.period.run()
         except KeyboardInterrupt:
             reason = "interrupted"
         return self.finish(reason)
 
-    def all_answered(self, timeout_s: float) -> bool:
-        return self.inbox.wait_for(self.slots.held, timeout_s)
-
     def publish(self, seq: int, obs: Observation) -> float:
-        """Scan `seq` to every held slot; returns the seconds it took."""
+        """Scan `seq` to every held slot, outside the run (tests); returns the seconds it took."""
         return self.scans.publish(seq, obs, self.slots.tenants(), self.now())
 
-    def publish_state(self, k: int, obs: Observation, applied: np.ndarray, timing: dict) -> float:
-        """Step k's public state (once the scans are out); returns the seconds it took."""
-        return self.state_out.period(k, self.now(), self.core.positions, obs.pairs, applied,
-                                     self.slots.held(), timing)
-
-    def record_step(self, k: int, applied: np.ndarray, obs: Observation, timing: dict,
-                    moves: np.ndarray | None = None) -> None:
-        self.log.step(k, self.core.positions, applied, obs.pairs, timing, moves,
-                      self.core.leader_at_end())
+    def _progress(self, k: int, applied: np.ndarray, obs: Observation) -> None:
         if self.on_progress:
             self.on_progress(Progress(k, self.scenario.run.steps, len(obs.pairs),
                                       int(applied.sum()), len(self.slots.held()),
@@ -229,28 +224,32 @@ class WorldServer:
 
     # ------------------------------------------------------------ the end
     def _summary(self, reason: str) -> dict:
-        c, log = self.log.counts, self.log
+        c, log, clock = self.counts, self.log, self._clock()
         return {"type": "summary", "reason": reason, "steps": log.last_step,
-                "commands_applied": c["applied"], "commands_stale": self.inbox.stale,
-                "commands_missing": c["missing"], "commands_duplicate": self.inbox.duplicates,
-                "slot_periods_vacant": c["vacant"],
-                "overruns": self.clock.overruns if self.clock is not None else 0,
+                "commands_applied": c.applied, "commands_stale": self.inbox.stale,
+                "commands_missing": c.missing, "commands_duplicate": self.inbox.duplicates,
+                "slot_periods_vacant": c.vacant,
+                "overruns": clock.overruns if clock is not None else 0,
                 **self._stretch(),
                 "links_min": min(log.links_seen, default=None),
                 "links_max": max(log.links_seen, default=None),
                 "leader_reached_end_step": log.leader_reached_step,
-                "faults_injected": {k[6:]: v for k, v in sorted(c.items()) if k.startswith("fault:")},
-                "command_age_periods": {int(k[4:]): v for k, v in sorted(c.items()) if k.startswith("age:")},
+                "faults_injected": dict(sorted(log.faults.items())),
+                "command_age_periods": dict(sorted(c.ages.items())),
                 "dropped": self.drops.counts(), "duration_s": self.now()}
 
     def _stretch(self) -> dict:
         """How far the answer window and the holds for the host moved the schedule, and the
         real-time factor that left; the host's stalls in all."""
-        slipped = self.clock.slipped_s if self.clock is not None else 0.0
+        clock = self._clock()
+        slipped = clock.slipped_s if clock is not None else 0.0
         scheduled = max(self.log.last_step, 0) * self.scenario.run.dt_s
         return {"slipped_s": slipped, "real_time_factor": real_time_factor(scheduled, slipped),
-                "host_held_s": self.clock.held_s if self.clock is not None else 0.0,
+                "host_held_s": clock.held_s if clock is not None else 0.0,
                 "host_stalled_s": self.host.stalled_s if self.host is not None else 0.0}
+
+    def _clock(self) -> PeriodClock | None:
+        return self.period.clock if self.period is not None else None
 
     def finish(self, reason: str) -> dict:
         """Tell robots the run is over and close the record with its summary."""
