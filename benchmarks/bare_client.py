@@ -9,7 +9,9 @@ done, session open, ready; CLOCK_MONOTONIC is one clock for every process of the
 Each scan is msgpack-decoded and answered at once, from the Zenoh callback, with a
 command-sized msgpack map echoing the scan's sequence number. Nothing but zenoh and msgpack is
 imported (``--import MODULE`` adds one, e.g. numpy, to measure what it costs). It runs until
-killed; ``--parent-pid`` asks Linux to SIGKILL it when that process dies.
+killed; ``--parent-pid`` asks Linux to SIGKILL it when that process dies. Forked by
+benchmarks.bare_fork (as our robots are by quietswarm's spawner), it runs `main` in the child;
+``--robot-plumbing`` runs Zenoh as a robot does (one runtime thread, no callback thread).
 """
 
 import time
@@ -30,7 +32,7 @@ def _die_with_parent(parent_pid: int) -> None:
         sys.exit(4)
 
 
-def main() -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser()
     p.add_argument("--connect", required=True)
     p.add_argument("--slot", type=int, required=True)
@@ -39,7 +41,14 @@ def main() -> int:
     p.add_argument("--parent-pid", type=int)
     p.add_argument("--match-timeout", type=float, default=120.0)
     p.add_argument("--express", action="store_true", help="express publisher (no batching)")
-    a = p.parse_args()
+    p.add_argument("--robot-plumbing", action="store_true",
+                   help="Zenoh as a robot runs it: one runtime thread, the answer on Zenoh's own "
+                        "receiving thread (swarm_runtime.zenoh_threads)")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None, t_start: float = T_START) -> int:
+    a = parse(argv)
     if a.parent_pid is not None:
         _die_with_parent(a.parent_pid)
     for module in a.imports:
@@ -50,6 +59,11 @@ def main() -> int:
     import msgpack
     import zenoh
     t_imported = time.monotonic()
+    handler = None
+    if a.robot_plumbing:
+        from swarm_runtime.zenoh_threads import on_network_thread, use_one_runtime_thread
+        use_one_runtime_thread()
+        handler = on_network_thread
 
     config = zenoh.Config()
     config.insert_json5("scouting/multicast/enabled", "false")
@@ -61,7 +75,7 @@ def main() -> int:
             session = zenoh.open(config)
             break
         except zenoh.ZError as exc:
-            if time.monotonic() - T_START > a.match_timeout:
+            if time.monotonic() - t_start > a.match_timeout:
                 print(f"bare_client {a.slot}: cannot open a session: {exc}", file=sys.stderr, flush=True)
                 return 4
             time.sleep(delay)
@@ -84,9 +98,10 @@ def main() -> int:
         put(pack({"v": 2, "type": "cmd", "slot": slot, "lease": 123456789, "seq": scan["seq"],
                   "step": [0.125, -0.25], "compute_s": 1e-5, "heard_at": 0.0, "sent_at": 0.0}))
 
-    held.append(session.declare_subscriber(f"{a.prefix}/slot/{slot}/scan", on_scan))
+    held.append(session.declare_subscriber(f"{a.prefix}/slot/{slot}/scan",
+                                           on_scan if handler is None else handler(on_scan)))
     t_ready = time.monotonic()
-    put(pack({"slot": slot, "seq": -1, "t_start": T_START, "t_imported": t_imported,
+    put(pack({"slot": slot, "seq": -1, "t_start": t_start, "t_imported": t_imported,
               "t_open": t_open, "t_ready": t_ready, "pid": os.getpid()}))
     while True:
         time.sleep(3600)

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 
@@ -113,7 +114,12 @@ class Fleet:
         return on_status
 
     def spawn(self, rate: float, express: bool, nice: int = 0, env: dict[str, str] | None = None,
-              imports: tuple[str, ...] = ()) -> tuple[float, float]:
+              imports: tuple[str, ...] = (), forked: bool = True) -> tuple[float, float]:
+        """Start the N clients: forked from benchmarks.bare_fork as our robots are from the
+        spawner, with a robot's Zenoh plumbing (`forked`, the default), or each its own
+        interpreter (fork+exec; also where a niceness, an environment or imports are asked)."""
+        if forked and not (nice or env or imports):
+            return self._fork_all(rate, express)
         argv = ["nice", "-n", str(nice)] if nice else []
         argv += [PYTHON, "-m", "benchmarks.bare_client", "--connect", self.router.endpoint,
                  "--prefix", PREFIX, "--parent-pid", str(self.group.parent_pid)]
@@ -127,6 +133,27 @@ class Fleet:
                 sleep_until(t0 + k / rate)
             self.spawned_at[k] = time.monotonic()
             self.procs.append(self.group.spawn([*argv, "--slot", str(k)], env=env))
+        return t0, time.monotonic() - t0
+
+    def _fork_all(self, rate: float, express: bool) -> tuple[float, float]:
+        import json
+        from benchmarks.procs import _Grandchild
+        forker = self.group.spawn_piped([PYTHON, "-m", "benchmarks.bare_fork", str(os.getpid())])
+        assert forker.stdin is not None and forker.stdout is not None
+        argv = ["--connect", self.router.endpoint, "--prefix", PREFIX, "--robot-plumbing"]
+        if express:
+            argv.append("--express")
+        t0 = time.monotonic()
+        for k in range(self.n):
+            if rate > 0:
+                sleep_until(t0 + k / rate)
+            self.spawned_at[k] = time.monotonic()
+            forker.stdin.write(json.dumps([*argv, "--slot", str(k)]) + "\n")
+            forker.stdin.flush()
+            line = forker.stdout.readline()
+            if not line:
+                raise RuntimeError(f"benchmarks.bare_fork died; log {self.group.log_path}:\n{self.group.log_tail()}")
+            self.procs.append(_Grandchild(json.loads(line)["pid"]))
         return t0, time.monotonic() - t0
 
     def joined_at(self, k: int) -> float:

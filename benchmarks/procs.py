@@ -65,6 +65,7 @@ class ProcessGroup:
         self._log = tempfile.NamedTemporaryFile(prefix=f"{name}-", suffix=".log", delete=False)
         self.log_path = Path(self._log.name)
         self._closed = False
+        self._servers: list[subprocess.Popen] = []     # spawn_piped's
         self._spawner = None
         if new_session:
             self._spawner = subprocess.Popen([PYTHON, "-m", "benchmarks.spawner", str(os.getpid())],
@@ -101,6 +102,16 @@ class ProcessGroup:
         self.procs.append(proc)
         return proc
 
+    def spawn_piped(self, argv: Sequence[str]) -> subprocess.Popen:
+        """A child in the group that we talk to on its stdin and stdout (text lines), such as
+        a forker of more children (benchmarks.bare_fork): they are in the group too."""
+        if self._closed:
+            raise RuntimeError("process group already closed")
+        proc = subprocess.Popen(list(argv), cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=self._log, process_group=self.pgid, text=True)
+        self._servers.append(proc)
+        return proc
+
     @property
     def parent_pid(self) -> int:
         """The pid that is its children's parent (for their PR_SET_PDEATHSIG check)."""
@@ -119,7 +130,7 @@ class ProcessGroup:
         deadline = time.monotonic() + timeout_s
         if self._spawner is not None:
             end_spawner(self._spawner, timeout_s)
-        for proc in [self._leader, *self.procs]:
+        for proc in [self._leader, *self._servers, *self.procs]:
             try:
                 proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:

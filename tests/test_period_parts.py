@@ -64,3 +64,21 @@ def test_free_running_inbox_hands_on_any_sent_scan_with_its_age():
     offer(4)                                            # a scan not yet sent
     assert arrived == [(0, 1, 2), (0, 3, 0)]
     assert drops.counts() == {"future_seq": 1} and inbox.stale == 0
+
+
+def test_run_cpu_reads_this_process_and_swarm_timing_reports_it_per_answer():
+    import os
+
+    from quietswarm.analysis.timing_stats import _cpu, _cpu_lines
+    from world_server.robot_cpu import RunCpu, process_cpu_s
+    assert process_cpu_s(os.getpid()) >= 0.0 and process_cpu_s(-1) is None
+    cpu = RunCpu()
+    assert cpu.end({}, 0) == {}                         # never started
+    me = {0: Tenant("z", os.getpid(), "h", 1, same_clock=True), 1: Tenant("y", 1, "h", 2)}  # 1: elsewhere
+    cpu.begin(me)
+    sum(i * i for i in range(200_000))
+    summary = cpu.end(me, answers=100)
+    assert (summary["robots"], summary["held"], summary["answers"]) == (1, 2, 100)
+    stats = _cpu({**summary, "robots_cpu_s": 0.01, "wall_s": 2.0})
+    assert stats is not None and abs(stats["per_answer_s"] - 0.01 / 50) < 1e-12    # half the answers are its
+    assert "CPU per answer (robots):" in _cpu_lines(stats)[0] and _cpu({}) is None

@@ -43,6 +43,7 @@ from world_server.membership import Membership
 from world_server.netfaults import NetworkFaults
 from world_server.period import Period, PeriodParts, Schedule, clock_mode
 from world_server.period_timing import RunCounts
+from world_server.robot_cpu import RunCpu
 from world_server.run_log import RunLog
 from world_server.scan_publishers import ScanRound
 from world_server.public_state import StateOut
@@ -113,6 +114,7 @@ class WorldServer:
         self.scans = ScanRound(self.n, self.netfaults, self.inbox.excuse)
         self.state_out = StateOut(scenario, self.keys, self.mode)    # the public state
         self.counts = RunCounts()
+        self.cpu = RunCpu()                         # the robots' and the world's, for the summary
         self.host: HostStalls | None = None         # the watch on the host's stalls, once open
         self.period: Period | None = None           # the run's periods, once open
         self.session: zenoh.Session | None = None
@@ -206,6 +208,7 @@ class WorldServer:
         reason = "completed"
         if self.period is None:
             raise RuntimeError("open() the world before it runs")
+        self.cpu.begin(self.slots.tenants())
         try:
             self.period.run()
         except KeyboardInterrupt:
@@ -256,6 +259,8 @@ class WorldServer:
         # The run's events up to now, and none after: robots leaving because of the stop below
         # are the run's end, not an event in it (and a late drain would record some of them).
         self.log.drain()
+        # the robots' CPU before the stop: they end on it
+        cpu = self.cpu.end(self.slots.tenants(), self.counts.applied + self.inbox.stale + self.inbox.duplicates)
         if self.session is not None:
             try:
                 self.state_out.end(reason)
@@ -263,6 +268,7 @@ class WorldServer:
             except Exception:     # a session already broken must not keep the summary out
                 pass
         summary = self._summary(reason)
+        summary["cpu"] = cpu
         measure = self.options.formation
         summary["formation"] = measure(self.options.record_path) if measure is not None else {}
         self.log.write(summary)

@@ -263,6 +263,7 @@ def timing_stats(record: Record) -> dict:
                                else None),
             "applied_share": applied / total if total else None,
             "applied_share_source": source,
+            "cpu": _cpu(summary.get("cpu") or {}),
             "busy_share": {"mean": float(busy_share.mean()),
                            "p99": float(np.percentile(busy_share, 99)),
                            "max": float(busy_share.max())}}
@@ -298,6 +299,26 @@ def _ms(value: float | None) -> str:
 
 def _pct(part: float | None) -> str:
     return "-" if part is None else f"{100 * part:.2f} %"
+
+
+def _cpu(cpu: dict) -> dict | None:
+    """The robots' CPU per answer and the machine's cores the run took (the summary's `cpu`),
+    or None for an older record or one whose robots are not all on the world's machine."""
+    if not cpu.get("robots") or not cpu.get("answers") or not cpu.get("wall_s"):
+        return None
+    wall, robots_s, world_s = float(cpu["wall_s"]), float(cpu["robots_cpu_s"]), float(cpu["world_cpu_s"])
+    # the answers of the robots measured, if some of the held were not (another machine)
+    answers = cpu["answers"] * cpu["robots"] / max(cpu["robots"], cpu.get("held") or cpu["robots"])
+    return {"per_answer_s": robots_s / answers, "robots": int(cpu["robots"]), "robots_cores": robots_s / wall,
+            "world_cores": world_s / wall, "wall_s": wall}
+
+
+def _cpu_lines(cpu: dict | None) -> list[str]:
+    if cpu is None:
+        return []
+    return [f"CPU per answer (robots):       {_ms(cpu['per_answer_s'])} ms, {cpu['robots']} robot processes "
+            f"({cpu['robots_cores']:.2f} cores; the world {cpu['world_cores']:.2f} cores, over "
+            f"{cpu['wall_s']:.1f} s)"]
 
 
 def format_timing(stats: dict) -> str:
@@ -350,7 +371,8 @@ def format_timing(stats: dict) -> str:
                  if stats.get("commands_stale") is not None else "")
               + f"; from the {stats['applied_share_source']})",
               f"busy share of the period:      mean {_pct(busy['mean'])}, p99 {_pct(busy['p99'])},"
-              f" max {_pct(busy['max'])}"]
+              f" max {_pct(busy['max'])}",
+              *_cpu_lines(stats.get("cpu"))]
     return "\n".join(lines)
 
 
