@@ -8,8 +8,9 @@ What the real system does minus all its work: this process opens a Zenoh session
 on tcp loopback and, every period, publishes to each client k a private scan-sized message on
 ``bench/slot/{k}/scan`` (msgpack, --points 2-D points, the wire's scan fields), on absolute
 deadlines ``t0 + s * period`` (time.monotonic; the schedule never slips). N client processes
-(``python -m benchmarks.bare_client``, fork+exec, one Zenoh client session each, all in one
-process group killed at the end) decode it and answer at once on ``bench/slot/{k}/cmd`` with a
+(benchmarks.bare_client, forked from benchmarks.bare_fork as our robots are from the spawner,
+with a robot's Zenoh plumbing; one Zenoh client session each, all in one process group killed
+at the end) decode it and answer at once on ``bench/slot/{k}/cmd`` with a
 command-sized message echoing the sequence number. The router's subscriber stamps each answer
 (time.monotonic in its callback, i.e. when the world's code would see it).
 

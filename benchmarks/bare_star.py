@@ -28,7 +28,10 @@ class Router:
         self.express = express
         self.handler = handler
         self._unpack = msgpack.unpackb
-        self.session = zenoh.open(zenoh_config("router", listen=[self.endpoint]))
+        config = zenoh_config("router", listen=[self.endpoint])
+        # as the world's router does (world_server.world.router_sessions): Zenoh takes 1,000 by default
+        config.insert_json5("transport/unicast/max_sessions", "5000")
+        self.session = zenoh.open(config)
         self._lock = threading.Lock()
         self.hello: dict[int, tuple[float, dict]] = {}
         self.arrivals: list[list[float]] | None = None   # [seq - base][slot] -> arrival time

@@ -33,7 +33,7 @@ SECTIONS = [
     ("The real swarm (scenarios/scale.toml)", "benchmarks.swarm_scale", [],
      ["--sizes", "20", "50", "--periods-ms", "100", "--steps", "40"]),
     ("A thousand and two thousand robots", "benchmarks.swarm_scale",
-     ["--pairs", "1000:500", "1000:250", "2000:1000", "--no-strict", "--bare-max", "1000", "--memory"],
+     ["--pairs", "1000:500", "1000:250", "2000:500", "--no-strict", "--memory"],
      ["--pairs", "100:500", "--steps", "20", "--no-strict", "--memory"]),
     ("The locked bus against the open one", "benchmarks.secure_cost", [],
      ["--sizes", "20", "--steps", "40"]),

@@ -4,16 +4,17 @@ processes, each with its own Zenoh session, the world as router), read back from
 Per (N, Δt): share of commands applied in their own period with the default answer window
 (docs/timing.md: a late world stretches the period) and the real-time factor that cost, the
 same share on a strict wall clock (`--answer-window 0`, a second run), join time (first to last
-join), scan-to-command latency p50 / p99, world overruns; beside them the bare Zenoh floor
-(benchmarks.bare_floor: same star, same N, no steering, a strict clock) measured just before,
-at the same N and Δt, so every ratio comes from runs minutes apart.
+join), scan-to-command latency p50 / p99, world overruns, the robots' CPU per answer and the
+cores of robots and world (the record's summary `cpu`); beside them the bare Zenoh floor
+(benchmarks.bare_floor: same star, same N, scans as large as ours, no steering, a strict clock)
+measured just before, at the same N and Δt, so every ratio comes from runs minutes apart.
 
     python -m benchmarks.swarm_scale [--sizes 50 100 200 300] [--periods-ms 100 20] [--steps 300] [--repeat 1]
         [--no-bare] [--no-strict] [--markdown]
-    python -m benchmarks.swarm_scale --pairs 1000:500 1000:250 2000:1000 --no-strict --bare-max 1000 --memory
+    python -m benchmarks.swarm_scale --pairs 300:100 1000:250 2000:500 --no-strict --memory
 
 --pairs N:MS runs those (N, Δt) only, instead of every size at every period; --bare-max leaves
-the bare floor out above that N (its clients are whole interpreters, 17 MB each); --memory
+the bare floor out above that N (its clients are forked, 4-5 MB each, as our robots); --memory
 samples the private memory (USS) of every robot process once, half way through each run.
 """
 
@@ -91,7 +92,25 @@ def run_one(n: int, period_ms: int, steps: int, record: Path, *extra: str,
             "stretched": stats["stretch"]["periods"],
             "host_held_s": stats["host"]["held_s"], "host_stalled_s": stats["host"]["stalled_s"],
             "sense_p50_ms": _p50_ms(stats, "sense"), "publish_p50_ms": _p50_ms(stats, "publish"),
-            **memory}
+            **_cpu(stats), **memory}
+
+
+def _cpu(stats: dict) -> dict:
+    """The robots' CPU per answer and the cores of robots + world (the summary's `cpu`)."""
+    cpu = stats.get("cpu")
+    if cpu is None:
+        return {}
+    return {"cpu_answer_ms": 1e3 * cpu["per_answer_s"], "cores": cpu["robots_cores"] + cpu["world_cores"]}
+
+
+def scan_points(n: int) -> int:
+    """The median number of points in a scan of scenarios/scale.toml at N robots (step 0): the
+    bare floor's scans are as large as ours."""
+    import statistics
+
+    from swarm_contract.scenario import load_scenario
+    from world_server.ground_truth import WorldCore
+    return int(statistics.median(len(scan) for scan in WorldCore(load_scenario(SCENARIO, robots=n)).observe().scans))
 
 
 def _p50_ms(stats: dict, phase: str):
@@ -109,10 +128,11 @@ def strict_one(n: int, period_ms: int, steps: int, record: Path) -> dict:
 def bare_one(router, n: int, period_ms: int, steps: int) -> dict:
     """The bare floor (benchmarks.bare_floor) at the same N and period, just before our run."""
     from benchmarks.bare_floor import measure_size
-    join, per = measure_size(router, n, periods_ms=[period_ms], count=steps)
+    join, per = measure_size(router, n, periods_ms=[period_ms], count=steps, points=scan_points(n))
     r = per[0] if per else {}
     return {"bare_share": r.get("in_period"), "bare_p99_ms": r.get("lat_p99_ms"),
-            "bare_join_s": join.get("join_all_s")}
+            "bare_join_s": join.get("join_all_s"), "bare_cpu_answer_ms": r.get("cpu_per_answer_ms"),
+            "bare_cores": (r["router_cpu_pct"] + r["clients_cpu_pct"]) / 100 if r else None}
 
 
 def rows(sizes=(50, 100, 200, 300), periods_ms=(100, 20), steps: int = STEPS,
@@ -149,8 +169,9 @@ HEADER = ("| N | Δt | applied in own period | real-time factor (stretched perio
           "held for the host / host stalls | "
           "strict clock: applied | bare floor in period | joins (first to last) | "
           "world start after | bare: all joined after | latency p50 | p99 | bare p99 | p99 / bare | "
-          "overruns |\n| --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: "
-          "| --: |")
+          "overruns | CPU per answer | bare | ratio | cores | bare cores |\n"
+          "| --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: "
+          "| --: | --: | --: | --: | --: | --: |")
 
 
 def _ms(x):
@@ -175,7 +196,21 @@ def format_row(r: dict) -> str:
             f"{_pct(r.get('bare_share'))} | "
             f"{_s(r['join_s'])} | {_s(r['start_s'])} | {_s(r.get('bare_join_s'))} | "
             f"{_ms(r['latency_p50_ms'])} | {_ms(ours)} | {_ms(bare)} | {ratio} | "
-            f"{r['overruns']} of {r['periods']} |")
+            f"{r['overruns']} of {r['periods']} | {_ms3(r.get('cpu_answer_ms'))} | "
+            f"{_ms3(r.get('bare_cpu_answer_ms'))} | {_ratio(r.get('cpu_answer_ms'), r.get('bare_cpu_answer_ms'))} | "
+            f"{_x(r.get('cores'))} | {_x(r.get('bare_cores'))} |")
+
+
+def _ms3(x):
+    return "-" if x is None or x != x else f"{x:.3f} ms"
+
+
+def _x(x):
+    return "-" if x is None or x != x else f"{x:.2f}"
+
+
+def _ratio(a, b):
+    return "-" if not a or not b or b != b else f"{a / b:.2f}"
 
 
 def main(argv=None) -> int:
