@@ -20,7 +20,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from robot_agent.vec import Vector, as_vector, dot, norm, scale, sub, unit, unit_or_zero, zero
+from robot_agent.vec import _TINY, Vector, as_vector, dot, norm, scale, sub, unit, unit_or_zero, zero
 
 Neighbours = Sequence[Sequence[float]]
 
@@ -43,15 +43,20 @@ def _spacing_value(x: Sequence[float], neighbours: Neighbours, d: float) -> floa
 def _spacing_gradient(neighbours: Neighbours, d: float, dim: int) -> Vector:
     # d/dx (|z_k| - d)^2 = 2 (|z_k| - d) z_k/|z_k|, at x = 0: 2 (|x_k| - d) (-unit(x_k)).
     # One pass, no intermediate vectors: this is most of a robot's work in a period.
+    # unit_or_zero inlined for the common length (the same divisions, so the same bits): the
+    # call, its generator and its tuple were a fifth of a robot's steering per scan.
     acc = [0.0] * dim
     for x_k in neighbours:
         if len(x_k) != dim:
             raise ValueError(f"vector {tuple(x_k)!r} has {len(x_k)} coordinates, expected {dim}")
         length = math.hypot(*x_k)
-        u = unit_or_zero(x_k)
         pull = -2.0 * (length - d)
-        for i, c in enumerate(u):
-            acc[i] += pull * c
+        if _TINY < length < math.inf:
+            for i, c in enumerate(x_k):
+                acc[i] += pull * (c / length)
+        else:
+            for i, c in enumerate(unit_or_zero(x_k)):
+                acc[i] += pull * c
     return tuple(acc)
 
 

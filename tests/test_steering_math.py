@@ -464,3 +464,17 @@ def test_switching_validation():
         advance(PLAN, 4, (0.0, 0.0))
     with pytest.raises(ValueError, match="switches"):
         SwitchPlan("a", ((Disk((0.0, 0.0), 1.0), ""),))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.floats(-50, 50), st.floats(-50, 50)), max_size=30), st.floats(0.5, 20.0))
+def test_spacing_gradient_is_bit_for_bit_the_one_through_unit_or_zero(points, d):
+    """The inlined unit vector (robot_agent/costs.py) divides as vec.unit does: the same bits,
+    so a lockstep run still equals the in-process reference recorded before it."""
+    from robot_agent.vec import unit_or_zero
+    acc = [0.0, 0.0]
+    for x_k in points:
+        pull = -2.0 * (math.hypot(*x_k) - d)
+        for i, c in enumerate(unit_or_zero(x_k)):
+            acc[i] += pull * c
+    assert SpacingCost(d).gradient(points) == tuple(acc)
