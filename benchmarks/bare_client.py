@@ -83,13 +83,12 @@ def main(argv: list[str] | None = None, t_start: float = T_START) -> int:
     t_open = time.monotonic()
 
     slot = a.slot
-    held = []
-    publisher = session.declare_publisher(f"{a.prefix}/slot/{slot}/cmd",
-                                          **({"express": True} if a.express else {}))
+    held: list = []
+    publisher = session.declare_publisher(f"{a.prefix}/slot/{slot}/cmd", express=bool(a.express))
     held.append(publisher)
     matched = threading.Event()
     held.append(publisher.declare_matching_listener(lambda st: matched.set() if st.matching else None))
-    if not publisher.matching_status.matching:
+    if not publisher.matching_status.matching:  # type: ignore[attr-defined]
         matched.wait(a.match_timeout)
     pack, unpack, put = msgpack.packb, msgpack.unpackb, publisher.put
 
