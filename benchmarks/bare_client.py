@@ -43,7 +43,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--express", action="store_true", help="express publisher (no batching)")
     p.add_argument("--robot-plumbing", action="store_true",
                    help="Zenoh as a robot runs it: one runtime thread, the answer on Zenoh's own "
-                        "receiving thread (swarm_runtime.zenoh_threads)")
+                        "receiving thread (swarm_runtime.zenoh_threads), shared memory off")
     return p.parse_args(argv)
 
 
@@ -69,6 +69,10 @@ def main(argv: list[str] | None = None, t_start: float = T_START) -> int:
     config.insert_json5("scouting/multicast/enabled", "false")
     config.insert_json5("mode", '"client"')
     config.insert_json5("connect/endpoints", json.dumps([a.connect]))
+    if a.robot_plumbing:    # and a robot's config: shared memory off (it wakes an idle client ~30 times a second)
+        from swarm_runtime.zenoh_session import STAR_DEFAULTS
+        for key, value in STAR_DEFAULTS.items():
+            config.insert_json5(key, value)
     delay = 0.05
     while True:     # the router is up before we start, but retry like a robot would
         try:
