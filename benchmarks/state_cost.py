@@ -49,6 +49,7 @@ def in_process(n: int, budget_s: float) -> dict:
     from swarm_contract.keys import Keys
     from swarm_runtime.zenoh_session import ZenohArgs, open_session
     from world_server.ground_truth import WorldCore
+    from world_server.period_timing import PeriodTiming
     from world_server.public_state import StateOut
 
     scenario = _load(n)
@@ -60,7 +61,7 @@ def in_process(n: int, budget_s: float) -> dict:
         core.move(steps())
         return core.observe()
     obs = tick()
-    timing: dict[str, Any] = {"latency_s": np.full(n, 0.004), "refused": [], "wait_s": 0.05}
+    timing = PeriodTiming(wait_s=0.05, latency_s=np.full(n, 0.004))
     applied, held = np.ones(n, bool), list(range(n))
     port = free_tcp_port()
     keys = Keys(f"bench{os.getpid()}")
@@ -91,11 +92,11 @@ def in_process(n: int, budget_s: float) -> dict:
     while not out.listening and time.monotonic() < deadline:
         time.sleep(0.05)
     result["state_observed_s"] = on_loop()
-    from swarm_contract.state import pack_state as pack
+    from swarm_contract.state import TIMING_KEYS, pack_state as pack
     modes0 = out.tracker.modes
     result["thread_s"] = statistics.median(time_calls(lambda: publisher.put(pack(
         "r", 1, 1.0, core.positions, obs.pairs, applied, np.ones(n, bool), modes0,
-        timing["latency_s"], timing, 0)), budget_s=budget_s))
+        timing.latency_s, timing.state_times(TIMING_KEYS), 0)), budget_s=budget_s))
     deadline = time.monotonic() + 5
     while not received and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -103,7 +104,7 @@ def in_process(n: int, budget_s: float) -> dict:
     modes = out.tracker.modes
     result["encode_s"] = statistics.median(time_calls(
         lambda: pack_state("r", 1, 1.0, core.positions, obs.pairs, applied, np.ones(n, bool), modes,
-                           timing["latency_s"], timing, 0), budget_s=budget_s))
+                           timing.latency_s, timing.state_times(TIMING_KEYS), 0), budget_s=budget_s))
     result["modes_s"] = statistics.median(time_calls(lambda: out.tracker.update(core.positions),
                                                      budget_s=budget_s))
     result["bytes"] = int(statistics.median(received)) if received else None

@@ -28,6 +28,7 @@ from swarm_contract.event_words import event_detail
 from swarm_contract.state import (EVENT_TYPES, MAX_EVENTS, TIMING_KEYS, End, Event, Events, Scene, encode_end,
                                   encode_events, encode_scene, pack_state)
 from swarm_runtime.zenoh_threads import on_network_thread
+from world_server.period_timing import PeriodTiming
 
 
 class StateOut:
@@ -73,17 +74,17 @@ class StateOut:
         return [self.publisher, listener, self]
 
     def period(self, k: int, t_s: float, positions: np.ndarray, pairs: np.ndarray,
-               applied: np.ndarray, held: list[int], timing: dict) -> float:
+               applied: np.ndarray, held: list[int], timing: PeriodTiming | None) -> float:
         """Step k's state to the thread, if anyone listens; returns the seconds the loop spent
         (the mode tracker included). The arrays are the period's own: none is changed later."""
         started = time.perf_counter()
         modes = self.tracker.update(positions).copy()
         self.last_step = k
         if self.publisher is not None and self.listening:
-            latency = timing.get("latency_s")
             job = (k, t_s, positions, pairs, applied, held, modes,
-                   latency if latency is not None else np.full(len(positions), np.nan),
-                   {key: timing.get(key) for key in TIMING_KEYS}, len(timing.get("refused") or ()))
+                   timing.latency_s if timing is not None else np.full(len(positions), np.nan),
+                   timing.state_times(TIMING_KEYS) if timing is not None else {},
+                   len(timing.refused) if timing is not None else 0)
             with self._cond:
                 self.dropped += self._job is not None
                 self._job = job
