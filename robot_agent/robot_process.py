@@ -88,7 +88,10 @@ def join_world(session, keys: Keys, zid: str, deadline: float, log, quiet: bool 
                 break
         if isinstance(reply, Welcome):
             return reply
-        if isinstance(reply, Refusal) and "slots are held" in reply.reason:
+        if isinstance(reply, Refusal) and reply.retry and not said_waiting and not quiet:
+            log(f"the world said: {reply.reason}; asking again until the join deadline")
+            said_waiting = True
+        elif isinstance(reply, Refusal) and "slots are held" in reply.reason:
             log(f"the world refused: {reply.reason}")
             return EXIT_NO_SLOT
         if reply is None and not said_waiting and not quiet:

@@ -99,6 +99,7 @@ class BusTable:
 @dataclass(frozen=True)
 class Refusal:
     reason: str
+    retry: bool = False     # asking again may help (every free slot reserved for now); optional on the wire
 
 
 @dataclass(frozen=True)
@@ -173,7 +174,8 @@ def encode_welcome(m: Welcome) -> bytes:
 
 
 def encode_refusal(m: Refusal) -> bytes:
-    return _pack("refusal", {"reason": m.reason})
+    # `retry` only where it is true: a refusal without it carries the same bytes as before
+    return _pack("refusal", {"reason": m.reason, **({"retry": True} if m.retry else {})})
 
 
 def encode_scan(m: Scan, range_max: float | None = None) -> bytes:
@@ -219,13 +221,14 @@ def encode_stop(m: Stop) -> bytes:
 
 # ---------------------------------------------------------------- decoding
 
-def _unpack(payload: bytes, type_: str, fields: set[str]) -> dict[str, Any]:
+def _unpack(payload: bytes, type_: str, fields: set[str], optional: frozenset[str] | set[str] = frozenset()
+            ) -> dict[str, Any]:
     obj = unpack_map(payload, MAX_MESSAGE_BYTES, MAX_ARRAY_LEN, MAX_STR_LEN)
     if type(obj.get("v")) is not int or obj["v"] != WIRE_VERSION:
         raise WireError("version", f"wire version {obj.get('v')!r}, this build speaks {WIRE_VERSION}")
     if obj.get("type") != type_:
         raise WireError("type", f"expected a {type_!r} message, got {obj.get('type')!r}")
-    keys = set(obj) - {"v", "type"}
+    keys = set(obj) - {"v", "type"} - (optional & set(obj))
     if keys != fields:
         missing, extra = sorted(fields - keys), sorted(keys - fields)
         raise WireError("field", f"{type_}: missing {missing}, unexpected {extra}")
@@ -243,8 +246,10 @@ def decode_join_request(payload: bytes) -> JoinRequest:
 def decode_reply(payload: bytes) -> Welcome | Refusal:
     """A join reply: a welcome with a slot, or a refusal that says why."""
     try:
-        obj = _unpack(payload, "refusal", {"reason"})
-        return Refusal(reason=_str(obj, "reason"))
+        obj = _unpack(payload, "refusal", {"reason"}, optional={"retry"})
+        if "retry" in obj and obj["retry"] is not True:
+            raise WireError("field", f"'retry' must be true where present, got {obj['retry']!r}")
+        return Refusal(reason=_str(obj, "reason"), retry="retry" in obj)
     except WireError as exc:
         if exc.kind != "type":
             raise

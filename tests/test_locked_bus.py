@@ -258,7 +258,7 @@ def test_a_slot_given_away_leaves_its_old_credential_nothing(bus):
     assert heir.heard["own"] == 5
     assert (thief.heard["new scans"], thief.heard["old scans"]) == (0, 0)
     assert world.inbox.close_period(next_seq=world.inbox.open_seq + 1) == {}
-    assert world.drops.counts().get("wrong_lease", 0) == 1    # the old key, refused by lease too
+    assert world.drops.counts().get("wrong_tenancy", 0) == 1    # the old key, refused by its tenancy
 
 
 def test_only_a_router_gets_the_runs_table(bus, request):

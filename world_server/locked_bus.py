@@ -108,20 +108,25 @@ def _is_ip(name: str) -> bool:
 
 
 class TenancyPool:
-    """The next tenancy of each slot: 0, 1, ... up to `per_slot` - 1, then none."""
+    """The next tenancy of each slot: 0, 1, ... up to `per_slot` - 1, then none. A tenancy is
+    offered (`offer`) to every reservation of the slot until one of them declares its token
+    (`count`): a reservation that lapses costs nothing, so a flood of joins cannot use a slot up."""
 
     def __init__(self, n_slots: int, per_slot: int):
         self.per_slot = per_slot
         self._next = [0] * n_slots
         self._lock = threading.Lock()
 
-    def take(self, slot: int) -> int | None:
+    def offer(self, slot: int) -> int | None:
+        """The tenancy a reservation of `slot` gets now, or None if the slot is used up."""
         with self._lock:
             tenancy = self._next[slot]
-            if tenancy >= self.per_slot:
-                return None
-            self._next[slot] += 1
-            return tenancy
+            return tenancy if tenancy < self.per_slot else None
+
+    def count(self, slot: int, tenancy: int) -> None:
+        """The tenancy's token showed: it is spent, the slot's next one is offered from now."""
+        with self._lock:
+            self._next[slot] = max(self._next[slot], tenancy + 1)
 
     def left(self, slot: int) -> bool:
         with self._lock:

@@ -25,9 +25,17 @@ from swarm_contract.wire import (JoinRequest, Refusal, Welcome, WireError, decod
                                  encode_refusal, encode_welcome)
 from world_server.slots import SlotTable, Tenant
 
-# Locked bus: how long a reserved slot waits for its tenancy's token (the robot closes its
-# newcomer session and opens its slot's, a TLS handshake each, on a machine that may be busy).
-RESERVATION_S = 15.0
+# Locked bus: how long a reserved slot waits for its tenancy's token before another robot may
+# have it (the robot closes its newcomer session and opens its slot's, a TLS handshake each; a
+# token that comes later still takes the slot if nobody reserved it since). A lapse costs no
+# tenancy: only a token spends one.
+RESERVATION_S = 3.0
+
+
+def max_pending(n_slots: int) -> int:
+    """Locked bus: reservations that may wait for their token at once (a flood of joins holds
+    at most these, each for RESERVATION_S)."""
+    return max(8, n_slots // 4)
 
 
 class Membership:
@@ -55,7 +63,9 @@ class Membership:
             with self._lock:
                 self._alive.add(zid)
             if self.bus is not None and (confirmed := self.slots.confirm(zid)):
-                self._joined(*confirmed)
+                slot, tenant = confirmed
+                self.bus.tenancies.count(slot, tenant.tenancy)
+                self._joined(slot, tenant)
             return
         with self._lock:
             self._alive.discard(zid)
@@ -67,8 +77,8 @@ class Membership:
             self.on_leave(slot)
 
     def on_join(self, query) -> None:
-        def refuse(reason: str) -> None:
-            query.reply(self.keys.join, encode_refusal(Refusal(reason)))
+        def refuse(reason: str, retry: bool = False) -> None:
+            query.reply(self.keys.join, encode_refusal(Refusal(reason, retry)))
         try:
             payload = query.payload.to_bytes() if query.payload is not None else b""
             request = decode_join_request(payload)
@@ -96,11 +106,32 @@ class Membership:
             return query.reply(self.keys.join, encode_welcome(self._welcome(claim.slot, tenant)))
         self.slots.lapse(RESERVATION_S)
         reserved = self.slots.reserve(request.pid, request.host, same, self.keys.tenancy_user,
-                                      self.bus.tenancies.take)
+                                      self.bus.tenancies.offer, max_pending(self.n))
+        if reserved is None and (pending := self.slots.pending()):
+            # a reservation lapses in seconds if its robot never comes: asking again may help
+            return refuse(f"every free slot is reserved for a robot joining now ({pending} waiting "
+                          f"for their token); retry", retry=True)
         if reserved is None:
             return refuse(f"all {self.n} slots are held or given out "
                           f"{self.bus.tenancies.per_slot} times (--tenancies)")
         query.reply(self.keys.join, encode_welcome(self._welcome(*reserved)))
+
+    def command_route(self, offer: Callable[[int | None, bytes], None]) -> Callable:
+        """The world's command subscription: each sample's slot and payload to `offer`
+        (CommandInbox.offer). On the locked bus a command on a key of another tenancy than the
+        slot's current one is dropped first (`wrong_tenancy`): an old tenant's key reaches
+        nothing, whatever lease it carries."""
+        def route(sample) -> None:
+            key = str(sample.key_expr)
+            slot = self.keys.slot_of_cmd(key)
+            if self.bus is not None and slot is not None:
+                tenant = self.slots.tenant(slot)
+                if tenant is not None and key != self.keys.cmd(slot, tenant.tenancy):
+                    self.drops.drop("wrong_tenancy", f"slot {slot}: command on {key}, the slot's tenancy is "
+                                                     f"{tenant.tenancy}")
+                    return
+            offer(slot, sample.payload.to_bytes())
+        return route
 
     def _welcome(self, slot: int, tenant: Tenant) -> Welcome:
         credential = None if tenant.tenancy is None else self.bus.credential(slot, tenant.tenancy)

@@ -8,7 +8,8 @@ was handed on cannot steer the new tenant's body.
 
 On the locked bus a robot joins as a newcomer and only then opens its slot's own session, so a
 slot is first reserved for a tenancy (`reserve`) and held once that tenancy's token shows
-(`confirm`); a reservation whose token never comes lapses (`lapse`).
+(`confirm`); a reservation whose token never comes lapses (`lapse`), and a token that comes
+late still takes its slot if nobody has reserved it since.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ class SlotTable:
     def __init__(self, n_slots: int):
         self._tenants: list[Tenant | None] = [None] * n_slots
         self._by_zid: dict[str, int] = {}
+        self._lapsed: dict[str, tuple[int, Tenant]] = {}    # locked bus: user -> its lapsed reservation
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)
 
@@ -59,25 +61,43 @@ class SlotTable:
             return None
 
     def reserve(self, pid: int, host: str, same_clock: bool, user_of: Callable[[int, int], str],
-                take_tenancy: Callable[[int], int | None]) -> tuple[int, Tenant] | None:
+                tenancy_of: Callable[[int], int | None], max_pending: int) -> tuple[int, Tenant] | None:
         """Locked bus: the lowest free slot that has a tenancy left, reserved for the tenancy's
-        user (`user_of(slot, tenancy)`); None if every slot is held or used up."""
+        user (`user_of(slot, tenancy)`); None if every slot is held, reserved or used up, or
+        `max_pending` reservations wait already."""
         with self._lock:
+            if self._pending() >= max_pending:
+                return None
             for slot, tenant in enumerate(self._tenants):
-                if tenant is None and (tenancy := take_tenancy(slot)) is not None:
+                if tenant is None and (tenancy := tenancy_of(slot)) is not None:
                     user = user_of(slot, tenancy)
                     new = Tenant(user, pid, host, secrets.randbits(62), same_clock, tenancy,
                                  reserved_at=time.monotonic())
                     self._tenants[slot] = new
                     self._by_zid[user] = slot
+                    self._lapsed.pop(user, None)
                     return slot, new
             return None
 
+    def pending(self) -> int:
+        """Locked bus: reservations waiting for their token now."""
+        with self._lock:
+            return self._pending()
+
+    def _pending(self) -> int:
+        return sum(1 for t in self._tenants if t is not None and t.reserved_at is not None)
+
     def confirm(self, user: str) -> tuple[int, Tenant] | None:
-        """Locked bus: the reserved tenancy's token showed; the slot is held from now on.
-        None if `user` holds no reservation (already held, lapsed, or unknown)."""
+        """Locked bus: the reserved tenancy's token showed; the slot is held from now on. A
+        lapsed reservation whose slot nobody took since is held too (its robot was slow).
+        None if `user` holds no reservation (already held, lapsed and taken, or unknown)."""
         with self._lock:
             slot = self._by_zid.get(user)
+            if slot is None and (late := self._lapsed.pop(user, None)) is not None:
+                slot, tenant = late
+                if self._tenants[slot] is not None:
+                    return None
+                self._tenants[slot], self._by_zid[user] = tenant, slot
             if slot is None or self._tenants[slot].reserved_at is None:
                 return None
             self._tenants[slot] = held = dataclasses.replace(self._tenants[slot], reserved_at=None)
@@ -91,7 +111,9 @@ class SlotTable:
             gone = [s for s, t in enumerate(self._tenants)
                     if t is not None and t.reserved_at is not None and t.reserved_at < cutoff]
             for slot in gone:
-                del self._by_zid[self._tenants[slot].zid]
+                tenant = self._tenants[slot]
+                del self._by_zid[tenant.zid]
+                self._lapsed[tenant.zid] = (slot, tenant)
                 self._tenants[slot] = None
             return gone
 
@@ -101,11 +123,14 @@ class SlotTable:
         return tenant if tenant is not None and tenant.lease == lease else None
 
     def release(self, zid: str) -> tuple[int, Tenant] | None:
-        """Vacate the slot held by this process; None if it held none."""
+        """Vacate the slot held by this process; None if it held none. A reservation is not
+        held: a token of the same user going (another session of a lapsed reservation) leaves
+        it to its own token or its lapse."""
         with self._lock:
-            slot = self._by_zid.pop(zid, None)
-            if slot is None:
+            slot = self._by_zid.get(zid)
+            if slot is None or self._tenants[slot].reserved_at is not None:
                 return None
+            del self._by_zid[zid]
             tenant = self._tenants[slot]
             self._tenants[slot] = None
             self._changed.notify_all()

@@ -163,8 +163,7 @@ class WorldServer:
             k.robot_alive_all, on_network_thread(m.on_liveliness), history=True))
         self._held.append(s.declare_queryable(k.join, on_network_thread(m.on_join)))
         self._held.append(s.declare_subscriber(
-            k.cmd_all if self.bus is None else k.cmd_all_tenancies,
-            lambda sample: self.inbox.offer(k.slot_of_cmd(str(sample.key_expr)), sample.payload.to_bytes())))
+            k.cmd_all if self.bus is None else k.cmd_all_tenancies, m.command_route(self.inbox.offer)))
         self.scans.declare(s, k, self.n, tenancies=self.bus is not None)
         if self.bus is not None:    # robot hosts' routers ask for the run's users (only they may)
             table = encode_bus_table(self.bus.table())
