@@ -12,6 +12,7 @@ import argparse
 import json
 import socket
 import threading
+import time
 from dataclasses import dataclass
 
 import zenoh
@@ -99,6 +100,17 @@ def close_session(session: zenoh.Session, timeout_s: float) -> bool:
     return not closer.is_alive()
 
 
+# A session that failed after this long was not refused: a refusal (a wrong credential, an
+# untrusted certificate) comes in milliseconds, and Zenoh gives up on a handshake after its
+# open_timeout (10 s).
+UNANSWERED_S = 5.0
+
+
+class NoHandshake(ConnectionError):
+    """Something listens at the endpoint, yet no handshake answered in time: the world is busy,
+    or its TLS listener is stalled by connections that say nothing. Trying again may help."""
+
+
 class SessionRefused(ConnectionError):
     """Something listens at the endpoint, yet the session was refused: a wrong or old
     credential, or a TLS certificate this side does not trust. Trying again will not help."""
@@ -119,7 +131,9 @@ def reachable(endpoint: str, timeout_s: float = 1.0) -> bool:
 
 def open_session(args: ZenohArgs) -> zenoh.Session:
     """A session, or ConnectionError in one line; SessionRefused where the other side is up and
-    said no (Zenoh's own error is the same in both cases, and names no reason)."""
+    said no (Zenoh's own error is the same in both cases, and names no reason); NoHandshake
+    where the port is open but the handshake went unanswered (a refusal comes at once)."""
+    started = time.monotonic()
     try:
         return zenoh.open(make_config(args))
     except zenoh.ZError as exc:
@@ -128,10 +142,16 @@ def open_session(args: ZenohArgs) -> zenoh.Session:
         if args.mode == "client" and args.connect and all(reachable(e) for e in args.connect):
             # Up now, but maybe not when our attempt failed (a world that began to listen in
             # between): only a second refusal, with the port known open, is an answer.
-            try:
-                return zenoh.open(make_config(args))
-            except zenoh.ZError:
-                pass
+            if time.monotonic() - started < UNANSWERED_S:
+                started = time.monotonic()
+                try:
+                    return zenoh.open(make_config(args))
+                except zenoh.ZError:
+                    pass
+            if time.monotonic() - started >= UNANSWERED_S:
+                raise NoHandshake(f"{where} accepts connections but did not answer the handshake{user} "
+                                  f"within {time.monotonic() - started:.0f} s (a world too busy, or "
+                                  "flooded with connections)") from None
             raise SessionRefused(f"{where} refused a session{user}: a router already full (its "
                                  "transport/unicast/max_sessions), a wrong or old credential, a "
                                  "TLS certificate this side's CA does not trust, or tcp/ to a tls/ listener") from None

@@ -32,6 +32,7 @@ from swarm_contract import secure_dir as sd
 from swarm_contract.keys import Keys
 from swarm_contract.wire import BusTable, Credential
 from world_server.access import access_control, routers_subject
+from world_server.bus_limits import router_limits
 
 DEFAULT_TENANCIES = 4
 WILDCARD_HOSTS = {"0.0.0.0", "::", "[::]"}
@@ -180,6 +181,7 @@ class LockedBus:
         self.n_slots = n_slots
         self.tenancies = TenancyPool(n_slots, tenancies)
         self._cert, self._key = check_material(self.folder, listen)
+        self.listen = listen
         self.newcomer = sd.credential_of(self.folder / sd.ROBOT_CONFIG)
         self.observer = sd.credential_of(self.folder / sd.OBSERVER_CONFIG)
         self.router = sd.credential_of(sd.material_file(self.folder, sd.ROUTER_CONFIG))
@@ -200,7 +202,8 @@ class LockedBus:
         """What the world's router adds to its Zenoh configuration (json5 key, JSON value)."""
         return (("transport/link/tls/listen_certificate", json.dumps(str(self._cert.resolve()))),
                 ("transport/link/tls/listen_private_key", json.dumps(str(self._key.resolve()))),
-                *self.users.settings(self.password_file, routers_subject()))
+                *self.users.settings(self.password_file, routers_subject()),
+                *router_limits(self.keys, self.listen))
 
     def router_open(self) -> None:
         """The router has read its password file: no copy stays on disk."""

@@ -19,6 +19,7 @@ from swarm_contract.keys import Keys
 from swarm_contract.wire import BusTable, Credential, WireError, decode_bus_table
 from swarm_runtime.zenoh_session import SessionRefused, ZenohArgs, close_session, open_session
 from world_server.access import world_subject
+from world_server.bus_limits import router_limits
 from world_server.locked_bus import UserTable
 
 
@@ -62,6 +63,7 @@ def locked_router(zenoh: ZenohArgs, material: Path, keys: Keys, deadline: float,
     password_file = users.write()
     try:
         return open_session(dataclasses.replace(
-            router, settings=router.settings + users.settings(password_file, world_subject())))
+            router, settings=router.settings + users.settings(password_file, world_subject())
+            + router_limits(keys, zenoh.listen)))
     finally:
         shutil.rmtree(password_file.parent, ignore_errors=True)     # read by now: no copy stays
