@@ -22,9 +22,12 @@ from swarm_contract import secure_dir as sd
 from swarm_contract.scenario import load_scenario
 from swarm_contract.wire import (Command, JoinRequest, Refusal, Welcome, decode_bus_table, decode_reply, encode_command,
                                  encode_join_request, encode_welcome)
-from swarm_runtime.zenoh_session import SessionRefused, ZenohArgs, close_session, open_session, undeclare_all
+from swarm_contract.keys import Keys
+from swarm_runtime.zenoh_session import (SessionRefused, ZenohArgs, close_session, open_session, reachable,
+                                         undeclare_all)
 from tests.conftest import ROOT, wait_until
 from world_server.locked_bus import UserTable
+from world_server.membership import RESERVATION_S
 from world_server.world import WorldOptions, WorldServer
 
 N = 8
@@ -279,3 +282,124 @@ def test_only_a_router_gets_the_runs_table(bus, request):
     # what the table lets a host's router derive is what the world handed out
     users = UserTable(keys, table.slots, table.tenancies, table.secret, ())
     assert all(users.credential(w.slot, w.tenancy) == w.credential for w in welcomes)
+
+
+# ---------------------------------------------------------------- availability: floods, idle sockets, crash loops
+
+def rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as status:
+        return next(int(line.split()[1]) for line in status if line.startswith("VmRSS")) / 1024
+
+
+def honest_robots(procs, material, endpoint: str, count: int) -> list:
+    """Real robot processes (`swarm robot --secure`), holding only what every replica holds."""
+    return [procs.start(["robot", "--secure", str(material), "--connect", endpoint, "--join-timeout", "40"])
+            for _ in range(count)]
+
+
+def flood(client, keys, stop: threading.Event, asked: Counter) -> None:
+    """Joins as fast as the world answers, from `robot.json5`, never taking a slot."""
+    newcomer = client()
+    while not stop.is_set():
+        request = encode_join_request(JoinRequest(pid=2, host="flood", zid=str(newcomer.session.info.zid())))
+        for reply in newcomer.session.get(keys.join, payload=request, timeout=2.0):
+            if reply.ok is not None:
+                answer = decode_reply(reply.ok.payload.to_bytes())
+                asked["welcome" if isinstance(answer, Welcome) else "retry" if answer.retry else "refusal"] += 1
+
+
+def test_honest_robots_get_their_slots_during_and_after_a_join_flood(bus, procs):
+    world, client, material, endpoint = bus
+    if endpoint.startswith("tcp/"):
+        pytest.skip("the flood is the world's to bear; the routed variant adds nothing but minutes")
+    stop, asked = threading.Event(), Counter()
+    flooder = threading.Thread(target=flood, args=(client, world.keys, stop, asked), daemon=True)
+    flooder.start()
+    during = honest_robots(procs, material, endpoint, N // 2)
+    time.sleep(3.0)
+    stop.set()
+    flooder.join(5.0)
+    ended = time.monotonic()
+    after = honest_robots(procs, material, endpoint, N // 2)
+    wait_until(lambda: len(world.slots.held()) == N, 20, "every honest robot in its slot")
+    took = time.monotonic() - ended
+    # the flood took reservations by the hundred and spent no tenancy
+    assert asked["welcome"] >= N and asked["retry"] > 0 and asked["refusal"] == 0, asked
+    assert {t.tenancy for t in world.slots.tenants().values()} == {0}
+    assert took < 5.0 + 3.0, took        # robot processes start in ~1 s on a busy host too
+    assert all(p.poll() is None for p in during + after)
+
+
+def test_a_crash_looping_replica_uses_up_no_slot(bus):
+    """A replica killed between its welcome and its token, again and again: each reservation
+    lapses and costs nothing, so the slot's first tenancy is still there for the next robot."""
+    world, client, _material, _endpoint = bus
+    for _ in range(3 * TENANCIES):
+        newcomer = client()
+        assert isinstance(newcomer.join(world.keys), Welcome)
+        newcomer.close()            # dies before it opens its slot's session
+    time.sleep(RESERVATION_S + 0.2)     # they lapse (at the next join)
+    robots, welcomes = seat_robots(world, client)
+    assert sorted((w.slot, w.tenancy) for w in welcomes) == [(k, 0) for k in range(N)]
+
+
+def test_a_robot_asking_while_slots_are_reserved_is_told_to_retry(bus):
+    world, client, _material, _endpoint = bus
+    newcomers = [client() for _ in range(N)]
+    assert all(isinstance(c.join(world.keys), Welcome) for c in newcomers)     # every slot reserved
+    answer = client().join(world.keys)
+    assert isinstance(answer, Refusal) and answer.retry and "retry" in answer.reason
+    time.sleep(RESERVATION_S + 0.2)
+    assert isinstance(client().join(world.keys), Welcome)
+
+
+def test_honest_robots_join_during_an_idle_connection_attack(bus, procs):
+    """200 TCP connections to the TLS port that never say hello: newcomer sessions still open
+    and honest robots take their slots."""
+    world, client, material, endpoint = bus
+    if endpoint.startswith("tcp/"):
+        pytest.skip("the attack is on the world's TLS port")
+    import socket
+    host, port = endpoint.removeprefix("tls/").rsplit(":", 1)
+    idle = [socket.create_connection((host, int(port)), timeout=5) for _ in range(200)]
+    try:
+        time.sleep(1.0)
+        opened = 0
+        for _ in range(10):
+            c = client()
+            opened += c.session is not None
+            c.close()
+        robots = honest_robots(procs, material, endpoint, N)
+        wait_until(lambda: len(world.slots.held()) == N, 30, "every honest robot in its slot")
+        assert opened == 10
+        assert all(p.poll() is None for p in robots)
+    finally:
+        for s in idle:
+            s.close()
+
+
+def test_oversized_joins_leave_the_worlds_memory_flat(tmp_path, procs):
+    """16 MiB joins, 480 MiB of them, at a world process: its router reassembles none of them
+    (messages over the wire's 1 MiB) and the world's memory stays where it was."""
+    material = tmp_path / "material"
+    write_material(material)
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    world = procs.start(["world", str(ROOT / "scenarios" / "open_field.toml"), "--secure", str(material),
+                         "--listen", endpoint, "--record", str(tmp_path / "w.qsrec"), "--quiet"])
+    wait_until(lambda: reachable(endpoint), 30, "the world listening")
+    newcomer = Client(endpoint, str(material / sd.ROBOT_CONFIG))
+    try:
+        keys = Keys()
+        request = encode_join_request(JoinRequest(pid=1, host="test", zid="z"))
+        wait_until(lambda: any(r.ok is not None for r in newcomer.session.get(keys.join, payload=request, timeout=1.0)),
+                   30, "the world answering joins")
+        before = rss_mb(world.pid)
+        payload = b"\x00" * (16 << 20)
+        for _ in range(30):
+            list(newcomer.session.get(keys.join, payload=payload, timeout=0.5))
+        time.sleep(1.0)
+        grown = rss_mb(world.pid) - before
+        assert isinstance(newcomer.join(keys), (Welcome, Refusal))     # still answering
+    finally:
+        newcomer.close()
+    assert grown < 20, f"the world's memory grew by {grown:.0f} MiB"
