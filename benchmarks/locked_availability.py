@@ -90,12 +90,13 @@ class Run:
         return None
 
     def close(self) -> None:
-        for proc in self.procs:
-            if proc.poll() is None:
-                proc.terminate()
-        for proc in self.procs:
+        alive = [p for p in self.procs if p.poll() is None]
+        for proc in alive:
+            proc.terminate()
+        deadline = time.monotonic() + 10      # one deadline for all of them
+        for proc in alive:
             try:
-                proc.wait(10)
+                proc.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 proc.kill()
 
@@ -115,7 +116,7 @@ def _flood(run: Run, stop: threading.Event, asked: dict) -> None:
 def flood(folder: Path, seconds: float) -> dict:
     run = Run(folder, steps=50)
     try:
-        stop, asked = threading.Event(), {}
+        stop, asked = threading.Event(), dict[str, int]()
         threads = [threading.Thread(target=_flood, args=(run, stop, asked), daemon=True) for _ in range(2)]
         for t in threads:
             t.start()
@@ -163,7 +164,7 @@ def idle(folder: Path, seconds: float, count: int = 200, recycle_s: float | None
         attacker.start()
         t_attack = time.monotonic()
         time.sleep(min(12.0, seconds / 3))      # past Zenoh's default 10 s handshake timeout
-        opens = []
+        opens: list[float | None] = []
         for _ in range(10):
             t0 = time.monotonic()
             try:

@@ -403,3 +403,24 @@ def test_oversized_joins_leave_the_worlds_memory_flat(tmp_path, procs):
     finally:
         newcomer.close()
     assert grown < 20, f"the world's memory grew by {grown:.0f} MiB"
+
+
+def test_a_reservation_spends_its_tenancy_only_with_its_token():
+    """The slot table alone: a lapsed reservation gives the same tenancy to the next robot, a
+    late token still takes a slot nobody took since, and at most `max_pending` wait at once."""
+    from world_server.locked_bus import TenancyPool
+    from world_server.slots import SlotTable
+    table, pool = SlotTable(3), TenancyPool(3, 2)
+    user = lambda slot, tenancy: f"slot-{slot}-{tenancy}"      # noqa: E731
+    reserve = lambda: table.reserve(1, "h", False, user, pool.offer, max_pending=2)     # noqa: E731
+    first, second = reserve(), reserve()
+    assert (first[0], second[0], reserve()) == (0, 1, None)      # two pending at most
+    assert table.lapse(-1.0) == [0, 1] and table.pending() == 0
+    assert table.confirm("slot-1-0") == (1, dataclasses.replace(second[1], reserved_at=None))   # late, free
+    again = reserve()
+    assert (again[0], again[1].tenancy) == (0, 0)                # the lapse spent nothing
+    assert table.confirm("slot-0-0") is not None
+    pool.count(0, 0)
+    table.release("slot-0-0")
+    assert reserve()[1].tenancy == 1                             # a token spent tenancy 0
+    assert table.release("slot-0-1") is None                     # a reservation is not held

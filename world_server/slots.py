@@ -98,9 +98,10 @@ class SlotTable:
                 if self._tenants[slot] is not None:
                     return None
                 self._tenants[slot], self._by_zid[user] = tenant, slot
-            if slot is None or self._tenants[slot].reserved_at is None:
+            reserved = None if slot is None else self._tenants[slot]
+            if slot is None or reserved is None or reserved.reserved_at is None:
                 return None
-            self._tenants[slot] = held = dataclasses.replace(self._tenants[slot], reserved_at=None)
+            self._tenants[slot] = held = dataclasses.replace(reserved, reserved_at=None)
             self._changed.notify_all()
             return slot, held
 
@@ -111,9 +112,10 @@ class SlotTable:
             gone = [s for s, t in enumerate(self._tenants)
                     if t is not None and t.reserved_at is not None and t.reserved_at < cutoff]
             for slot in gone:
-                tenant = self._tenants[slot]
-                del self._by_zid[tenant.zid]
-                self._lapsed[tenant.zid] = (slot, tenant)
+                lapsed = self._tenants[slot]
+                assert lapsed is not None
+                del self._by_zid[lapsed.zid]
+                self._lapsed[lapsed.zid] = (slot, lapsed)
                 self._tenants[slot] = None
             return gone
 
@@ -128,10 +130,10 @@ class SlotTable:
         it to its own token or its lapse."""
         with self._lock:
             slot = self._by_zid.get(zid)
-            if slot is None or self._tenants[slot].reserved_at is not None:
+            tenant = None if slot is None else self._tenants[slot]
+            if slot is None or tenant is None or tenant.reserved_at is not None:
                 return None
             del self._by_zid[zid]
-            tenant = self._tenants[slot]
             self._tenants[slot] = None
             self._changed.notify_all()
             return slot, tenant
