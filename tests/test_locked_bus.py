@@ -424,3 +424,13 @@ def test_a_reservation_spends_its_tenancy_only_with_its_token():
     table.release("slot-0-0")
     assert reserve()[1].tenancy == 1                             # a token spent tenancy 0
     assert table.release("slot-0-1") is None                     # a reservation is not held
+
+
+def test_a_refusals_retry_is_optional_on_the_wire():
+    import msgpack
+    from swarm_contract.wire import WireError, encode_refusal
+    full, retry = Refusal("all 6 slots are held"), Refusal("every free slot is reserved; retry", retry=True)
+    assert msgpack.unpackb(encode_refusal(full)) == {"v": 4, "type": "refusal", "reason": full.reason}
+    assert [decode_reply(encode_refusal(r)) for r in (full, retry)] == [full, retry]
+    with pytest.raises(WireError):
+        decode_reply(msgpack.packb({"v": 4, "type": "refusal", "reason": "x", "retry": False}))
