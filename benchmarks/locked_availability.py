@@ -60,7 +60,10 @@ class Run:
         self.endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
         self.record = folder / "run.qsrec"
         self.procs: list[subprocess.Popen] = []
-        self.world = self._start(["world", str(SCENARIO), "--secure", str(self.material), "--listen",
+        # the world waits for its robots longer than any attack here lasts (60 s by default)
+        scenario = folder / SCENARIO.name
+        scenario.write_text(SCENARIO.read_text().replace("[run]\n", "[run]\njoin_timeout_s = 300.0\n", 1))
+        self.world = self._start(["world", str(scenario), "--secure", str(self.material), "--listen",
                                   self.endpoint, "--record", str(self.record), "--steps", str(steps),
                                   "--dt", str(dt), "--quiet"])
         deadline = time.monotonic() + 30
@@ -156,7 +159,7 @@ def _idle(port: int, count: int, stop: threading.Event, recycle_s: float | None)
 
 
 def idle(folder: Path, seconds: float, count: int = 200, recycle_s: float | None = None) -> dict:
-    run = Run(folder, steps=50)
+    run = Run(folder, steps=int((seconds + 120) / 0.1))     # still running when the attack ends
     try:
         stop = threading.Event()
         port = int(run.endpoint.rsplit(":", 1)[1])
@@ -203,28 +206,34 @@ def oversized(folder: Path, seconds: float, rate_mib_s: float = 300.0, seed: int
         if run.started_within(60) is None:
             raise RuntimeError("the run did not start")
         time.sleep(3.0)
-        session, keys = run.newcomer(), Keys()
-        before = peak = rss_mb(run.world.pid)
-        rng = random.Random(seed)
-        sent = 0
+        before = rss_mb(run.world.pid)
+        peak, sent = [before], [0]
         t0 = time.monotonic()
-        while time.monotonic() - t0 < seconds:
-            size = rng.randint(16, 128) << 20
-            list(session.get(keys.join, payload=b"\x00" * size, timeout=0.2))
-            sent += size
-            peak = max(peak, rss_mb(run.world.pid))
-            ahead = sent / (rate_mib_s * 2**20) - (time.monotonic() - t0)
-            if ahead > 0:
-                time.sleep(ahead)
+
+        def send(seed: int) -> None:      # one attacker session; two of them reach the rate
+            session, keys, rng = run.newcomer(), Keys(), random.Random(seed)
+            while time.monotonic() - t0 < seconds:
+                size = rng.randint(16, 128) << 20
+                list(session.get(keys.join, payload=b"\x00" * size, timeout=0.2))
+                sent[0] += size
+                peak[0] = max(peak[0], rss_mb(run.world.pid))
+                ahead = sent[0] / (rate_mib_s * 2**20) - (time.monotonic() - t0)
+                if ahead > 0:
+                    time.sleep(ahead)
+            close_session(session, 2.0)
+        senders = [threading.Thread(target=send, args=(seed + i,)) for i in range(2)]
+        for t in senders:
+            t.start()
+        for t in senders:
+            t.join()
         elapsed = time.monotonic() - t0
-        close_session(session, 2.0)
         after = rss_mb(run.world.pid)
         run.world.wait(steps * 0.1 * 3 + 60)
         from quietswarm.analysis.timing_stats import timing_stats
         stats = timing_stats(read_record(run.record))
         return {"attack": "oversized joins", "seconds": round(elapsed, 1),
-                "sent_mib_s": round(sent / 2**20 / elapsed), "rss_before_mb": round(before),
-                "rss_peak_mb": round(peak), "rss_after_mb": round(after),
+                "sent_mib_s": round(sent[0] / 2**20 / elapsed), "rss_before_mb": round(before),
+                "rss_peak_mb": round(peak[0]), "rss_after_mb": round(after),
                 "applied_share": stats["applied_share"], "stretched": stats["stretch"]["periods"]}
     finally:
         run.close()
