@@ -32,6 +32,7 @@ from swarm_contract import secure_dir as sd
 from swarm_contract.keys import Keys
 from swarm_contract.wire import BusTable, Credential
 from world_server.access import access_control, routers_subject
+from world_server.bus_limits import router_limits
 
 DEFAULT_TENANCIES = 4
 WILDCARD_HOSTS = {"0.0.0.0", "::", "[::]"}
@@ -108,20 +109,25 @@ def _is_ip(name: str) -> bool:
 
 
 class TenancyPool:
-    """The next tenancy of each slot: 0, 1, ... up to `per_slot` - 1, then none."""
+    """The next tenancy of each slot: 0, 1, ... up to `per_slot` - 1, then none. A tenancy is
+    offered (`offer`) to every reservation of the slot until one of them declares its token
+    (`count`): a reservation that lapses costs nothing, so a flood of joins cannot use a slot up."""
 
     def __init__(self, n_slots: int, per_slot: int):
         self.per_slot = per_slot
         self._next = [0] * n_slots
         self._lock = threading.Lock()
 
-    def take(self, slot: int) -> int | None:
+    def offer(self, slot: int) -> int | None:
+        """The tenancy a reservation of `slot` gets now, or None if the slot is used up."""
         with self._lock:
             tenancy = self._next[slot]
-            if tenancy >= self.per_slot:
-                return None
-            self._next[slot] += 1
-            return tenancy
+            return tenancy if tenancy < self.per_slot else None
+
+    def count(self, slot: int, tenancy: int) -> None:
+        """The tenancy's token showed: it is spent, the slot's next one is offered from now."""
+        with self._lock:
+            self._next[slot] = max(self._next[slot], tenancy + 1)
 
     def left(self, slot: int) -> bool:
         with self._lock:
@@ -175,6 +181,7 @@ class LockedBus:
         self.n_slots = n_slots
         self.tenancies = TenancyPool(n_slots, tenancies)
         self._cert, self._key = check_material(self.folder, listen)
+        self.listen = listen
         self.newcomer = sd.credential_of(self.folder / sd.ROBOT_CONFIG)
         self.observer = sd.credential_of(self.folder / sd.OBSERVER_CONFIG)
         self.router = sd.credential_of(sd.material_file(self.folder, sd.ROUTER_CONFIG))
@@ -195,7 +202,8 @@ class LockedBus:
         """What the world's router adds to its Zenoh configuration (json5 key, JSON value)."""
         return (("transport/link/tls/listen_certificate", json.dumps(str(self._cert.resolve()))),
                 ("transport/link/tls/listen_private_key", json.dumps(str(self._key.resolve()))),
-                *self.users.settings(self.password_file, routers_subject()))
+                *self.users.settings(self.password_file, routers_subject()),
+                *router_limits(self.keys, self.listen))
 
     def router_open(self) -> None:
         """The router has read its password file: no copy stays on disk."""
