@@ -21,7 +21,7 @@ from pathlib import Path
 from benchmarks.common import ROOT
 from quietswarm.maps.figures import draw_families
 from quietswarm.maps.generator import FAMILIES, MODES
-from quietswarm.maps.study import markdown_table, rows_as_dicts, run_study, summarize
+from quietswarm.maps.study import markdown_table, rows_as_dicts, run_study, size_table, summarize, summarize_sizes
 
 BEGIN, END = "<!-- study:begin -->", "<!-- study:end -->"
 
@@ -36,25 +36,42 @@ def write_between_markers(doc: Path, text: str) -> None:
     doc.write_text(f"{head}{BEGIN}\n{text}\n{END}{tail}")
 
 
+def parse_list(p: argparse.ArgumentParser, flag: str, text: str, kind):
+    try:
+        items = [kind(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        p.error(f"{flag}: a comma-separated list, got {text!r}")
+    if not items or (kind is int and any(not 2 <= x <= 64 for x in items)):
+        p.error(f"{flag}: a non-empty comma-separated list (sizes 2..64), got {text!r}")
+    return items
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 (default 20)")
+    p.add_argument("--sizes", default="5,10,20,40", help="group sizes, comma-separated (default 5,10,20,40)")
+    p.add_argument("--families", default=",".join(FAMILIES), help="map families, comma-separated (default all)")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--doc", type=Path, default=ROOT / "docs" / "autonomous.md")
     p.add_argument("--json", type=Path, default=ROOT / "docs" / "autonomous-study.json")
     p.add_argument("--figure", type=Path, default=ROOT / "docs" / "figures" / "autonomous-maps.png")
     p.add_argument("--no-figure", action="store_true")
     args = p.parse_args(argv)
+    sizes, families = parse_list(p, "--sizes", args.sizes, int), parse_list(p, "--families", args.families, str)
+    bad = [f for f in families if f not in FAMILIES]
+    if bad:
+        p.error(f"--families: unknown {', '.join(bad)} (known: {', '.join(FAMILIES)})")
     load0, started = os.getloadavg()[0], time.monotonic()
 
     def progress(done: int, total: int, row) -> None:
         if done % 24 == 0 or done == total:
             print(f"{done}/{total} runs, {time.monotonic() - started:.0f} s", file=sys.stderr, flush=True)
 
-    rows = run_study(FAMILIES, range(args.seeds), MODES, workers=args.workers, progress=progress)
+    rows = run_study(families, range(args.seeds), MODES, workers=args.workers, progress=progress, sizes=sizes)
     wall = time.monotonic() - started
-    table = markdown_table(summarize(rows))
-    note = (f"\n{len(rows)} runs ({len(FAMILIES)} families x {args.seeds} seeds x {len(MODES)} modes) "
+    table = size_table(summarize_sizes(rows)) + "\n\n" + markdown_table(summarize(rows))
+    note = (f"\n{len(rows)} runs ({len(families)} families x sizes {args.sizes} x {args.seeds} seeds x "
+            f"{len(MODES)} modes) "
             f"in {wall / 60:.1f} min on {args.workers} worker(s), load average {load0:.1f} at the "
             f"start and {os.getloadavg()[0]:.1f} at the end; command: "
             f"`make autonomous-study` (`python -m benchmarks.autonomous_study`).")
@@ -62,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     args.json.write_text(json.dumps({"rows": rows_as_dicts(rows), "wall_s": wall}, indent=1))
     write_between_markers(args.doc, table + "\n" + note)
     if not args.no_figure:
-        print(draw_families(FAMILIES, 0, args.figure), file=sys.stderr)
+        print(draw_families(families, 0, args.figure), file=sys.stderr)
     return 0
 
 

@@ -5,8 +5,9 @@ switching modes (docs/autonomous.md).
     m.scenario("autonomous")                # the checked Scenario (also "preloaded", "none")
     m.scenario_dict("preloaded")            # the same as a TOML-shaped dict (swarm maps writes it)
 
-Every map: an arena 90 high, a group of 10 (a jittered 3 x 3 block and the leader ahead of
-it, as in the paper's corridor run) on the left, and one or two passages across a barrier
+Every map: an arena 90 high, a group of ``size`` robots (default 10: a jittered 3 x 3 block and
+the leader ahead of it, as in the paper's corridor run; other sizes a jittered grid as near
+square as fits, its right column where the 3 x 3's is) on the left, and one or two passages across a barrier
 that fills the rest of the arena's height. A passage is a centreline polyline with a width at
 each vertex; its walls are the centreline offset both ways (mitred at bends), and the faces of
 the barrier run from the walls' ends to the arena's top and bottom. The leader's path runs along
@@ -22,7 +23,9 @@ with a 72-beam range finder, the same in every mode; only the switching differs:
 - "none": amorphous only.
 Families: straight corridors 3, 5, 7 and 10 D wide; "offset" (a corridor at 20-40 deg to the
 leader's first heading, entered after a turn); "bend" (a bend of 30-50 deg inside); "double"
-(two corridors in a row, laterally shifted); "funnel" (walls converging from 4 times the width).
+(two corridors in a row, laterally shifted); "funnel" (walls converging from 4 times the width);
+"sharp_bend" (a zig-zag: two corners of 90-120 deg, out and back, 3-8 D wide); "s_bend" (two
+opposite arcs of 45-75 deg, radius 12-20, in 15-deg chords, 3-8 D wide).
 """
 
 from __future__ import annotations
@@ -42,7 +45,9 @@ END_PAST_EXIT = 60.0
 PRE, POST = 40.0, 40.0      # the pre-loaded rule's distances before a mouth and past an exit
 MODES = ("autonomous", "preloaded", "none")
 FAMILIES = ("straight_3D", "straight_5D", "straight_7D", "straight_10D", "offset", "bend",
-            "double", "funnel")
+            "double", "funnel", "sharp_bend", "s_bend")
+SIZES = (5, 10, 20, 40)     # the study's group sizes (docs/autonomous.md)
+X_MIN = -100.0              # the arena's left end, unless a large group's block needs more
 
 Point = tuple[float, float]
 
@@ -92,6 +97,7 @@ class CorridorMap:
     start: tuple[Point, ...]        # slot i's start; the last slot is the leader
     waypoints: tuple[Point, ...]    # the leader's path
     x_max: float                    # the arena's right end
+    x_min: float = X_MIN            # the arena's left end
 
     @property
     def last_exit(self) -> tuple[Point, Point]:
@@ -100,13 +106,23 @@ class CorridorMap:
         return p.exit, p.axes()[-1]
 
     def walls(self) -> list[tuple[Point, Point]]:
-        h, x0, x1 = HALF_HEIGHT, -100.0, self.x_max
+        h, x0, x1 = HALF_HEIGHT, self.x_min, self.x_max
         arena = [((x0, -h), (x1, -h)), ((x1, -h), (x1, h)), ((x1, h), (x0, h)), ((x0, h), (x0, -h))]
         return arena + [seg for p in self.passages for seg in p.walls()]
+
+    @property
+    def size(self) -> int:
+        return len(self.start)
 
     def path_length(self) -> float:
         pts = np.array((self.start[-1],) + self.waypoints)
         return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
+    def step_cap(self) -> int:
+        """3 x the path at the leader's speed, and for a group above 10, 3 x the time the leader
+        takes to cover a line's length d1 (4) per extra robot (a longer line takes longer in)."""
+        extra = 4.0 * max(0, self.size - 10)
+        return int(math.ceil(3.0 * self.path_length() / STEP_LENGTH)) + int(math.ceil(3.0 * extra / STEP_LENGTH))
 
     def scenario_dict(self, mode: str) -> dict:
         if mode not in MODES:
@@ -118,10 +134,11 @@ class CorridorMap:
             costs.update(lines)
             group["switches"] = switches
         raw = {
-            "name": f"{self.family}-{self.seed}-{mode}",
-            "description": f"map family {self.family}, seed {self.seed}, switching {mode} "
+            "name": f"{self.family}-{self.seed}-{mode}" + ("" if self.size == 10 else f"-n{self.size}"),
+            "description": f"map family {self.family}, seed {self.seed}, switching {mode}"
+                           + ("" if self.size == 10 else f", {self.size} robots") + " "
                            f"(quietswarm.maps.corridor_map)",
-            "run": {"dt_s": 0.04, "steps": int(math.ceil(3.0 * self.path_length() / STEP_LENGTH)),
+            "run": {"dt_s": 0.04, "steps": self.step_cap(),
                     "seed": self.seed},
             "sensing": {"dmax": 30.0, "range_error": 0.9, "angle_error_deg": 12.0,
                         "robot_diameter": D, "occlusion": "cone", "fix_error": 0.5},
@@ -192,10 +209,20 @@ def preloaded_plan(m: CorridorMap) -> tuple[list[dict], dict]:
 # ---------------------------------------------------------------- the families
 
 
-def _start(rng: np.random.Generator, y: float) -> tuple[Point, ...]:
-    """A jittered 3 x 3 block 8 apart, centred at (START_X, y), and the leader 11 ahead."""
-    block = [(START_X + dx + rng.uniform(-1, 1), y + dy + rng.uniform(-1, 1))
-             for dy in (8.0, 0.0, -8.0) for dx in (-8.0, 0.0, 8.0)]
+def block_shape(followers: int) -> tuple[int, int]:
+    """(rows, columns) of the start grid: as near square as holds ``followers`` (9: 3 x 3)."""
+    rows = math.ceil(math.sqrt(followers))
+    return rows, math.ceil(followers / rows)
+
+
+def _start(rng: np.random.Generator, y: float, size: int = 10) -> tuple[Point, ...]:
+    """``size - 1`` followers in a jittered grid 8 apart, rows centred on y, the right column at
+    START_X + 8 (for 10 robots the 3 x 3 block centred at (START_X, y)), and the leader 11 ahead."""
+    rows, cols = block_shape(size - 1)
+    lim = HALF_HEIGHT - 5.0 - 4.0 * (rows - 1)       # the block stays inside the arena
+    y = min(max(y, -lim), lim)
+    cells = [(8.0 * ((rows - 1) / 2 - i), 8.0 - 8.0 * (cols - 1 - j)) for i in range(rows) for j in range(cols)]
+    block = [(START_X + dx + rng.uniform(-1, 1), y + dy + rng.uniform(-1, 1)) for dy, dx in cells[:size - 1]]
     return tuple((float(a), float(b)) for a, b in block) + ((START_X + 19.0, float(y)),)
 
 
@@ -219,17 +246,65 @@ def _end_of(p: Passage) -> tuple[Point, ...]:
     return (out, (out[0] + END_PAST_EXIT - 20.0, out[1]))
 
 
-def corridor_map(family: str, seed: int) -> CorridorMap:
-    """One map of ``family`` (FAMILIES), its geometry drawn from ``seed`` (stream [seed, 11])."""
+def _polyline(start: Point, headings_deg, lengths) -> tuple[Point, ...]:
+    """The points from ``start`` along legs of the given headings and lengths."""
+    pts = [(float(start[0]), float(start[1]))]
+    for h, length in zip(headings_deg, lengths):
+        a = math.radians(h)
+        x, y = pts[-1]
+        pts.append((float(x + length * math.cos(a)), float(y + length * math.sin(a))))
+    return tuple(pts)
+
+
+def _sharp_bend(rng) -> Passage:
+    """A zig-zag: +x, a corner of 90-120 deg, a leg, the same corner back to +x. The legs are long
+    enough that the barrier's faces (vertical from the walls' ends) cross no leg."""
+    w = float(rng.uniform(3.0, 8.0)) * D
+    sign = float(rng.choice([-1.0, 1.0]))
+    turn = float(rng.uniform(90.0, 120.0))
+    leg2 = float(rng.uniform(25.0, 35.0))
+    back = leg2 * max(0.0, -math.cos(math.radians(turn)))       # how far leg 2 runs back in x
+    leg1 = back + w + float(rng.uniform(12.0, 20.0))
+    leg3 = back + w + float(rng.uniform(15.0, 25.0))
+    rise = leg2 * math.sin(math.radians(turn))
+    x0, y0 = float(rng.uniform(-30.0, -15.0)), -sign * rise / 2 + float(rng.uniform(-4.0, 4.0))
+    centre = _polyline((x0, y0), (0.0, sign * turn, 0.0), (leg1, leg2, leg3))
+    return Passage(centre, (w,) * len(centre))
+
+
+def _s_bend(rng) -> Passage:
+    """Two opposite arcs of 45-75 deg and radius 12-20 (chords of at most 15 deg), 10-15 straight
+    before, between and after."""
+    w = float(rng.uniform(3.0, 8.0)) * D
+    sign = float(rng.choice([-1.0, 1.0]))
+    arc, radius = float(rng.uniform(45.0, 75.0)), float(rng.uniform(12.0, 20.0))
+    pieces = math.ceil(arc / 15.0)
+    chord = 2.0 * radius * math.sin(math.radians(arc / pieces) / 2.0)
+    step = arc / pieces
+    headings = ([0.0] + [sign * step * (k + 0.5) for k in range(pieces)] + [sign * arc]
+                + [sign * (arc - step * (k + 0.5)) for k in range(pieces)] + [0.0])
+    straight = [float(rng.uniform(10.0, 15.0)) for _ in range(3)]
+    lengths = [straight[0]] + [chord] * pieces + [straight[1]] + [chord] * pieces + [straight[2]]
+    rise = sum(length * math.sin(math.radians(h)) for h, length in zip(headings, lengths))
+    x0, y0 = float(rng.uniform(-30.0, -15.0)), -rise / 2 + float(rng.uniform(-4.0, 4.0))
+    centre = _polyline((x0, y0), headings, lengths)
+    return Passage(centre, (w,) * len(centre))
+
+
+def corridor_map(family: str, seed: int, size: int = 10) -> CorridorMap:
+    """One map of ``family`` (FAMILIES), its geometry drawn from ``seed`` (stream [seed, 11]),
+    with ``size`` robots (the geometry does not depend on it: the start is drawn last)."""
     if family not in FAMILIES:
         raise ValueError(f"family: must be one of {', '.join(FAMILIES)}, got {family!r}")
     if type(seed) is not int or seed < 0:
         raise ValueError(f"seed: must be a non-negative integer, got {seed!r}")
+    if type(size) is not int or not 2 <= size <= 64:
+        raise ValueError(f"size: must be an integer from 2 to 64, got {size!r}")
     rng = np.random.default_rng([seed, 11])
     narrow = lambda: float(rng.uniform(3.0, 6.0)) * D      # noqa: E731 (the non-straight widths)
     if family.startswith("straight_"):
         p = _straight(rng, float(family[len("straight_"):-1]) * D)
-        start, via = _start(rng, p.mouth[1] + rng.uniform(-3.0, 3.0)), ()
+        start, via = _start(rng, p.mouth[1] + rng.uniform(-3.0, 3.0), size), ()
         passages = (p,)
     elif family == "offset":
         angle = float(rng.choice([-1.0, 1.0]) * rng.uniform(20.0, 40.0))
@@ -238,7 +313,7 @@ def corridor_map(family: str, seed: int) -> CorridorMap:
         t = p.axes()[0]
         approach = (p.mouth[0] - 20.0 * t[0], p.mouth[1] - 20.0 * t[1])
         start = _start(rng, float(np.clip(approach[1] + math.copysign(rng.uniform(10.0, 20.0), angle),
-                                          -25.0, 25.0)))
+                                          -25.0, 25.0)), size)
         via, passages = (approach,), (p,)
     elif family == "bend":
         w, turn = narrow(), math.radians(rng.choice([-1.0, 1.0]) * rng.uniform(30.0, 50.0))
@@ -248,21 +323,25 @@ def corridor_map(family: str, seed: int) -> CorridorMap:
         end = (bend[0] + leg2 * math.cos(turn), bend[1] + leg2 * math.sin(turn))
         p = Passage(((float(x0), float(y0)), (float(bend[0]), float(bend[1])),
                      (float(end[0]), float(end[1]))), (w, w, w))
-        start, via, passages = _start(rng, y0 + rng.uniform(-3.0, 3.0)), (), (p,)
+        start, via, passages = _start(rng, y0 + rng.uniform(-3.0, 3.0), size), (), (p,)
     elif family == "double":
         p1 = _straight(rng, narrow(), x0=rng.uniform(-35.0, -20.0), length=rng.uniform(20.0, 30.0))
         chamber = rng.uniform(30.0, 50.0)
         y2 = float(np.clip(p1.exit[1] + rng.choice([-1.0, 1.0]) * rng.uniform(10.0, 20.0), -20.0, 20.0))
         p2 = _straight(rng, narrow(), x0=p1.exit[0] + chamber, y0=y2, length=rng.uniform(20.0, 30.0))
-        start, via, passages = _start(rng, p1.mouth[1] + rng.uniform(-3.0, 3.0)), (), (p1, p2)
+        start, via, passages = _start(rng, p1.mouth[1] + rng.uniform(-3.0, 3.0), size), (), (p1, p2)
+    elif family in ("sharp_bend", "s_bend"):
+        p = (_sharp_bend if family == "sharp_bend" else _s_bend)(rng)
+        start, via, passages = _start(rng, p.mouth[1] + rng.uniform(-3.0, 3.0), size), (), (p,)
     else:   # funnel
         w = narrow()
         x0, y0 = rng.uniform(-30.0, -15.0), rng.uniform(-8.0, 8.0)
         taper, length = rng.uniform(20.0, 30.0), rng.uniform(20.0, 30.0)
         p = Passage(((float(x0), float(y0)), (float(x0 + taper), float(y0)),
                      (float(x0 + taper + length), float(y0))), (min(4.0 * w, 40.0), w, w))
-        start, via, passages = _start(rng, y0 + rng.uniform(-3.0, 3.0)), (), (p,)
+        start, via, passages = _start(rng, y0 + rng.uniform(-3.0, 3.0), size), (), (p,)
     waypoints = via + tuple(pt for p in passages for pt in p.centre) + _end_of(passages[-1])
     x_max = max(pt[0] for pt in waypoints) + 15.0
+    x_min = min(X_MIN, min(pt[0] for pt in start) - 6.0)
     return CorridorMap(family, seed, passages, start,
-                       tuple((float(a), float(b)) for a, b in waypoints), float(x_max))
+                       tuple((float(a), float(b)) for a, b in waypoints), float(x_max), float(x_min))

@@ -2,14 +2,15 @@
 ``quietswarm.simulate`` (bit for bit a ``--lockstep`` run over Zenoh), measured from ground
 truth, and the table docs/autonomous.md shows (benchmarks/autonomous_study.py writes it).
 
-    rows = run_study(FAMILIES, range(20), MODES, workers=2)
+    rows = run_study(FAMILIES, range(20), MODES, workers=2, sizes=(5, 10, 20, 40))
     print(markdown_table(summarize(rows)))
 
 Per run (``measure``): the leader reached its end; disconnected steps (the link graph split:
 must be 0); the fewest links; wall contacts (robot-periods a disk touched a wall: the world
 stops it there, without sliding); disk contacts (pair-periods two disks touched); the periods
 until the whole group had passed the last exit (every centre at least D beyond the half-plane
-across the exit); how often followers changed cost (switches).
+across the exit); how often followers changed cost (switches); the closest approach of a centre
+to a wall (D / 2 is contact).
 
 A run ends at its scenario's step cap (3 x the path at the leader's speed), or earlier once
 nothing is left to measure: the leader is at its end and the whole group has passed, or the
@@ -51,6 +52,8 @@ class RunMeasure:
     switches: int
     steps: int
     stall: str = ""         # why the leader stopped for good, where it did
+    size: int = 10          # robots in the group
+    wall_closest: float = float("inf")  # the closest any centre came to a wall
 
 
 class _Stopper:
@@ -78,8 +81,8 @@ def measure(m: CorridorMap, mode: str, result: SimulationResult, stall: str = ""
     n = positions.shape[1]
     walls = np.array(m.walls(), dtype=float)
     disconnected = sum(1 for pairs in result.pairs if len(components(n, pairs)) > 1)
-    wall_contacts = int(sum(np.count_nonzero(wall_clearance(p, walls) < D / 2 + CONTACT)
-                            for p in positions))
+    clearances = [wall_clearance(p, walls) for p in positions]
+    wall_contacts = int(sum(np.count_nonzero(c < D / 2 + CONTACT) for c in clearances))
     disk_contacts = int(sum(len(overlapping_pairs(p, D, -CONTACT)) for p in positions))
     exit_point, axis = m.last_exit
     beyond = (positions - np.array(exit_point)) @ np.array(axis) >= D       # (T, n)
@@ -89,12 +92,12 @@ def measure(m: CorridorMap, mode: str, result: SimulationResult, stall: str = ""
     return RunMeasure(m.family, m.seed, mode, result.leader_reached_step is not None,
                       result.leader_reached_step, disconnected, int(result.link_counts.min()),
                       wall_contacts, disk_contacts, int(everyone[0]) if len(everyone) else None,
-                      switches, len(positions) - 1, stall)
+                      switches, len(positions) - 1, stall, n, float(min(c.min() for c in clearances)))
 
 
-def run_map(family: str, seed: int, mode: str, keep: bool = False):
+def run_map(family: str, seed: int, mode: str, keep: bool = False, size: int = 10):
     """One run: its RunMeasure, and with ``keep`` also (positions, cost names)."""
-    m = corridor_map(family, seed)
+    m = corridor_map(family, seed, size)
     scenario = m.scenario(mode)
     stopper = _Stopper(m, scenario)
     result = simulate(scenario, stop=stopper)
@@ -103,14 +106,15 @@ def run_map(family: str, seed: int, mode: str, keep: bool = False):
     return (out, result.positions, result.cost_names) if keep else out
 
 
-def _run(job: tuple[str, int, str]) -> RunMeasure:
-    return run_map(*job)
+def _run(job: tuple[str, int, str, int]) -> RunMeasure:
+    family, seed, mode, size = job
+    return run_map(family, seed, mode, size=size)
 
 
 def run_study(families=FAMILIES, seeds=range(20), modes=MODES, workers: int | None = None,
-              progress=None) -> list[RunMeasure]:
-    """Every (family, seed, mode), in ``workers`` processes (default: the CPU count)."""
-    jobs = [(f, s, m) for f in families for s in seeds for m in modes]
+              progress=None, sizes=(10,)) -> list[RunMeasure]:
+    """Every (family, size, seed, mode), in ``workers`` processes (default: the CPU count)."""
+    jobs = [(f, s, m, n) for n in sizes for f in families for s in seeds for m in modes]
     workers = workers or os.cpu_count() or 1
     rows = []
     if workers == 1:
@@ -127,9 +131,13 @@ def run_study(families=FAMILIES, seeds=range(20), modes=MODES, workers: int | No
     return rows
 
 
-def summarize(rows: list[RunMeasure]) -> list[dict]:
-    """One entry per (family, mode), in FAMILIES and MODES order."""
+def summarize(rows: list[RunMeasure], size: int | None = None) -> list[dict]:
+    """One entry per (family, mode), in FAMILIES and MODES order (of one group ``size``; default
+    the rows of size 10, else of every size)."""
     out = []
+    if size is None and any(r.size == 10 for r in rows):
+        size = 10
+    rows = [r for r in rows if size is None or r.size == size]
     for family in [f for f in FAMILIES if any(r.family == f for r in rows)]:
         for mode in [m for m in MODES if any(r.mode == m for r in rows)]:
             group = [r for r in rows if r.family == family and r.mode == mode]
@@ -149,6 +157,38 @@ def summarize(rows: list[RunMeasure]) -> list[dict]:
                 "switches_mean": float(np.mean([r.switches for r in group])),
             })
     return out
+
+
+def summarize_sizes(rows: list[RunMeasure]) -> list[dict]:
+    """One entry per (family, size): per mode the share with the leader at its end, the
+    disconnected steps summed, and the closest wall approach."""
+    out = []
+    for family in [f for f in FAMILIES if any(r.family == f for r in rows)]:
+        for size in sorted({r.size for r in rows if r.family == family}):
+            entry: dict = {"family": family, "size": size}
+            for mode in MODES:
+                group = [r for r in rows if r.family == family and r.size == size and r.mode == mode]
+                if group:
+                    entry[mode] = {"runs": len(group), "reached": sum(r.reached for r in group),
+                                   "disconnected_steps": sum(r.disconnected_steps for r in group),
+                                   "wall_closest": min(r.wall_closest for r in group)}
+            out.append(entry)
+    return out
+
+
+def size_table(summary: list[dict]) -> str:
+    """The size x family table: per mode, leader at its end (runs), disconnected steps, and the
+    closest a centre came to a wall (contact at D / 2 = 0.75)."""
+    head = ["| map | robots |"] + [f" {m}: leader at end | disc. | closest wall |" for m in MODES]
+    lines = ["".join(head), "| --- | ---: |" + " ---: | ---: | ---: |" * len(MODES)]
+    for e in summary:
+        cells = [f"| {e['family']} | {e['size']} |"]
+        for mode in MODES:
+            c = e.get(mode)
+            cells.append(" - | - | - |" if c is None else
+                         f" {c['reached']}/{c['runs']} | {c['disconnected_steps']} | {c['wall_closest']:.2f} |")
+        lines.append("".join(cells))
+    return "\n".join(lines)
 
 
 def markdown_table(summary: list[dict]) -> str:
