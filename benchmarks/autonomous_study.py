@@ -20,8 +20,9 @@ from pathlib import Path
 
 from benchmarks.common import ROOT
 from quietswarm.maps.figures import draw_families
-from quietswarm.maps.generator import FAMILIES, MODES
-from quietswarm.maps.study import markdown_table, rows_as_dicts, run_study, size_table, summarize, summarize_sizes
+from quietswarm.maps.generator import ALL_MODES, FAMILIES, MODES, SLIDE_MODE
+from quietswarm.maps.study import (RunMeasure, markdown_table, rows_as_dicts, run_study, size_table, summarize,
+                                   summarize_sizes)
 
 BEGIN, END = "<!-- study:begin -->", "<!-- study:end -->"
 
@@ -50,6 +51,10 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 (default 20)")
     p.add_argument("--sizes", default="5,10,20,40", help="group sizes, comma-separated (default 5,10,20,40)")
+    p.add_argument("--modes", default=",".join(MODES),
+                   help=f"switching modes, comma-separated (default {','.join(MODES)}; also {SLIDE_MODE})")
+    p.add_argument("--merge", type=Path, nargs="*", default=[], metavar="ROWS.json",
+                   help="add the rows of earlier runs' --json files to the table")
     p.add_argument("--families", default=",".join(FAMILIES), help="map families, comma-separated (default all)")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--doc", type=Path, default=ROOT / "docs" / "autonomous.md")
@@ -58,25 +63,29 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-figure", action="store_true")
     args = p.parse_args(argv)
     sizes, families = parse_list(p, "--sizes", args.sizes, int), parse_list(p, "--families", args.families, str)
-    bad = [f for f in families if f not in FAMILIES]
+    modes = parse_list(p, "--modes", args.modes, str)
+    bad = [f for f in families if f not in FAMILIES] + [m for m in modes if m not in ALL_MODES]
     if bad:
-        p.error(f"--families: unknown {', '.join(bad)} (known: {', '.join(FAMILIES)})")
+        p.error(f"--families/--modes: unknown {', '.join(bad)} (known: {', '.join(FAMILIES + ALL_MODES)})")
     load0, started = os.getloadavg()[0], time.monotonic()
 
     def progress(done: int, total: int, row) -> None:
         if done % 24 == 0 or done == total:
             print(f"{done}/{total} runs, {time.monotonic() - started:.0f} s", file=sys.stderr, flush=True)
 
-    rows = run_study(families, range(args.seeds), MODES, workers=args.workers, progress=progress, sizes=sizes)
+    rows = run_study(families, range(args.seeds), modes, workers=args.workers, progress=progress, sizes=sizes)
+    mine = rows_as_dicts(rows)
+    for f in args.merge:
+        rows = rows + [RunMeasure(**r) for r in json.loads(f.read_text())["rows"]]
     wall = time.monotonic() - started
     table = size_table(summarize_sizes(rows)) + "\n\n" + markdown_table(summarize(rows))
     note = (f"\n{len(rows)} runs ({len(families)} families x sizes {args.sizes} x {args.seeds} seeds x "
-            f"{len(MODES)} modes) "
+            f"modes {args.modes}) " + (f"and the rows of {', '.join(map(str, args.merge))} " if args.merge else "") +
             f"in {wall / 60:.1f} min on {args.workers} worker(s), load average {load0:.1f} at the "
             f"start and {os.getloadavg()[0]:.1f} at the end; command: "
             f"`make autonomous-study` (`python -m benchmarks.autonomous_study`).")
     print(table + note)
-    args.json.write_text(json.dumps({"rows": rows_as_dicts(rows), "wall_s": wall}, indent=1))
+    args.json.write_text(json.dumps({"rows": mine, "wall_s": wall}, indent=1))
     write_between_markers(args.doc, table + "\n" + note)
     if not args.no_figure:
         print(draw_families(families, 0, args.figure), file=sys.stderr)

@@ -14,6 +14,8 @@ instead of a plan (robot_agent/autoswitch.py). Without either, the step is what 
 
 from __future__ import annotations
 
+import math
+
 from robot_agent.autoswitch import AutoState, SwitchRule, update
 from robot_agent.constraints import clamp_step, robust_clamp_step
 from robot_agent.costs import LineCost, MaxDistanceCost, SpacingCost
@@ -26,6 +28,7 @@ from swarm_contract.specs import CostSpec, TriggerSpec
 from swarm_contract.wire import RobotParams, Scan
 
 AUTO_LINE = "auto_line"     # the name of the autonomous line cost, as the reference reports it
+PRESSED = 0.5               # slide_ahead: a wall term that leaves less than this share of the step
 
 
 def build_cost(spec: CostSpec, dim: int):
@@ -104,12 +107,26 @@ class Controller:
             desired = gradient_step(self._follower_cost(scan, view), scan.points, p.gamma)
         if walls is not None and walls.slide:
             radius = walls.robot_radius + walls.margin + walls.error_bound
-            desired = wall_term(desired, view, radius)
+            desired = self._slide_ahead(desired, wall_term(desired, view, radius), view, radius)
         noise = p.robust_clamp
         if noise is None:
             return tuple(clamp_step(desired, scan.points, p.dm))
         return tuple(robust_clamp_step(desired, scan.points, p.dm, noise.range_error,
                                        noise.angle_error_deg))
+
+    def _slide_ahead(self, wanted, kept, view: WallView, radius: float):
+        """``kept`` (the wall term's step), or with [autonomous] slide_ahead, for a robot in line
+        whose wanted step the walls cut below PRESSED: the same length along e_l, wall-termed, if
+        that goes further along e_l. At a sharp corner the line's target (d1 behind robot a) lies
+        beyond the corner's wall; sliding off it only stops the robot, sliding ahead takes it round."""
+        a, e = self.params.autonomous, self.auto.heading
+        if a is None or not a.slide_ahead or e is None or self.cost_name != AUTO_LINE:
+            return kept
+        length = math.hypot(wanted[0], wanted[1])
+        if length == 0.0 or math.hypot(kept[0], kept[1]) >= PRESSED * length:
+            return kept
+        ahead = wall_term((length * e[0], length * e[1]), view, radius)
+        return ahead if ahead[0] * e[0] + ahead[1] * e[1] > kept[0] * e[0] + kept[1] * e[1] else kept
 
     def _follower_cost(self, scan: Scan, view: WallView | None):
         if self.rule is None or view is None:

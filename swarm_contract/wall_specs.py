@@ -176,7 +176,10 @@ class AutonomousSpec:
     once what its beams read (the narrowest chord through it, or an opening within `lookahead`
     ahead) has been <= `narrow_width` for
     `enter_periods` periods in a row; it returns to its group's initial cost once it has read
-    >= `wide_width` for `leave_periods` periods in a row. Lengths in world units."""
+    >= `wide_width` for `leave_periods` periods in a row. Lengths in world units.
+    `slide_ahead` (off by default; written only when on, so welcomes without it are as before):
+    a lined-up robot whose wanted step the wall term cuts below half slides along the wall the
+    way its line goes instead (robot_agent/controller.py; docs/autonomous.md says why)."""
     d1: float = 4.0
     beta: float = 0.02
     ahead_deg: float = 90.0     # the line's cone "ahead" (90: the paper's half-plane; costs.LineCost)
@@ -185,10 +188,11 @@ class AutonomousSpec:
     enter_periods: int = 1
     leave_periods: int = 120
     lookahead: float = 24.0
+    slide_ahead: bool = False
 
     @staticmethod
     def from_dict(table: Any, path: str) -> AutonomousSpec:
-        check_keys(table, path, set(), set(AUTONOMOUS_KEYS))
+        check_keys(table, path, set(), set(AUTONOMOUS_KEYS) | {"slide_ahead"})
         d = AutonomousSpec()
         values = {k: getattr(d, k) for k in AUTONOMOUS_KEYS}
         for key in ("d1", "narrow_width", "wide_width", "lookahead"):
@@ -201,14 +205,20 @@ class AutonomousSpec:
         for key in ("enter_periods", "leave_periods"):
             if key in table:
                 values[key] = _integer(table, key, path, 1, 1_000_000)
-        spec = AutonomousSpec(**values)
+        slide = table.get("slide_ahead", False)
+        if type(slide) is not bool:
+            raise SpecError(f"{path}.slide_ahead: must be true or false, got {slide!r}")
+        spec = AutonomousSpec(**values, slide_ahead=slide)
         if not spec.wide_width > spec.narrow_width:
             raise SpecError(f"{path}.wide_width: must be larger than {path}.narrow_width "
                             f"({spec.narrow_width:g}): the gap is the switch's hysteresis")
         return spec
 
     def to_dict(self) -> dict[str, Any]:
-        return {k: getattr(self, k) for k in AUTONOMOUS_KEYS}
+        out = {k: getattr(self, k) for k in AUTONOMOUS_KEYS}
+        if self.slide_ahead:
+            out["slide_ahead"] = True
+        return out
 
     def check_against(self, walls: WallSpec, path: str) -> None:
         """The hysteresis must be wider than what noise can move a width, and the beams must

@@ -4,6 +4,7 @@ the same Scenario; the study's measures and early end on short runs; the CLI's b
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 import tomllib
@@ -12,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quietswarm.maps.generator import D, FAMILIES, MODES, corridor_map
-from quietswarm.maps.study import markdown_table, run_map, summarize
+from quietswarm.maps.generator import D, FAMILIES, MODES, SIZES, block_shape, corridor_map
+from quietswarm.maps.study import markdown_table, run_map, size_table, summarize, summarize_sizes
 from quietswarm.maps.toml_out import dumps
 from swarm_contract.scenario import load_scenario, parse_scenario
 from world_server.placement import initial_positions, start_problem
@@ -36,6 +37,8 @@ def test_every_family_starts_valid_and_differs_only_in_switching(family):
         widths = [w for p in m.passages for w in p.widths[1:]]      # (a funnel's mouth is wider)
         if family.startswith("straight_"):
             assert widths == [float(family[9:-1]) * D] * len(widths)
+        elif family in ("sharp_bend", "s_bend"):
+            assert all(3 * D <= w <= 8 * D for w in widths)
         else:
             assert all(3 * D <= w <= 6 * D for w in widths)
         assert len(m.passages) == (2 if family == "double" else 1)
@@ -76,3 +79,57 @@ def test_a_short_study_measures_and_tabulates():
     table = markdown_table(summarize(rows))
     assert table.count("| straight_10D |") == 3
     assert np.isfinite([r.wall_contacts for r in rows]).all()
+
+
+def _turns_deg(passage) -> list[float]:
+    axes = passage.axes()
+    return [math.degrees(math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1]))
+            for a, b in zip(axes, axes[1:])]
+
+
+def _crosses(a, b, c, d) -> bool:
+    """Segments ab and cd cross properly (touching ends do not count)."""
+    def side(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    return side(a, b, c) * side(a, b, d) < -1e-9 and side(c, d, a) * side(c, d, b) < -1e-9
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_new_families_have_their_corners_and_walls_that_do_not_cross(seed):
+    sharp = corridor_map("sharp_bend", seed).passages[0]
+    turns = _turns_deg(sharp)
+    assert len(turns) == 2 and 90 <= abs(turns[0]) <= 120 and turns[1] == pytest.approx(-turns[0])
+    s = corridor_map("s_bend", seed).passages[0]
+    turns = _turns_deg(s)
+    assert all(abs(t) <= 15.0 + 1e-9 for t in turns)
+    half = len(turns) // 2
+    left, right = sum(turns[:half]), sum(turns[half:])
+    assert 45 <= abs(left) <= 75 and right == pytest.approx(-left)     # out and back: an S
+    assert s.axes()[-1] == pytest.approx((1.0, 0.0))
+    for p in (sharp, s):
+        assert 3 * D <= p.widths[0] <= 8 * D
+        walls = p.walls()
+        for i, (a, b) in enumerate(walls):      # the passage's walls and the barrier's faces
+            for c, d in walls[i + 1:]:
+                assert not _crosses(a, b, c, d), (seed, (a, b), (c, d))
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_a_group_size_changes_only_the_start_and_is_seeded(size):
+    for family in FAMILIES:
+        m = corridor_map(family, 4, size)
+        assert m.size == size and m.passages == corridor_map(family, 4).passages
+        assert m == corridor_map(family, 4, size)
+        s = m.scenario("autonomous")
+        assert start_problem(s, initial_positions(s)) is None
+        assert s.run.steps >= corridor_map(family, 4).scenario("autonomous").run.steps
+    assert block_shape(9) == (3, 3) and block_shape(39) == (7, 6) and block_shape(4) == (2, 2)
+    with pytest.raises(ValueError, match="size"):
+        corridor_map("bend", 0, 1)
+
+
+def test_the_size_table_has_a_row_per_family_and_size():
+    rows = [run_map("straight_10D", 1, mode, size=5) for mode in MODES]
+    assert all(r.size == 5 and r.disconnected_steps == 0 and r.wall_closest > D / 2 for r in rows)
+    table = size_table(summarize_sizes(rows))
+    assert table.count("| straight_10D | 5 |") == 1 and "autonomous: leader at end" in table

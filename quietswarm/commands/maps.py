@@ -3,7 +3,8 @@
     swarm maps --list                                  the families
     swarm maps bend --seed 3 --mode autonomous --out bend-3.toml    one map as a scenario file
     swarm maps bend --seed 3 --draw bend-3.png         run the three modes in-process, draw them
-    swarm maps --study --seeds 20                      the whole table (also: make autonomous-study)
+    swarm maps sharp_bend --size 20 --out sb.toml      a group of 20 instead of 10
+    swarm maps --study --seeds 20 --sizes 5,10,20,40   the whole table (also: make autonomous-study)
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ def add(sub) -> None:
     p.add_argument("family", nargs="?", help="a map family (see --list)")
     p.add_argument("--list", action="store_true", help="print the families and modes")
     p.add_argument("--seed", type=int, default=0, help="the map's seed (default 0)")
+    p.add_argument("--size", type=int, default=10, help="robots in the group, 2..64 (default 10)")
+    p.add_argument("--sizes", default="10", help="group sizes for --study, comma-separated (default 10)")
     p.add_argument("--mode", default="autonomous",
                    help="switching: autonomous, preloaded or none (default autonomous)")
     p.add_argument("--out", type=Path, metavar="FILE.toml", help="write the map as a scenario file")
@@ -35,9 +38,16 @@ def cmd_maps(args) -> int:
         print("modes:    " + ", ".join(MODES))
         return 0
     if args.study:
-        from quietswarm.maps.study import markdown_table, run_study, summarize
-        rows = run_study(FAMILIES, range(args.seeds), MODES, workers=args.workers)
-        print(markdown_table(summarize(rows)))
+        from quietswarm.maps.study import run_study, size_table, summarize_sizes
+        try:
+            sizes = [int(x) for x in args.sizes.split(",")]
+        except ValueError:
+            sizes = []
+        if not sizes or any(not 2 <= n <= 64 for n in sizes):
+            print(f"swarm maps: --sizes must be a comma-separated list of sizes 2..64, got {args.sizes!r}")
+            return 2
+        rows = run_study(FAMILIES, range(args.seeds), MODES, workers=args.workers, sizes=sizes)
+        print(size_table(summarize_sizes(rows)))
         return 0
     if args.family not in FAMILIES:
         print(f"swarm maps: family must be one of {', '.join(FAMILIES)}, got {args.family!r}")
@@ -48,14 +58,19 @@ def cmd_maps(args) -> int:
     if args.seed < 0:
         print(f"swarm maps: --seed must be >= 0, got {args.seed}")
         return 2
+    if not 2 <= args.size <= 64:
+        print(f"swarm maps: --size must be from 2 to 64, got {args.size}")
+        return 2
     if args.out is None and args.draw is None:
         print("swarm maps: say what to do: --out FILE.toml, --draw FILE.png, --study or --list")
         return 2
-    m = corridor_map(args.family, args.seed)
+    m = corridor_map(args.family, args.seed, args.size)
     if args.out is not None:
         from quietswarm.maps.toml_out import dumps
-        header = (f"Corridor map {args.family}, seed {args.seed}, switching {args.mode}: written by\n"
-                  f"`swarm maps {args.family} --seed {args.seed} --mode {args.mode}` (quietswarm/maps).")
+        size = "" if args.size == 10 else f" --size {args.size}"
+        header = (f"Corridor map {args.family}, seed {args.seed}, {args.size} robots, switching {args.mode}: "
+                  f"written by\n`swarm maps {args.family} --seed {args.seed}{size} --mode {args.mode}` "
+                  f"(quietswarm/maps).")
         args.out.write_text(dumps(m.scenario_dict(args.mode), header))
         print(args.out)
     if args.draw is not None:

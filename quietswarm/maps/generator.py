@@ -44,6 +44,8 @@ STEP_LENGTH = 0.5           # the leader's speed, units a period (as in the pape
 END_PAST_EXIT = 60.0
 PRE, POST = 40.0, 40.0      # the pre-loaded rule's distances before a mouth and past an exit
 MODES = ("autonomous", "preloaded", "none")
+SLIDE_MODE = "autonomous_slide"     # autonomous with [autonomous] slide_ahead, measured beside today's rule
+ALL_MODES = MODES + (SLIDE_MODE,)
 FAMILIES = ("straight_3D", "straight_5D", "straight_7D", "straight_10D", "offset", "bend",
             "double", "funnel", "sharp_bend", "s_bend")
 SIZES = (5, 10, 20, 40)     # the study's group sizes (docs/autonomous.md)
@@ -125,8 +127,8 @@ class CorridorMap:
         return int(math.ceil(3.0 * self.path_length() / STEP_LENGTH)) + int(math.ceil(3.0 * extra / STEP_LENGTH))
 
     def scenario_dict(self, mode: str) -> dict:
-        if mode not in MODES:
-            raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
+        if mode not in ALL_MODES:
+            raise ValueError(f"mode: must be one of {', '.join(ALL_MODES)}, got {mode!r}")
         costs: dict = {"amorphous": {"kind": "spacing", "d0": 10.0}}
         group: dict = {"name": "all", "slots": "all", "initial": "amorphous"}
         if mode == "preloaded":
@@ -137,7 +139,7 @@ class CorridorMap:
             "name": f"{self.family}-{self.seed}-{mode}" + ("" if self.size == 10 else f"-n{self.size}"),
             "description": f"map family {self.family}, seed {self.seed}, switching {mode}"
                            + ("" if self.size == 10 else f", {self.size} robots") + " "
-                           f"(quietswarm.maps.corridor_map)",
+                           "(quietswarm.maps.corridor_map)",
             "run": {"dt_s": 0.04, "steps": self.step_cap(),
                     "seed": self.seed},
             "sensing": {"dmax": 30.0, "range_error": 0.9, "angle_error_deg": 12.0,
@@ -153,6 +155,8 @@ class CorridorMap:
         }
         if mode == "autonomous":
             raw["autonomous"] = {}
+        elif mode == SLIDE_MODE:
+            raw["autonomous"] = {"slide_ahead": True}
         return raw
 
     def scenario(self, mode: str, **overrides) -> Scenario:

@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from quietswarm.analysis.stall import StallWatch
-from quietswarm.maps.generator import D, FAMILIES, MODES, CorridorMap, corridor_map
+from quietswarm.maps.generator import ALL_MODES, D, FAMILIES, MODES, CorridorMap, corridor_map
 from quietswarm.simulation import SimulationResult, simulate
 from swarm_contract.scenario import Scenario
 from world_server.connectivity import components
@@ -139,7 +139,7 @@ def summarize(rows: list[RunMeasure], size: int | None = None) -> list[dict]:
         size = 10
     rows = [r for r in rows if size is None or r.size == size]
     for family in [f for f in FAMILIES if any(r.family == f for r in rows)]:
-        for mode in [m for m in MODES if any(r.mode == m for r in rows)]:
+        for mode in [m for m in ALL_MODES if any(r.mode == m for r in rows)]:
             group = [r for r in rows if r.family == family and r.mode == mode]
             if not group:
                 continue
@@ -166,7 +166,7 @@ def summarize_sizes(rows: list[RunMeasure]) -> list[dict]:
     for family in [f for f in FAMILIES if any(r.family == f for r in rows)]:
         for size in sorted({r.size for r in rows if r.family == family}):
             entry: dict = {"family": family, "size": size}
-            for mode in MODES:
+            for mode in ALL_MODES:
                 group = [r for r in rows if r.family == family and r.size == size and r.mode == mode]
                 if group:
                     entry[mode] = {"runs": len(group), "reached": sum(r.reached for r in group),
@@ -179,11 +179,12 @@ def summarize_sizes(rows: list[RunMeasure]) -> list[dict]:
 def size_table(summary: list[dict]) -> str:
     """The size x family table: per mode, leader at its end (runs), disconnected steps, and the
     closest a centre came to a wall (contact at D / 2 = 0.75)."""
-    head = ["| map | robots |"] + [f" {m}: leader at end | disc. | closest wall |" for m in MODES]
-    lines = ["".join(head), "| --- | ---: |" + " ---: | ---: | ---: |" * len(MODES)]
+    modes = [m for m in ALL_MODES if any(m in e for e in summary)]
+    head = ["| map | robots |"] + [f" {m}: leader at end | disc. | closest wall |" for m in modes]
+    lines = ["".join(head), "| --- | ---: |" + " ---: | ---: | ---: |" * len(modes)]
     for e in summary:
         cells = [f"| {e['family']} | {e['size']} |"]
-        for mode in MODES:
+        for mode in modes:
             c = e.get(mode)
             cells.append(" - | - | - |" if c is None else
                          f" {c['reached']}/{c['runs']} | {c['disconnected_steps']} | {c['wall_closest']:.2f} |")
