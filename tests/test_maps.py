@@ -133,3 +133,11 @@ def test_the_size_table_has_a_row_per_family_and_size():
     assert all(r.size == 5 and r.disconnected_steps == 0 and r.wall_closest > D / 2 for r in rows)
     table = size_table(summarize_sizes(rows))
     assert table.count("| straight_10D | 5 |") == 1 and "autonomous: leader at end" in table
+
+
+@pytest.mark.slow
+def test_slide_ahead_brings_round_a_group_that_today_s_rule_leaves_stuck():
+    # offset seed 4: today's rule leaves the leader short at the step cap (docs/autonomous.md)
+    today, slide = (run_map("offset", 4, mode) for mode in ("autonomous", "autonomous_slide"))
+    assert not today.reached and slide.reached
+    assert today.disconnected_steps == slide.disconnected_steps == 0
