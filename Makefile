@@ -82,11 +82,11 @@ timing-study: install
 	$(BIN)/python -m benchmarks.free_running --seeds 2 --steps 300 --out docs
 
 # The corridor study (docs/autonomous.md): 10 map families x 4 group sizes x 20 seeds x 3 switching
-# modes and today's rule with slide_ahead, in-process; about 10 CPU-hours (docs/autonomous.md): run it
+# modes and today's rule with round_corners, in-process; about 10 CPU-hours (docs/autonomous.md): run it
 # under the shared lock with --workers where cores are free, or in parts (--sizes, --families, --merge).
 autonomous-study: install
 	flock /tmp/qs-heavy.lock nice -n 10 $(BIN)/python -m benchmarks.autonomous_study --seeds 20 \
-		--sizes 5,10,20,40 --modes autonomous,preloaded,none,autonomous_slide
+		--sizes 5,10,20,40 --modes autonomous,preloaded,none,autonomous_corners
 
 clean:
 	rm -rf $(RUNS) .pytest_cache

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from benchmarks.common import ROOT
 from quietswarm.maps.figures import draw_families
-from quietswarm.maps.generator import ALL_MODES, FAMILIES, MODES, SLIDE_MODE
+from quietswarm.maps.generator import ALL_MODES, FAMILIES, MODES, CORNERS_MODE
 from quietswarm.maps.study import (RunMeasure, markdown_table, rows_as_dicts, run_study, size_table, summarize,
                                    summarize_sizes)
 
@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 (default 20)")
     p.add_argument("--sizes", default="5,10,20,40", help="group sizes, comma-separated (default 5,10,20,40)")
     p.add_argument("--modes", default=",".join(MODES),
-                   help=f"switching modes, comma-separated (default {','.join(MODES)}; also {SLIDE_MODE})")
+                   help=f"switching modes, comma-separated (default {','.join(MODES)}; also {CORNERS_MODE})")
     p.add_argument("--merge", type=Path, nargs="*", default=[], metavar="ROWS.json",
                    help="add the rows of earlier runs' --json files to the table")
     p.add_argument("--families", default=",".join(FAMILIES), help="map families, comma-separated (default all)")

@@ -28,7 +28,8 @@ from swarm_contract.specs import CostSpec, TriggerSpec
 from swarm_contract.wire import RobotParams, Scan
 
 AUTO_LINE = "auto_line"     # the name of the autonomous line cost, as the reference reports it
-PRESSED = 0.5               # slide_ahead: a wall term that leaves less than this share of the step
+PRESSED = 0.5               # round_corners: a wall term that leaves less than this share of the step
+CORNER_COS = -0.5           # round_corners: a neighbour within 120 deg of e_l may be the one round a corner
 
 
 def build_cost(spec: CostSpec, dim: int):
@@ -107,20 +108,20 @@ class Controller:
             desired = gradient_step(self._follower_cost(scan, view), scan.points, p.gamma)
         if walls is not None and walls.slide:
             radius = walls.robot_radius + walls.margin + walls.error_bound
-            desired = self._slide_ahead(desired, wall_term(desired, view, radius), view, radius)
+            desired = self._round_corners(desired, wall_term(desired, view, radius), view, radius)
         noise = p.robust_clamp
         if noise is None:
             return tuple(clamp_step(desired, scan.points, p.dm))
         return tuple(robust_clamp_step(desired, scan.points, p.dm, noise.range_error,
                                        noise.angle_error_deg))
 
-    def _slide_ahead(self, wanted, kept, view: WallView, radius: float):
-        """``kept`` (the wall term's step), or with [autonomous] slide_ahead, for a robot in line
+    def _round_corners(self, wanted, kept, view: WallView, radius: float):
+        """``kept`` (the wall term's step), or with [autonomous] round_corners, for a robot in line
         whose wanted step the walls cut below PRESSED: the same length along e_l, wall-termed, if
         that goes further along e_l. At a sharp corner the line's target (d1 behind robot a) lies
         beyond the corner's wall; sliding off it only stops the robot, sliding ahead takes it round."""
         a, e = self.params.autonomous, self.auto.heading
-        if a is None or not a.slide_ahead or e is None or self.cost_name != AUTO_LINE:
+        if a is None or not a.round_corners or e is None or self.cost_name != AUTO_LINE:
             return kept
         length = math.hypot(wanted[0], wanted[1])
         if length == 0.0 or math.hypot(kept[0], kept[1]) >= PRESSED * length:
@@ -138,4 +139,12 @@ class Controller:
             return self.costs[self.cost_name]
         self.cost_name = AUTO_LINE
         a = self.params.autonomous
-        return LineCost(d1=a.d1, beta=a.beta, direction=self.auto.heading, ahead_deg=a.ahead_deg)
+        cost = LineCost(d1=a.d1, beta=a.beta, direction=self.auto.heading, ahead_deg=a.ahead_deg)
+        if a.round_corners and scan.points and cost.target_index(scan.points) is None:
+            # Round a corner sharper than the cone: no one is ahead along the axis here, but the
+            # robot in front may be round the corner; line up toward the neighbour most ahead.
+            e = self.auto.heading
+            best = max(scan.points, key=lambda q: (q[0] * e[0] + q[1] * e[1]) / max(math.hypot(*q), 1e-12))
+            if (best[0] * e[0] + best[1] * e[1]) >= CORNER_COS * math.hypot(*best) and any(best):
+                cost = LineCost(d1=a.d1, beta=a.beta, direction=best, ahead_deg=a.ahead_deg)
+        return cost

@@ -177,9 +177,10 @@ class AutonomousSpec:
     ahead) has been <= `narrow_width` for
     `enter_periods` periods in a row; it returns to its group's initial cost once it has read
     >= `wide_width` for `leave_periods` periods in a row. Lengths in world units.
-    `slide_ahead` (off by default; written only when on, so welcomes without it are as before):
+    `round_corners` (off by default; written only when on, so welcomes without it are as before):
     a lined-up robot whose wanted step the wall term cuts below half slides along the wall the
-    way its line goes instead (robot_agent/controller.py; docs/autonomous.md says why)."""
+    way its line goes instead, and one with no one in its cone ahead lines up toward the
+    neighbour most ahead within 120 deg of e_l (robot_agent/controller.py; docs/autonomous.md)."""
     d1: float = 4.0
     beta: float = 0.02
     ahead_deg: float = 90.0     # the line's cone "ahead" (90: the paper's half-plane; costs.LineCost)
@@ -188,11 +189,11 @@ class AutonomousSpec:
     enter_periods: int = 1
     leave_periods: int = 120
     lookahead: float = 24.0
-    slide_ahead: bool = False
+    round_corners: bool = False
 
     @staticmethod
     def from_dict(table: Any, path: str) -> AutonomousSpec:
-        check_keys(table, path, set(), set(AUTONOMOUS_KEYS) | {"slide_ahead"})
+        check_keys(table, path, set(), set(AUTONOMOUS_KEYS) | {"round_corners"})
         d = AutonomousSpec()
         values = {k: getattr(d, k) for k in AUTONOMOUS_KEYS}
         for key in ("d1", "narrow_width", "wide_width", "lookahead"):
@@ -205,10 +206,10 @@ class AutonomousSpec:
         for key in ("enter_periods", "leave_periods"):
             if key in table:
                 values[key] = _integer(table, key, path, 1, 1_000_000)
-        slide = table.get("slide_ahead", False)
+        slide = table.get("round_corners", False)
         if type(slide) is not bool:
-            raise SpecError(f"{path}.slide_ahead: must be true or false, got {slide!r}")
-        spec = AutonomousSpec(**values, slide_ahead=slide)
+            raise SpecError(f"{path}.round_corners: must be true or false, got {slide!r}")
+        spec = AutonomousSpec(**values, round_corners=slide)
         if not spec.wide_width > spec.narrow_width:
             raise SpecError(f"{path}.wide_width: must be larger than {path}.narrow_width "
                             f"({spec.narrow_width:g}): the gap is the switch's hysteresis")
@@ -216,8 +217,8 @@ class AutonomousSpec:
 
     def to_dict(self) -> dict[str, Any]:
         out = {k: getattr(self, k) for k in AUTONOMOUS_KEYS}
-        if self.slide_ahead:
-            out["slide_ahead"] = True
+        if self.round_corners:
+            out["round_corners"] = True
         return out
 
     def check_against(self, walls: WallSpec, path: str) -> None:

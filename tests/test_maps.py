@@ -136,8 +136,8 @@ def test_the_size_table_has_a_row_per_family_and_size():
 
 
 @pytest.mark.slow
-def test_slide_ahead_brings_round_a_group_that_today_s_rule_leaves_stuck():
+def test_round_corners_brings_round_a_group_that_today_s_rule_leaves_stuck():
     # offset seed 4: today's rule leaves the leader short at the step cap (docs/autonomous.md)
-    today, slide = (run_map("offset", 4, mode) for mode in ("autonomous", "autonomous_slide"))
+    today, slide = (run_map("offset", 4, mode) for mode in ("autonomous", "autonomous_corners"))
     assert not today.reached and slide.reached
     assert today.disconnected_steps == slide.disconnected_steps == 0

@@ -47,11 +47,11 @@ def test_defaults_of_the_rangefinder_and_the_rule():
     assert (s.autonomous.narrow_width, s.autonomous.wide_width, s.autonomous.ahead_deg) == (12.0, 18.0, 90.0)
 
 
-def test_slide_ahead_is_off_unless_asked_and_travels_only_when_on():
+def test_round_corners_is_off_unless_asked_and_travels_only_when_on():
     s = load_scenario(CORRIDORS)
-    assert not s.autonomous.slide_ahead and "slide_ahead" not in s.autonomous.to_dict()
-    on = parse_scenario(_with(lambda r: r["autonomous"].__setitem__("slide_ahead", True)))
-    assert on.autonomous.slide_ahead and on.autonomous.to_dict()["slide_ahead"] is True
+    assert not s.autonomous.round_corners and "round_corners" not in s.autonomous.to_dict()
+    on = parse_scenario(_with(lambda r: r["autonomous"].__setitem__("round_corners", True)))
+    assert on.autonomous.round_corners and on.autonomous.to_dict()["round_corners"] is True
     assert on.robot_params(0).autonomous == on.autonomous
 
 
@@ -67,7 +67,7 @@ def test_slide_ahead_is_off_unless_asked_and_travels_only_when_on():
     (lambda r: r["autonomous"].__setitem__("enter_periods", 0), "autonomous.enter_periods"),
     (lambda r: r["autonomous"].__setitem__("ahead_deg", 95.0), "autonomous.ahead_deg"),
     (lambda r: r["autonomous"].__setitem__("shape", "V"), "shape"),
-    (lambda r: r["autonomous"].__setitem__("slide_ahead", 1), "autonomous.slide_ahead"),
+    (lambda r: r["autonomous"].__setitem__("round_corners", 1), "autonomous.round_corners"),
     (lambda r: r.pop("rangefinder"), "autonomous"),
     (lambda r: r["groups"][0].__setitem__("switches", [
         {"at": {"kind": "halfplane", "point": [0.0, 0.0], "normal": [1.0, 0.0]}, "cost": "amorphous"}]),

@@ -44,8 +44,8 @@ STEP_LENGTH = 0.5           # the leader's speed, units a period (as in the pape
 END_PAST_EXIT = 60.0
 PRE, POST = 40.0, 40.0      # the pre-loaded rule's distances before a mouth and past an exit
 MODES = ("autonomous", "preloaded", "none")
-SLIDE_MODE = "autonomous_slide"     # autonomous with [autonomous] slide_ahead, measured beside today's rule
-ALL_MODES = MODES + (SLIDE_MODE,)
+CORNERS_MODE = "autonomous_corners"     # autonomous with [autonomous] round_corners, measured beside today's rule
+ALL_MODES = MODES + (CORNERS_MODE,)
 FAMILIES = ("straight_3D", "straight_5D", "straight_7D", "straight_10D", "offset", "bend",
             "double", "funnel", "sharp_bend", "s_bend")
 SIZES = (5, 10, 20, 40)     # the study's group sizes (docs/autonomous.md)
@@ -155,8 +155,8 @@ class CorridorMap:
         }
         if mode == "autonomous":
             raw["autonomous"] = {}
-        elif mode == SLIDE_MODE:
-            raw["autonomous"] = {"slide_ahead": True}
+        elif mode == CORNERS_MODE:
+            raw["autonomous"] = {"round_corners": True}
         return raw
 
     def scenario(self, mode: str, **overrides) -> Scenario:
