@@ -79,10 +79,10 @@ def main(argv: list[str] | None = None) -> int:
         rows = rows + [RunMeasure(**r) for r in json.loads(f.read_text())["rows"]]
     wall = time.monotonic() - started
     table = size_table(summarize_sizes(rows)) + "\n\n" + markdown_table(summarize(rows))
-    note = (f"\n{len(rows)} runs ({len(families)} families x sizes {args.sizes} x {args.seeds} seeds x "
-            f"modes {args.modes}) " + (f"and the rows of {', '.join(map(str, args.merge))} " if args.merge else "") +
-            f"in {wall / 60:.1f} min on {args.workers} worker(s), load average {load0:.1f} at the "
-            f"start and {os.getloadavg()[0]:.1f} at the end; command: "
+    ran = f"{len(mine)} runs ({len(families)} families x sizes {args.sizes} x {args.seeds} seeds x modes {args.modes})"
+    merged = f", and {len(rows) - len(mine)} runs from {', '.join(map(str, args.merge))}" if args.merge else ""
+    note = (f"\n{ran} in {wall / 60:.1f} min on {args.workers} worker(s){merged}; load average {load0:.1f} at "
+            f"the start and {os.getloadavg()[0]:.1f} at the end; command: "
             f"`make autonomous-study` (`python -m benchmarks.autonomous_study`).")
     print(table + note)
     args.json.write_text(json.dumps({"rows": mine, "wall_s": wall}, indent=1))
