@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{done}/{total} runs, {time.monotonic() - started:.0f} s", file=sys.stderr, flush=True)
 
     rows = run_study(families, range(args.seeds), modes, workers=args.workers, progress=progress, sizes=sizes)
-    mine = rows_as_dicts(rows)
+    mine = list(rows)
     for f in args.merge:
         rows = rows + [RunMeasure(**r) for r in json.loads(f.read_text())["rows"]]
     wall = time.monotonic() - started
@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             f"the start and {os.getloadavg()[0]:.1f} at the end; command: "
             f"`make autonomous-study` (`python -m benchmarks.autonomous_study`).")
     print(table + note)
-    args.json.write_text(json.dumps({"rows": mine, "wall_s": wall}, indent=1))
+    args.json.write_text(json.dumps({"rows": rows_as_dicts(rows), "wall_s": wall}, indent=1))
     write_between_markers(args.doc, table + "\n" + note)
     if not args.no_figure:
         print(draw_families(families, 0, args.figure), file=sys.stderr)
