@@ -82,7 +82,7 @@ timing-study: install
 	$(BIN)/python -m benchmarks.free_running --seeds 2 --steps 300 --out docs
 
 # The corridor study (docs/autonomous.md): 10 map families x 4 group sizes x 20 seeds x 3 switching
-# modes and today's rule with round_corners, in-process; about 10 CPU-hours (docs/autonomous.md): run it
+# modes and today's rule with round_corners, in-process; about 9 CPU-hours (docs/autonomous.md): run it
 # under the shared lock with --workers where cores are free, or in parts (--sizes, --families, --merge).
 autonomous-study: install
 	flock /tmp/qs-heavy.lock nice -n 10 $(BIN)/python -m benchmarks.autonomous_study --seeds 20 \

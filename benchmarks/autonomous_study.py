@@ -78,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     for f in args.merge:
         rows = rows + [RunMeasure(**r) for r in json.loads(f.read_text())["rows"]]
     wall = time.monotonic() - started
-    table = size_table(summarize_sizes(rows)) + "\n\n" + markdown_table(summarize(rows))
+    table = (size_table(summarize_sizes(rows)) + "\n\nAt 10 robots, every measure (docs/autonomous.md, the study):\n\n"
+             + markdown_table(summarize(rows)))
     ran = f"{len(mine)} runs ({len(families)} families x sizes {args.sizes} x {args.seeds} seeds x modes {args.modes})"
     merged = f", and {len(rows) - len(mine)} runs from {', '.join(map(str, args.merge))}" if args.merge else ""
     note = (f"\n{ran} in {wall / 60:.1f} min on {args.workers} worker(s){merged}; load average {load0:.1f} at "
