@@ -63,7 +63,7 @@ def test_the_cli_writes_a_map_and_refuses_bad_input(tmp_path):
     for args, named in ((["nope", "--out", str(out)], "family"), (["bend", "--mode", "x", "--out", str(out)], "--mode"),
                         (["bend"], "say what to do")):
         done = subprocess.run([SWARM, "maps", *args], capture_output=True, text=True, timeout=60)
-        assert done.returncode == 2 and named in done.stdout, (args, done.stdout)
+        assert done.returncode == 2 and named in done.stderr, (args, done.stderr)
     listed = subprocess.run([SWARM, "maps", "--list"], capture_output=True, text=True, timeout=60)
     assert listed.returncode == 0 and "straight_3D" in listed.stdout
 
