@@ -2,7 +2,7 @@
 replay's timeline, the exports' `detail`, the live state's events, Foxglove's log):
 
     join    "pid 4242 on host-a"                slot 3 joined
-    leave   "liveliness lost"                   slot 3 left
+    leave   "pid 4242 on host-a: liveliness lost"   slot 3 left (the reason alone where no pid is known)
     fault   "crash": "SIGKILL sent to pid 4242" or "nobody held the slot"; network faults name
             the channel and the delay; anything else as "key value" pairs
 """
@@ -14,13 +14,21 @@ from typing import Any
 VERBS = {"join": "joined", "leave": "left"}
 
 
+def process_label(entry: dict[str, Any]) -> str:
+    """'pid 1 on robot-pod-0': a process is its pid on its host (one pid namespace per container
+    gives every robot pid 1); the pid alone for an entry without a host."""
+    host = entry.get("host")
+    return f"pid {entry.get('pid')}" + (f" on {host}" if host else "")
+
+
 def event_detail(entry: dict[str, Any]) -> str:
     """The short text of an event entry (no step, no slot: the views show those)."""
     kind = entry.get("type")
     if kind == "join":
-        return f"pid {entry.get('pid')} on {entry.get('host')}"
+        return process_label(entry)
     if kind == "leave":
-        return str(entry.get("reason") or "")
+        reason = str(entry.get("reason") or "")
+        return f"{process_label(entry)}: {reason}" if "pid" in entry else reason
     extra = {k: v for k, v in entry.items() if k not in ("type", "kind", "step", "slot", "t")}
     done, pid = extra.pop("done", None), extra.pop("pid", None)
     words = []

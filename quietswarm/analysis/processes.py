@@ -4,13 +4,8 @@ and only the pair tells processes apart (the host is the pod's name on Kubernete
 
 from __future__ import annotations
 
+from swarm_contract.event_words import process_label
 from swarm_contract.record import Record
-
-
-def process_label(event: dict) -> str:
-    """'pid 1 on robot-pod-0' (the pid alone for an event without a host)."""
-    host = event.get("host")
-    return f"pid {event.get('pid')}" + (f" on {host}" if host else "")
 
 
 def slot_processes(record: Record) -> dict[int, list[str]]:
