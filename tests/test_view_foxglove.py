@@ -83,7 +83,7 @@ def test_foxglove_live_server_carries_the_mcaps_channels_and_the_runs_events(pro
     assert got["/swarm/figures"][-1][0] == round(figures["sim_t_s"] * 1e9)
     texts = [m.message for _, m in got["/swarm/events"]]
     assert sum("joined" in t for t in texts) == 6, texts
-    assert any("left (liveliness lost)" in t for t in texts), texts
+    assert any(" left (pid " in t and ": liveliness lost)" in t for t in texts), texts
     assert figures["joins"] == 6 and figures["leaves"] >= 1 and figures["held"] <= 5
     view.send_signal(signal.SIGINT)
     assert view.wait(timeout=15) == 0
