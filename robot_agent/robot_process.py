@@ -69,17 +69,19 @@ def _sigterm_as_interrupt(*_args) -> None:
 
 
 def join_world(session, keys: Keys, zid: str, deadline: float, log, quiet: bool = False,
-               claim: Claim | None = None) -> Welcome | int:
+               claim: Claim | None = None, key: str | None = None) -> Welcome | int:
     """Ask the world for a slot until the deadline: a welcome, EXIT_NO_SLOT or EXIT_NO_WORLD.
     `quiet`: say nothing of waiting (the caller says it once for a series of asks); `claim`:
-    the slot we hold, proved by its lease (the locked bus)."""
+    the slot we hold, proved by its lease (the locked bus); `key`: where to ask (a robot host's
+    own newcomer asks at its own key, keys.join_as)."""
+    key = key or keys.join
     request = encode_join_request(JoinRequest(pid=os.getpid(), host=socket.gethostname(), zid=zid,
                                               boot_id=boot_id(), claim=claim))
     delay = 0.05
     said_waiting = False
     while time.monotonic() < deadline:
         reply = None
-        for answer in session.get(keys.join, payload=request,
+        for answer in session.get(key, payload=request,
                                   timeout=max(0.05, min(2.0, deadline - time.monotonic()))):
             if answer.ok is not None:
                 try:
@@ -96,7 +98,7 @@ def join_world(session, keys: Keys, zid: str, deadline: float, log, quiet: bool 
             log(f"the world refused: {reply.reason}")
             return EXIT_NO_SLOT
         if reply is None and not said_waiting and not quiet:
-            log(f"waiting for a world on {keys.join} ...")
+            log(f"waiting for a world on {key} ...")
             said_waiting = True
         time.sleep(delay)
         delay = min(delay * 2, 1.0)
@@ -260,7 +262,9 @@ def _serve_locked(newcomer, options: RobotOptions, deadline: float, log, prefix:
     own session, opened as the tenancy's user from the welcome; a slot given away while we
     heard nothing means a new welcome, and a new session as its user."""
     try:
-        welcome = join_world(newcomer, options.keys, str(newcomer.info.zid()), deadline, log)
+        user = options.zenoh.credential.user if options.zenoh.credential is not None else ""
+        welcome = join_world(newcomer, options.keys, str(newcomer.info.zid()), deadline, log,
+                             key=options.keys.join_as(user))
     except KeyboardInterrupt:
         log("interrupted")
         return EXIT_OK

@@ -8,6 +8,7 @@ access-control list in the router maps directly onto this layout (docs/security.
     {prefix}/robot/alive/{id}       liveliness token of one robot process: its Zenoh session id,
                                     or on the locked bus its tenancy's user (slot-{slot}-{tenancy})
     {prefix}/join                   queryable of the world: a robot asks, the world assigns a slot
+    {prefix}/join/newcomer.H        the same for robot host H's own newcomer (locked bus, --hosts)
     {prefix}/slot/{slot}/scan       world -> robot: that slot's private scan, once per period
     {prefix}/slot/{slot}/cmd        robot -> world: the motion command answering a scan
     {prefix}/ctl/stop               world -> everyone: the run is over
@@ -26,6 +27,7 @@ import re
 from dataclasses import dataclass
 
 from swarm_contract.errors import BadInput
+from swarm_contract.secure_dir import NEWCOMER_USER
 
 DEFAULT_PREFIX = "quietswarm"
 _SLOT_DIGITS = re.compile(r"0|[1-9][0-9]{0,8}")
@@ -55,6 +57,11 @@ class Keys:
     @property
     def join(self) -> str:
         return f"{self.prefix}/join"
+
+    def join_as(self, user: str) -> str:
+        """Where a newcomer asks: the shared newcomer at `join`, a robot host's own newcomer
+        (`swarm secure init --hosts`) at a key only its user may query, so the world knows the host."""
+        return self.join if user in ("", NEWCOMER_USER) else f"{self.prefix}/join/{user}"
 
     def _slot(self, slot: int, tenancy: int | None) -> str:
         return f"{self.prefix}/slot/{slot}" + ("" if tenancy is None else f"/{tenancy}")

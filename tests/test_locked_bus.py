@@ -434,3 +434,88 @@ def test_a_refusals_retry_is_optional_on_the_wire():
     assert [decode_reply(encode_refusal(r)) for r in (full, retry)] == [full, retry]
     with pytest.raises(WireError):
         decode_reply(msgpack.packb({"v": 4, "type": "refusal", "reason": "x", "retry": False}))
+
+
+@pytest.fixture
+def host_world(tmp_path):
+    """A world on the locked bus whose robot hosts have their own credentials (--hosts h1:2,h2:3)."""
+    material = tmp_path / "material"
+    write_material(material, robot_hosts={"h1": 2, "h2": 3})
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    worlds: list[WorldServer] = []
+
+    def start() -> WorldServer:
+        scenario = load_scenario(ROOT / "scenarios" / "scale.toml", robots=N, steps=5)
+        world = WorldServer(scenario, WorldOptions(tmp_path / f"hosts{len(worlds)}.qsrec",
+                                                   ZenohArgs("router", listen=(endpoint,)),
+                                                   secure=material, tenancies=TENANCIES))
+        world.open()
+        worlds.append(world)
+        return world
+    yield start, material, endpoint
+    for world in worlds:
+        world.close()
+
+
+def host_config(material, host: str) -> str:
+    return str(material / sd.HOSTS_DIR / host / sd.ROBOT_CONFIG)
+
+
+def join_as(c: Client, keys, user: str) -> Welcome | Refusal:
+    request = encode_join_request(JoinRequest(pid=1, host="test", zid=str(c.session.info.zid())))
+    replies = [r.ok.payload.to_bytes() for r in c.session.get(keys.join_as(user), payload=request, timeout=5.0)
+               if r.ok is not None]
+    assert len(replies) == 1, f"{len(replies)} answers to one join"
+    return decode_reply(replies[0])
+
+
+def test_a_host_credential_over_its_quota_is_refused(host_world, procs):
+    start, material, endpoint = host_world
+    world = start()
+    keys, clients = world.keys, []
+    try:
+        h1 = Client(endpoint, host_config(material, "h1"))
+        clients.append(h1)
+        seated = []
+        for _ in range(2):          # h1's quota, reserved then held
+            welcome = join_as(h1, keys, sd.host_user("h1"))
+            assert isinstance(welcome, Welcome)
+            seated.append(robot := Client(endpoint, host_config(material, "h1"), welcome.credential))
+            robot.held.append(robot.session.liveliness().declare_token(keys.robot_alive(welcome.credential.user)))
+        clients += seated
+        wait_until(lambda: len(world.slots.held()) == 2, 15, "h1's two robots in their slots")
+        over = join_as(h1, keys, sd.host_user("h1"))
+        assert isinstance(over, Refusal) and not over.retry and "quota of 2" in over.reason, over
+        # h1's slots' own credentials take no new slot at the shared key either
+        assert isinstance(answer := seated[0].join(keys), Refusal) and "host's credential" in answer.reason
+        # the shared robot.json5 opens no session once the hosts have their own
+        with pytest.raises(SessionRefused):
+            open_session(ZenohArgs("client", (endpoint,), (), str(material / sd.ROBOT_CONFIG)))
+        # another host's robots still join: real robot processes holding only hosts/h2/robot.json5
+        h2 = [procs.start(["robot", "--secure", str(material / sd.HOSTS_DIR / "h2"), "--connect", endpoint,
+                           "--join-timeout", "30"]) for _ in range(3)]
+        wait_until(lambda: len(world.slots.held()) == 5, 20, "h2's three robots in their slots")
+        assert sorted(t.via for t in world.slots.tenants().values()) == ["h1", "h1", "h2", "h2", "h2"]
+        assert all(p.poll() is None for p in h2)
+    finally:
+        for c in clients:
+            c.close()
+
+
+def test_a_renewed_hosts_old_credential_opens_no_session(host_world):
+    start, material, endpoint = host_world
+    old_h1 = sd.credential_of(material / sd.HOSTS_DIR / "h1" / sd.ROBOT_CONFIG)
+    untouched = {p: p.read_bytes() for p in (material / sd.ROBOT_CONFIG, material / sd.WORLD_CERT,
+                                             material / sd.HOSTS_DIR / "h2" / sd.ROBOT_CONFIG)}
+    write_material(material, renew=True, robot_hosts={"h1": None})
+    assert all(p.read_bytes() == data for p, data in untouched.items())
+    assert sd.host_quotas(material) == {"h1": ("newcomer.h1", 2), "h2": ("newcomer.h2", 3)}
+    world = start()
+    with pytest.raises(SessionRefused):
+        open_session(ZenohArgs("client", (endpoint,), (), host_config(material, "h1"), old_h1))
+    for host in ("h1", "h2"):
+        c = Client(endpoint, host_config(material, host))
+        try:
+            assert isinstance(join_as(c, world.keys, sd.host_user(host)), Welcome)
+        finally:
+            c.close()

@@ -38,12 +38,22 @@ def tenancy_rules(keys: Keys, slot: int, tenancy: int) -> list[dict]:
     ]
 
 
-def access_control(keys: Keys, n_slots: int, tenancies: int, trusted: dict | None = None) -> dict:
+def host_rules(keys: Keys, user: str) -> list[dict]:
+    """A robot host's own newcomer (`swarm secure init --hosts`): it asks at its own join key
+    only, so the world knows by the key which host's credential asked."""
+    key = keys.join_as(user)
+    return [_rule(f"{user}/in", "ingress", ["query"], [key]),
+            _rule(f"{user}/out", "egress", ["declare_queryable", "reply"], [key])]
+
+
+def access_control(keys: Keys, n_slots: int, tenancies: int, trusted: dict | None = None,
+                   host_users: tuple[str, ...] = ()) -> dict:
     """Zenoh's `access_control` for a run of `n_slots`, each given out at most `tenancies` times.
 
     `trusted`: the one subject let through on every key of the run, both ways: the robot hosts'
     routers at the world (they carry their robots' traffic and enforce this same list for
-    them), the world at a robot host's router (`world_subject`, `routers_subject`)."""
+    them), the world at a robot host's router (`world_subject`, `routers_subject`). `host_users`:
+    the robot hosts' own newcomers (--hosts), each on its own join key."""
     rules = [
         # Anyone known may ask to join and hear the world's answer; only the world answers.
         _rule("join/in", "ingress", ["query"], [keys.join]),
@@ -68,6 +78,11 @@ def access_control(keys: Keys, n_slots: int, tenancies: int, trusted: dict | Non
             subjects.append({"id": user, "usernames": [user]})
             policies.append({"rules": [r["id"] for r in own], "subjects": [user]})
             tenants.append(user)
+    for user in host_users:
+        own = host_rules(keys, user)
+        rules += own
+        subjects.append({"id": user, "usernames": [user]})
+        policies.append({"rules": [r["id"] for r in own], "subjects": [user]})
     policies += [{"rules": ["join/in", "join/out"], "subjects": [NEWCOMER_USER, *tenants]},
                  {"rules": ["world/in", "world/out"], "subjects": tenants},
                  {"rules": ["state/in", "state/out"], "subjects": [OBSERVER_USER]}]

@@ -36,10 +36,12 @@ def tls_endpoint(endpoint: str) -> str:
     return f"{endpoint};{option}" if "#" in endpoint else f"{endpoint}#{option}"
 
 
-def router_limits(keys: Keys, listen: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
-    """The limits as Zenoh configuration (json5 key, JSON value) for a router listening on `listen`."""
+def router_limits(keys: Keys, listen: tuple[str, ...],
+                  join_keys: tuple[str, ...] = ()) -> tuple[tuple[str, str], ...]:
+    """The limits as Zenoh configuration (json5 key, JSON value) for a router listening on `listen`;
+    `join_keys`: the robot hosts' own join keys (--hosts), limited as the shared one is."""
     join_filter = {"id": "join-size", "flows": ["ingress"], "messages": ["query", "put"],
-                   "key_exprs": [keys.join], "size_limit": JOIN_SIZE_LIMIT}
+                   "key_exprs": [keys.join, *join_keys], "size_limit": JOIN_SIZE_LIMIT}
     settings = [("transport/unicast/accept_pending", str(ACCEPT_PENDING)),
                 ("transport/unicast/accept_timeout", str(ACCEPT_TIMEOUT_MS)),
                 ("transport/link/rx/max_message_size", str(MAX_MESSAGE_SIZE)),

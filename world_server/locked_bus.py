@@ -141,10 +141,11 @@ class UserTable:
     thousands of them). Written for Zenoh as a 0600 file in a 0700 folder of its own."""
 
     def __init__(self, keys: Keys, n_slots: int, tenancies: int, secret: bytes,
-                 fixed: tuple[Credential, ...]):
+                 fixed: tuple[Credential, ...], host_users: tuple[str, ...] = ()):
         self.keys, self.n_slots, self.tenancies = keys, n_slots, tenancies
         self.secret = secret
-        self.fixed = fixed          # the newcomer, the observer, the routers
+        self.fixed = fixed          # the newcomer (or each robot host's), the observer, the routers
+        self.host_users = host_users
 
     def credential(self, slot: int, tenancy: int) -> Credential:
         user = self.keys.tenancy_user(slot, tenancy)
@@ -166,9 +167,32 @@ class UserTable:
     def settings(self, password_file: Path, trusted: dict) -> tuple[tuple[str, str], ...]:
         """The password file and the access-control list, as Zenoh configuration (json5 key,
         JSON value)."""
-        acl = access_control(self.keys, self.n_slots, self.tenancies, trusted)
+        acl = access_control(self.keys, self.n_slots, self.tenancies, trusted, self.host_users)
         return (("transport/auth/usrpwd/dictionary_file", json.dumps(str(password_file))),
                 ("access_control", json.dumps(acl)))
+
+
+class HostQuotas:
+    """The robot hosts' own newcomers (`swarm secure init --hosts`): their credentials, join
+    keys and quotas of slots; empty without --hosts."""
+
+    def __init__(self, folder: Path, keys: Keys):
+        self.quotas: dict[str, int] = {}
+        self.users: dict[str, str] = {}     # user -> its join key
+        self.credentials: tuple[Credential, ...] = ()
+        self._host_of: dict[str, str] = {}  # join key -> host
+        for host, (user, quota) in sd.host_quotas(folder).items():
+            config = sd.material_file(folder / sd.HOSTS_DIR / host, sd.ROBOT_CONFIG)
+            credential = sd.credential_of(config)
+            if credential.user != user:
+                raise sd.SecureError(f"{config}: user {credential.user}, not {user} (remake with --hosts)")
+            self.quotas[host], self.users[user] = quota, keys.join_as(user)
+            self._host_of[keys.join_as(user)] = host
+            self.credentials += (credential,)
+
+    def host_of(self, join_key: str) -> str | None:
+        """The host whose own join key this is; None for the shared one."""
+        return self._host_of.get(join_key)
 
 
 class LockedBus:
@@ -185,9 +209,12 @@ class LockedBus:
         self.newcomer = sd.credential_of(self.folder / sd.ROBOT_CONFIG)
         self.observer = sd.credential_of(self.folder / sd.OBSERVER_CONFIG)
         self.router = sd.credential_of(sd.material_file(self.folder, sd.ROUTER_CONFIG))
+        self.hosts = HostQuotas(self.folder, keys)
+        # with --hosts the shared robot.json5 opens no session: each host's own newcomer instead
+        newcomers = self.hosts.credentials if self.hosts.quotas else (self.newcomer,)
         # this run's secret: no credential outlives the run
         self.users = UserTable(keys, n_slots, tenancies, secrets.token_bytes(32),
-                               (self.newcomer, self.observer, self.router))
+                               (*newcomers, self.observer, self.router), tuple(self.hosts.users))
         self.password_file = self.users.write()
 
     def credential(self, slot: int, tenancy: int) -> Credential:
@@ -203,7 +230,7 @@ class LockedBus:
         return (("transport/link/tls/listen_certificate", json.dumps(str(self._cert.resolve()))),
                 ("transport/link/tls/listen_private_key", json.dumps(str(self._key.resolve()))),
                 *self.users.settings(self.password_file, routers_subject()),
-                *router_limits(self.keys, self.listen))
+                *router_limits(self.keys, self.listen, tuple(self.hosts.users.values())))
 
     def router_open(self) -> None:
         """The router has read its password file: no copy stays on disk."""

@@ -52,6 +52,7 @@ class Membership:
         self.on_leave = on_leave
         self._alive: set[str] = set()
         self._lock = threading.Lock()
+        self._quota_lock = threading.Lock()     # a host's count and its reservation, as one step
         self._boot_id = boot_id()
         self.bus = bus      # LockedBus or None
 
@@ -78,7 +79,7 @@ class Membership:
 
     def on_join(self, query) -> None:
         def refuse(reason: str, retry: bool = False) -> None:
-            query.reply(self.keys.join, encode_refusal(Refusal(reason, retry)))
+            query.reply(str(query.key_expr), encode_refusal(Refusal(reason, retry)))
         try:
             payload = query.payload.to_bytes() if query.payload is not None else b""
             request = decode_join_request(payload)
@@ -87,7 +88,9 @@ class Membership:
             return refuse(f"malformed join request ({exc.kind})")
         same = same_clock(request.boot_id, self._boot_id)
         if self.bus is not None:
-            return self._join_locked(query, request, same, refuse)
+            via = self.bus.hosts.host_of(str(query.key_expr))
+            with self._quota_lock:
+                return self._join_locked(query, request, same, refuse, via)
         with self._lock:
             alive = request.zid in self._alive
         if not alive:
@@ -100,13 +103,24 @@ class Membership:
         if is_new:
             self._joined(slot, tenant)
 
-    def _join_locked(self, query, request: JoinRequest, same: bool, refuse) -> None:
+    def _join_locked(self, query, request: JoinRequest, same: bool, refuse, via: str | None) -> None:
         claim = request.claim
+        answer_key = str(query.key_expr)
         if claim is not None and (tenant := self.slots.holder(claim.slot, claim.lease)):
-            return query.reply(self.keys.join, encode_welcome(self._welcome(claim.slot, tenant)))
+            return query.reply(answer_key, encode_welcome(self._welcome(claim.slot, tenant)))
         self.slots.lapse(RESERVATION_S)
+        quotas = self.bus.hosts.quotas
+        if quotas and via is None:
+            # a tenancy's user may ask here (its claim), but a new slot only comes by a host's quota
+            return refuse(f"this run's robots join by their host's credential (swarm secure init --hosts "
+                          f"{','.join(quotas)}); this one may only reclaim its own slot")
+        if via is not None and sum(taken := self.slots.taken_via(via)) >= quotas[via]:
+            held, waiting = taken
+            # only a reservation of the host's that lapses frees room: then asking again helps
+            return refuse(f"host {via}'s credential has its quota of {quotas[via]}: {held} slots are held by it, "
+                          f"{waiting} reserved" + ("; retry" if waiting else ""), retry=waiting > 0)
         reserved = self.slots.reserve(request.pid, request.host, same, self.keys.tenancy_user,
-                                      self.bus.tenancies.offer, max_pending(self.n))
+                                      self.bus.tenancies.offer, max_pending(self.n), via)
         if reserved is None and (pending := self.slots.pending()):
             # a reservation lapses in seconds if its robot never comes: asking again may help
             return refuse(f"every free slot is reserved for a robot joining now ({pending} waiting "
@@ -114,7 +128,7 @@ class Membership:
         if reserved is None:
             return refuse(f"all {self.n} slots are held or given out "
                           f"{self.bus.tenancies.per_slot} times (--tenancies)")
-        query.reply(self.keys.join, encode_welcome(self._welcome(*reserved)))
+        query.reply(answer_key, encode_welcome(self._welcome(*reserved)))
 
     def command_route(self, offer: Callable[[int | None, bytes], None]) -> Callable:
         """The world's command subscription: each sample's slot and payload to `offer`

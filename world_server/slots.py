@@ -31,6 +31,7 @@ class Tenant:
     same_clock: bool = False    # its monotonic clock is the world's (swarm_contract/clock_domain.py)
     tenancy: int | None = None  # locked bus: which time the slot is given out
     reserved_at: float | None = None    # locked bus: reserved then (monotonic), not held yet
+    via: str | None = None      # locked bus, --hosts: the robot host whose own newcomer asked
 
 
 class SlotTable:
@@ -61,7 +62,8 @@ class SlotTable:
             return None
 
     def reserve(self, pid: int, host: str, same_clock: bool, user_of: Callable[[int, int], str],
-                tenancy_of: Callable[[int], int | None], max_pending: int) -> tuple[int, Tenant] | None:
+                tenancy_of: Callable[[int], int | None], max_pending: int,
+                via: str | None = None) -> tuple[int, Tenant] | None:
         """Locked bus: the lowest free slot that has a tenancy left, reserved for the tenancy's
         user (`user_of(slot, tenancy)`); None if every slot is held, reserved or used up, or
         `max_pending` reservations wait already."""
@@ -72,12 +74,19 @@ class SlotTable:
                 if tenant is None and (tenancy := tenancy_of(slot)) is not None:
                     user = user_of(slot, tenancy)
                     new = Tenant(user, pid, host, secrets.randbits(62), same_clock, tenancy,
-                                 reserved_at=time.monotonic())
+                                 reserved_at=time.monotonic(), via=via)
                     self._tenants[slot] = new
                     self._by_zid[user] = slot
                     self._lapsed.pop(user, None)
                     return slot, new
             return None
+
+    def taken_via(self, via: str) -> tuple[int, int]:
+        """Locked bus, --hosts: (held, reserved) slots that robot host `via`'s newcomer asked for."""
+        with self._lock:
+            mine = [t for t in self._tenants if t is not None and t.via == via]
+            reserved = sum(1 for t in mine if t.reserved_at is not None)
+            return len(mine) - reserved, reserved
 
     def pending(self) -> int:
         """Locked bus: reservations waiting for their token now."""

@@ -168,6 +168,8 @@ class WorldServer:
         self._held.append(s.liveliness().declare_subscriber(
             k.robot_alive_all, on_network_thread(m.on_liveliness), history=True))
         self._held.append(s.declare_queryable(k.join, on_network_thread(m.on_join)))
+        for host_join in () if self.bus is None else self.bus.hosts.users.values():    # --hosts
+            self._held.append(s.declare_queryable(host_join, on_network_thread(m.on_join)))
         self._held.append(s.declare_subscriber(
             k.cmd_all if self.bus is None else k.cmd_all_tenancies, m.command_route(self.inbox.offer)))
         self.scans.declare(s, k, self.n, tenancies=self.bus is not None)

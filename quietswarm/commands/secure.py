@@ -21,17 +21,24 @@ def add(sub) -> None:
     init.add_argument("--days", type=int, default=DEFAULT_DAYS, help="how long the material is valid")
     init.add_argument("--renew", action="store_true",
                       help="keep DIR's CA; issue a new world certificate and new credentials")
+    init.add_argument("--hosts", metavar="H:SLOTS,...",
+                      help="each robot host its own newcomer credential (DIR/hosts/H/robot.json5), "
+                           "allowed at most SLOTS slots at once; with --renew, renew only these hosts' "
+                           "credentials (H alone keeps its quota)")
     init.set_defaults(run=cmd_init)
 
 
 def cmd_init(args) -> int:
-    from quietswarm.security.material import write_material
+    from quietswarm.security.material import parse_robot_hosts, write_material
     if args.days < 1:
         raise BadInput(f"--days {args.days}: the material must be valid for a day at least")
     hosts = args.host or list(DEFAULT_HOSTS)
-    for path in write_material(args.folder, hosts, args.days, args.port, args.renew):
+    robot_hosts = None if args.hosts is None else parse_robot_hosts(args.hosts, args.renew)
+    for path in write_material(args.folder, hosts, args.days, args.port, args.renew, robot_hosts):
         print(path)
-    print(f"robots: swarm robot --secure {args.folder} (each robot host needs only "
-          f"{args.folder}/robot.json5); the world: swarm world SCENARIO --secure {args.folder} "
+    robots = (f"swarm robot --secure {args.folder}/hosts/H (robot host H needs only "
+              f"{args.folder}/hosts/H/robot.json5)" if robot_hosts or (args.folder / "hosts.json").exists() else
+              f"swarm robot --secure {args.folder} (each robot host needs only {args.folder}/robot.json5)")
+    print(f"robots: {robots}; the world: swarm world SCENARIO --secure {args.folder} "
           f"--listen tls/{hosts[0]}:{args.port}")
     return 0

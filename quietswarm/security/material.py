@@ -108,12 +108,55 @@ def _write(path: Path, data: bytes, secret: bool) -> None:
     os.replace(tmp, path)
 
 
+def parse_robot_hosts(text: str, renew: bool = False) -> dict[str, int | None]:
+    """`--hosts h1:20,h2:20` as host -> quota of slots. With --renew a host may come bare (`h1`:
+    renew its credential, keep its quota)."""
+    quotas: dict[str, int | None] = {}
+    for item in text.split(","):
+        host, colon, quota = item.strip().partition(":")
+        sd.host_user(host)      # a name fit for a key and a user
+        if host in quotas:
+            raise sd.SecureError(f"--hosts {text}: {host} named twice")
+        if not colon and not renew:
+            raise sd.SecureError(f"--hosts {text}: {host} has no quota (HOST:SLOTS, e.g. {host}:20)")
+        try:
+            quotas[host] = int(quota) if colon else None
+        except ValueError:
+            raise sd.SecureError(f"--hosts {text}: {host}'s quota {quota!r} is not a whole number") from None
+        if quotas[host] is not None and quotas[host] < 1:  # type: ignore[operator]
+            raise sd.SecureError(f"--hosts {text}: {host}'s quota {quota} must be 1 slot at least")
+    return quotas
+
+
+def _host_files(folder: Path, ca_pem: bytes, endpoint: str, robot_hosts: dict[str, int | None],
+                renew: bool) -> dict[str, tuple[bytes, bool]]:
+    """Each named host's own newcomer credential and the table of quotas (hosts.json), merged
+    into the folder's table when renewing: hosts not named keep their credential."""
+    table = {h: {"user": u, "quota": q} for h, (u, q) in sd.host_quotas(folder).items()} if renew else {}
+    for host, quota in robot_hosts.items():
+        if quota is None and host not in table:
+            raise sd.SecureError(f"--hosts {host}: not a host of {folder} (give it a quota: {host}:SLOTS)")
+        table[host] = {"user": sd.host_user(host), "quota": quota if quota is not None else table[host]["quota"]}
+    files = {sd.HOSTS_FILE: (json.dumps(table, indent=2).encode() + b"\n", False)}
+    for host in robot_hosts:
+        config = client_configuration(ca_pem, sd.host_user(host), secrets.token_urlsafe(24), endpoint)
+        files[f"{sd.HOSTS_DIR}/{host}/{sd.ROBOT_CONFIG}"] = (json.dumps(config, indent=2).encode() + b"\n", True)
+    return files
+
+
 def write_material(folder: str | Path, hosts: list[str] | None = None, days: int = DEFAULT_DAYS,
-                   port: int = DEFAULT_PORT, renew: bool = False) -> list[Path]:
+                   port: int = DEFAULT_PORT, renew: bool = False,
+                   robot_hosts: dict[str, int | None] | None = None) -> list[Path]:
     """Write the material into `folder` (made 0700 if new). `renew`: keep the folder's CA and
     issue a new world certificate and new credentials (robots keep trusting the same CA, but
-    need the new robot.json5). Returns the files written."""
+    need the new robot.json5). `robot_hosts` (host -> quota): each host its own newcomer
+    credential (hosts/H/robot.json5); with `renew`, only those hosts' credentials are renewed
+    and nothing else changes. Returns the files written."""
     folder = Path(folder)
+    if renew and robot_hosts:
+        ca_pem = sd.material_file(folder, sd.CA).read_bytes()
+        endpoint = sd.client_config(sd.material_file(folder, sd.ROBOT_CONFIG))["connect"]["endpoints"][0]
+        return _write_all(folder, _host_files(folder, ca_pem, endpoint, robot_hosts, renew=True))
     hosts = list(dict.fromkeys(hosts or DEFAULT_HOSTS))
     if renew:
         ca = x509.load_pem_x509_certificate(sd.material_file(folder, sd.CA).read_bytes())
@@ -131,10 +174,19 @@ def write_material(folder: str | Path, hosts: list[str] | None = None, days: int
                        (sd.ROUTER_CONFIG, sd.ROUTER_USER)):
         config = client_configuration(_pem(ca), user, secrets.token_urlsafe(24), endpoint)
         files[name] = (json.dumps(config, indent=2).encode() + b"\n", True)
+    if robot_hosts:
+        files.update(_host_files(folder, _pem(ca), endpoint, robot_hosts, renew=False))
+    elif renew and sd.host_quotas(folder):      # every host's credential renewed too
+        files.update(_host_files(folder, _pem(ca), endpoint, dict.fromkeys(sd.host_quotas(folder)), renew=True))
+    if renew:
+        del files[sd.CA], files[sd.CA_KEY]
+    return _write_all(folder, files)
+
+
+def _write_all(folder: Path, files: dict[str, tuple[bytes, bool]]) -> list[Path]:
     written = []
     for name, (data, secret) in files.items():
-        if renew and name in (sd.CA, sd.CA_KEY):
-            continue
+        (folder / name).parent.mkdir(mode=0o700, parents=True, exist_ok=True)
         _write(folder / name, data, secret)
         written.append(folder / name)
     return written
