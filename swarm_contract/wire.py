@@ -94,6 +94,7 @@ class BusTable:
     secret: bytes
     newcomer_password: str
     observer_password: str
+    host_newcomers: tuple[Credential, ...] = ()     # --hosts: each robot host's own newcomer
 
 
 @dataclass(frozen=True)
@@ -212,7 +213,9 @@ def pack_command(slot: int, lease: int, seq: int, step: Vector, compute_s: float
 def encode_bus_table(m: BusTable) -> bytes:
     return _pack("bus_table", {"slots": m.slots, "tenancies": m.tenancies, "secret": m.secret,
                                "newcomer_password": m.newcomer_password,
-                               "observer_password": m.observer_password})
+                               "observer_password": m.observer_password,
+                               **({"host_newcomers": {c.user: c.password for c in m.host_newcomers}}
+                                  if m.host_newcomers else {})})
 
 
 def encode_stop(m: Stop) -> bytes:
@@ -319,12 +322,16 @@ def decode_command(payload: bytes, dim: int) -> Command:
 
 def decode_bus_table(payload: bytes) -> BusTable:
     obj = _unpack(payload, "bus_table", {"slots", "tenancies", "secret", "newcomer_password",
-                                         "observer_password"})
+                                         "observer_password"}, optional={"host_newcomers"})
     secret = obj["secret"]
     if not isinstance(secret, bytes) or len(secret) < 16:
         raise WireError("field", "'secret' must be bin of 16 bytes or more")
+    hosts = obj.get("host_newcomers", {})
+    if not isinstance(hosts, dict) or not all(isinstance(u, str) and isinstance(p, str) for u, p in hosts.items()):
+        raise WireError("field", "'host_newcomers' must be a map of user to password")
+    host_newcomers = tuple(Credential(u, p) for u, p in hosts.items())
     return BusTable(_int(obj, "slots", 1, 1 << 20), _int(obj, "tenancies", 1, 1 << 10), secret,
-                    _str(obj, "newcomer_password"), _str(obj, "observer_password"))
+                    _str(obj, "newcomer_password"), _str(obj, "observer_password"), host_newcomers)
 
 
 def decode_stop(payload: bytes) -> Stop:

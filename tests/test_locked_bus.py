@@ -436,23 +436,31 @@ def test_a_refusals_retry_is_optional_on_the_wire():
         decode_reply(msgpack.packb({"v": 4, "type": "refusal", "reason": "x", "retry": False}))
 
 
-@pytest.fixture
-def host_world(tmp_path):
-    """A world on the locked bus whose robot hosts have their own credentials (--hosts h1:2,h2:3)."""
+@pytest.fixture(params=["direct", "routed"])
+def host_world(tmp_path, request):
+    """A world on the locked bus whose robot hosts have their own credentials (--hosts h1:2,h2:3);
+    routed: the clients reach it through a robot host's locked router."""
     material = tmp_path / "material"
     write_material(material, robot_hosts={"h1": 2, "h2": 3})
-    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    world_endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    endpoint = world_endpoint if request.param == "direct" else f"tcp/127.0.0.1:{free_tcp_port()}"
     worlds: list[WorldServer] = []
+    routers: list = []
 
     def start() -> WorldServer:
         scenario = load_scenario(ROOT / "scenarios" / "scale.toml", robots=N, steps=5)
         world = WorldServer(scenario, WorldOptions(tmp_path / f"hosts{len(worlds)}.qsrec",
-                                                   ZenohArgs("router", listen=(endpoint,)),
+                                                   ZenohArgs("router", listen=(world_endpoint,)),
                                                    secure=material, tenancies=TENANCIES))
         world.open()
         worlds.append(world)
+        if endpoint != world_endpoint:
+            routers.append(locked_router(ZenohArgs("router", (world_endpoint,), (endpoint,)), material,
+                                         world.keys, time.monotonic() + 20, print))
         return world
     yield start, material, endpoint
+    for router in routers:
+        close_session(router, 2.0)
     for world in worlds:
         world.close()
 

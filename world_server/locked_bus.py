@@ -223,7 +223,7 @@ class LockedBus:
     def table(self) -> BusTable:
         """What a robot host's router needs to enforce this run's list for its robots."""
         return BusTable(self.n_slots, self.tenancies.per_slot, self.users.secret,
-                        self.newcomer.password, self.observer.password)
+                        self.newcomer.password, self.observer.password, self.hosts.credentials)
 
     def router_settings(self) -> tuple[tuple[str, str], ...]:
         """What the world's router adds to its Zenoh configuration (json5 key, JSON value)."""

@@ -58,13 +58,15 @@ def locked_router(zenoh: ZenohArgs, material: Path, keys: Keys, deadline: float,
     config = sd.material_file(material, sd.ROUTER_CONFIG)
     router = dataclasses.replace(zenoh, config_file=str(config), credential=sd.credential_of(config))
     table = fetch_table(router, keys, deadline, log)
-    fixed = (Credential(sd.NEWCOMER_USER, table.newcomer_password),
-             Credential(sd.OBSERVER_USER, table.observer_password))
-    users = UserTable(keys, table.slots, table.tenancies, table.secret, fixed)
+    # with --hosts, each robot host's own newcomer in place of the shared one, as at the world
+    newcomers = table.host_newcomers or (Credential(sd.NEWCOMER_USER, table.newcomer_password),)
+    fixed = (*newcomers, Credential(sd.OBSERVER_USER, table.observer_password))
+    host_users = tuple(c.user for c in table.host_newcomers)
+    users = UserTable(keys, table.slots, table.tenancies, table.secret, fixed, host_users)
     password_file = users.write()
     try:
         return open_session(dataclasses.replace(
             router, settings=router.settings + users.settings(password_file, world_subject())
-            + router_limits(keys, zenoh.listen)))
+            + router_limits(keys, zenoh.listen, tuple(keys.join_as(u) for u in host_users))))
     finally:
         shutil.rmtree(password_file.parent, ignore_errors=True)     # read by now: no copy stays
