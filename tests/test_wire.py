@@ -452,7 +452,9 @@ def test_zid_of_robot_alive_parses_only_liveliness_keys(prefix):
 
 
 @given(st.builds(BusTable, slots=st.integers(1, 5000), tenancies=st.integers(1, 16),
-                 secret=st.binary(min_size=16, max_size=64), newcomer_password=text, observer_password=text))
+                 secret=st.binary(min_size=16, max_size=64), newcomer_password=text, observer_password=text,
+                 host_newcomers=st.dictionaries(text, text, max_size=3).map(
+                     lambda d: tuple(Credential(u, p) for u, p in d.items()))))
 def test_bus_table_round_trip(table):
     assert decode_bus_table(encode_bus_table(table)) == table
 
@@ -461,5 +463,5 @@ def test_bus_table_checks_its_fields():
     good = dict(slots=8, tenancies=4, secret=b"s" * 32, newcomer_password="n", observer_password="o")
     assert decode_bus_table(msg("bus_table", **good)).slots == 8
     for change in ({"secret": "s" * 32}, {"secret": b"short"}, {"slots": 0}, {"tenancies": -1},
-                   {"newcomer_password": None}):
+                   {"newcomer_password": None}, {"host_newcomers": ["n"]}, {"host_newcomers": {"u": 1}}):
         expect("field", decode_bus_table, msg("bus_table", **{**good, **change}))
