@@ -485,9 +485,11 @@ def test_a_host_credential_over_its_quota_is_refused(host_world, procs):
         h1 = Client(endpoint, host_config(material, "h1"))
         clients.append(h1)
         seated = []
-        for _ in range(2):          # h1's quota, reserved then held
-            welcome = join_as(h1, keys, sd.host_user("h1"))
-            assert isinstance(welcome, Welcome)
+        welcomes = [join_as(h1, keys, sd.host_user("h1")) for _ in range(2)]     # h1's quota, reserved
+        assert all(isinstance(w, Welcome) for w in welcomes)
+        waiting = join_as(h1, keys, sd.host_user("h1"))     # a reservation may lapse: asking again helps
+        assert isinstance(waiting, Refusal) and waiting.retry and "quota of 2" in waiting.reason, waiting
+        for welcome in welcomes:    # then held
             seated.append(robot := Client(endpoint, host_config(material, "h1"), welcome.credential))
             robot.held.append(robot.session.liveliness().declare_token(keys.robot_alive(welcome.credential.user)))
         clients += seated
