@@ -38,15 +38,16 @@ def on_network_thread(callback):
     callback holds the GIL, that Zenoh thread receives nothing else.
     """
     def run(sample):
-        if threading.get_ident() not in _threads_with_state:
+        if not getattr(_kept, "state", False):
             _keep_thread_state()
         callback(sample)
     return zenoh.handlers.Callback(run, indirect=False)
 
 
-# Idents of Zenoh threads whose state is kept. A thread that reuses the ident of one that ended
-# only misses the saving (CPython then makes it a state per call, as before).
-_threads_with_state: set[int] = set()
+# Set on a Zenoh thread once its state is kept: a thread-local lives in the thread state, so it is
+# gone exactly when the state is new (a thread-ident set missed a new thread that reused the ident
+# of one that had ended, seen in a long test process).
+_kept = threading.local()
 
 
 def _keep_thread_state() -> None:
@@ -63,4 +64,4 @@ def _keep_thread_state() -> None:
     its state behind (a few KB); Zenoh's threads live as long as the process.
     """
     ctypes.pythonapi.PyGILState_Ensure()
-    _threads_with_state.add(threading.get_ident())
+    _kept.state = True
