@@ -145,7 +145,7 @@ class Period:
         """Scan `seq` to every held slot; returns the seconds it took."""
         p = self.parts
         tenants, t = p.slots.tenants(), p.now()
-        p.scan_log.sent(seq, obs, list(tenants), t)
+        p.scan_log.sent(seq, obs, tenants, t)
         return p.scans.publish(seq, obs, tenants, t)
 
     def _state(self, k: int, obs: Observation, applied: np.ndarray, timing: PeriodTiming | None) -> float:

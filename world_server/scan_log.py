@@ -27,10 +27,12 @@ class ScanLog:
     def header(self) -> dict:
         return {"record_scans": self.enabled}
 
-    def sent(self, seq: int, obs: Observation, slots: list[int], t: float) -> None:
-        """Scan `seq` went out at world time `t` to `slots` (loop thread)."""
+    def sent(self, seq: int, obs: Observation, slots, t: float) -> None:
+        """Scan `seq` went out at world time `t` to `slots` (loop thread; nothing is copied when
+        the log is off: this is on the world's hot path)."""
         if not self.enabled:
             return
+        slots = list(slots)
         entry = {"type": "scans", "step": seq, "t": t, "slots": list(slots),
                  "points": [obs.scans[s].tolist() for s in slots],
                  "fixes": obs.fixes[slots].tolist() if slots else []}

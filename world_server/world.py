@@ -114,7 +114,8 @@ class WorldServer:
                                         self.log.events.put) if self.faults.any_network else None)
         self.answer_window = effective_window(scenario, options.lockstep)
         self.inbox = CommandInbox(scenario.dim, self.slots.lease_of, self.drops, self.netfaults,
-                                  on_accepted=self.scan_log.accepted)
+                                  # no call per command unless the log is on
+                                  on_accepted=self.scan_log.accepted if options.record_scans else None)
         self.scans = ScanRound(self.n, self.netfaults, self.inbox.excuse)
         self.state_out = StateOut(scenario, self.keys, self.mode)    # the public state
         self.log.on_event = lambda entry: self.state_out.note_event(entry, self.now())
