@@ -13,6 +13,7 @@ import threading
 import time
 
 from robot_agent.controller import Controller
+from robot_agent.fast_answer import FastAnswer
 from robot_agent.world_silence import Silence
 from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.specs import FreeClockSpec
@@ -45,10 +46,7 @@ def rehearse(params: RobotParams, slot: int, lease: int, passes: int = REHEARSAL
     walls = params.walls        # a range finder: beams that meet nothing, as in the open
     ranges = None if walls is None else quantize_ranges([walls.range] * walls.beams, walls.range)
     for seq in range(passes):
-        scan = rehearsal.check(pack_scan(slot, seq, 0.0, points, [0.0] * dim, ranges))
-        if scan is not None:
-            now = time.monotonic()
-            rehearsal.answer(scan, now, now)
+        rehearsal.respond(pack_scan(slot, seq, 0.0, points, [0.0] * dim, ranges), time.monotonic())
 
 
 class _Discard:
@@ -96,6 +94,7 @@ class Responder:
         self.drops = drops
         self.last_seq = -1
         self.silence = Silence(first_scan_grace_s)
+        self.fast = FastAnswer.of(controller)      # None: every scan the Python way
 
     def silent_for(self) -> float:
         """Seconds of silence from the world that count (robot_agent/world_silence.py)."""
@@ -123,7 +122,17 @@ class Responder:
         """World clock: one command per scan, as soon as it arrives (on Zenoh's thread)."""
         heard = time.monotonic()
         self.silence.heard(heard)
-        scan = self.check(sample.payload.to_bytes())
+        self.respond(sample.payload.to_bytes(), heard)
+
+    def respond(self, payload: bytes, heard: float) -> None:
+        """One command for this scan, if it is ours and new: in C where it is plain (fast_answer),
+        else decoded, checked and steered in Python."""
+        fast = None if self.fast is None else self.fast.answer(payload, self.slot, self.last_seq)
+        if fast is not None:
+            self.last_seq = fast[0]
+            self._send(fast[0], fast[1], heard, heard)
+            return
+        scan = self.check(payload)
         if scan is not None:
             self.answer(scan, heard, heard)
 
@@ -133,13 +142,14 @@ class Responder:
         the scan arrived. With the send time, the world can tell (on one machine) how long
         the scan took to come and the command to go back."""
         self.last_seq = scan.seq
-        step = self.controller.decide(scan)
+        self._send(scan.seq, self.controller.decide(scan), since, heard_at)
+
+    def _send(self, seq: int, step, since: float, heard_at: float) -> None:
         sent_at = time.monotonic()
         try:
-            self.publisher.put(pack_command(self.slot, self.lease, scan.seq, step,
-                                            sent_at - since, heard_at, sent_at))
+            self.publisher.put(pack_command(self.slot, self.lease, seq, step, sent_at - since, heard_at, sent_at))
         except Exception as exc:    # zenoh.ZError once the session is closing: say so, once
-            self.drops.drop("unsent", f"command for scan {scan.seq} not sent ({exc})")
+            self.drops.drop("unsent", f"command for scan {seq} not sent ({exc})")
 
 
 def answer_on_own_clock(responder: Responder, latest: LatestScan, stop: threading.Event,

@@ -20,8 +20,9 @@ CLOCK = FreeClockSpec(period_s=0.05, phase_s=0.0, jitter_s=0.0, seed=1)
 
 
 def _responder() -> Responder:
-    # No controller and no publisher: these loops never get a scan to answer.
-    return Responder(controller=None, publisher=None, slot=0, lease=1, dim=2, drops=DropCounter("test"))
+    # No publisher: these loops never get a scan to answer.
+    params = load_scenario("scenarios/scale.toml").robot_params(0)
+    return Responder(Controller(params), publisher=None, slot=0, lease=1, dim=2, drops=DropCounter("test"))
 
 
 def test_latest_scan_keeps_only_the_newest():

@@ -1,0 +1,199 @@
+"""The follower's answer in C (robot_agent/_answer.c) against the Python path it stands in for:
+the same scan fields, the same step bits, the same commands, and never a scan the Python decoder
+refuses."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import msgpack
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robot_agent.controller import Controller
+from robot_agent.costs import LineCost, SpacingCost
+from robot_agent.fast_answer import OFF_VARIABLE, FastAnswer
+from robot_agent.responder import Responder
+from robot_agent.steering import follower_step
+from swarm_contract.specs import CostSpec, LeaderPathSpec, SwitchPlanSpec, TriggerSpec
+from swarm_contract.wire import (MAX_ARRAY_LEN, MAX_MESSAGE_BYTES, WIRE_VERSION, RobotParams, WireError,
+                                 decode_command, decode_scan, pack_scan)
+from swarm_runtime.drop_counter import DropCounter
+
+_answer = pytest.importorskip("robot_agent._answer", reason="the C answer was not built (no C compiler)")
+
+coord = st.floats(-40.0, 40.0, allow_nan=False)
+# A few coordinates drawn from a small set, so that ties (equal distances, equal points, a point on
+# the direction's normal) come up often.
+tie_coord = st.sampled_from([-6.0, -3.0, 0.0, 3.0, 4.0, 6.0])
+point = st.one_of(st.tuples(coord, coord), st.tuples(tie_coord, tie_coord))
+points = st.lists(point, max_size=24)
+
+
+def _view(payload: bytes):
+    return _answer.scan_view(payload, WIRE_VERSION, MAX_MESSAGE_BYTES, MAX_ARRAY_LEN)
+
+
+def _unpacked(view) -> list[tuple[float, float]]:
+    flat = struct.unpack(f"{len(view[4]) // 8}d", view[4])
+    return list(zip(flat[0::2], flat[1::2]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(points, st.tuples(coord, coord), st.integers(0, 2**63 - 1), st.integers(0, 2**63 - 1),
+       st.floats(0, 1e6))
+def test_the_c_reader_gives_the_python_decoders_fields(pts, fix, slot, seq, t_s):
+    payload = pack_scan(slot, seq, t_s, [list(p) for p in pts], list(fix))
+    scan, view = decode_scan(payload, 2), _view(payload)
+    assert view is not None
+    assert (view[0], view[1], view[2], view[3]) == (scan.slot, scan.seq, scan.t_s, scan.fix)
+    assert _unpacked(view) == list(scan.points)
+
+
+@settings(max_examples=200, deadline=None)
+@given(points, st.permutations(["v", "type", "slot", "seq", "t_s", "points", "fix"]),
+       st.booleans(), st.booleans())
+def test_any_key_order_and_number_form_the_python_decoder_takes(pts, order, single, as_ints):
+    # msgpack's other encodings of the same values: float32, integers for coordinates, keys in any order
+    values = {"v": WIRE_VERSION, "type": "scan", "slot": 5, "seq": 9, "t_s": 2,
+              "points": [[round(x) if as_ints else x for x in p] for p in pts], "fix": [1, -2.5]}
+    payload = msgpack.packb({k: values[k] for k in order}, use_single_float=single)
+    scan, view = decode_scan(payload, 2), _view(payload)
+    assert view is not None
+    assert (view[0], view[1], view[2], view[3]) == (scan.slot, scan.seq, scan.t_s, scan.fix)
+    assert _unpacked(view) == list(scan.points)
+
+
+def _on_top(pts) -> bool:
+    """A neighbour too close to have a direction without rescaling: the C path leaves it to Python."""
+    return any(math.hypot(*p) <= 1e-150 for p in pts)
+
+
+def _python_takes(payload: bytes) -> bool:
+    try:
+        decode_scan(payload, 2)
+        return True
+    except WireError:
+        return False
+
+
+@settings(max_examples=500, deadline=None)
+@given(points, st.data())
+def test_a_damaged_scan_is_taken_only_where_python_takes_it(pts, data):
+    payload = bytearray(pack_scan(1, 2, 0.5, [list(p) for p in pts], [0.0, 0.0]))
+    cut = data.draw(st.sampled_from(["flip", "truncate", "append"]))
+    if cut == "flip":
+        at = data.draw(st.integers(0, len(payload) - 1))
+        payload[at] = data.draw(st.integers(0, 255))
+    elif cut == "truncate":
+        payload = payload[:data.draw(st.integers(0, len(payload) - 1))]
+    else:
+        payload += bytes(data.draw(st.lists(st.integers(0, 255), min_size=1, max_size=4)))
+    view = _view(bytes(payload))
+    if view is not None:
+        assert _python_takes(bytes(payload))
+        scan = decode_scan(bytes(payload), 2)
+        assert (view[0], view[1], view[3]) == (scan.slot, scan.seq, scan.fix)
+        assert _unpacked(view) == list(scan.points)
+
+
+@pytest.mark.parametrize("body, why", [
+    ({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": 1, "t_s": 0.0, "points": [], "fix": [0.0, 0.0],
+      "ranges": b"\x00\x00"}, "a range finder's readings"),
+    ({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": 1, "t_s": 0.0, "points": [[0.0, 0.0, 0.0]],
+      "fix": [0.0, 0.0]}, "a 3-D point"),
+    ({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": -1, "t_s": 0.0, "points": [], "fix": [0.0, 0.0]},
+     "a negative sequence"),
+    ({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": 1, "t_s": True, "points": [], "fix": [0.0, 0.0]},
+     "a boolean time"),
+    ({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": 1, "t_s": 0.0, "points": [[math.inf, 0.0]],
+      "fix": [0.0, 0.0]}, "an infinite coordinate"),
+    ({"v": WIRE_VERSION - 1, "type": "scan", "slot": 1, "seq": 1, "t_s": 0.0, "points": [], "fix": [0.0, 0.0]},
+     "another wire version"),
+    ({"v": WIRE_VERSION, "type": "cmd", "slot": 1, "seq": 1, "t_s": 0.0, "points": [], "fix": [0.0, 0.0]},
+     "another message type"),
+])
+def test_what_is_not_a_plain_scan_is_left_to_python(body, why):
+    assert _view(msgpack.packb(body)) is None, why
+
+
+@settings(max_examples=400, deadline=None)
+@given(points, st.floats(0, 12), st.floats(0, 2), st.floats(0.5, 40))
+def test_the_spacing_step_has_the_python_bits(pts, d0, gamma, dm):
+    view = _view(pack_scan(0, 0, 0.0, [list(p) for p in pts], [0.0, 0.0]))
+    fast = _answer.spacing_step(view[4], d0, gamma, dm)
+    python = tuple(follower_step(SpacingCost(d0), [tuple(p) for p in pts], gamma, dm))
+    assert fast == python or fast is None and _on_top(pts)
+
+
+@settings(max_examples=400, deadline=None)
+@given(points, st.floats(0.5, 10), st.floats(0, 2), st.tuples(coord, coord).filter(lambda e: math.hypot(*e) > 1e-3),
+       st.sampled_from([90.0, 60.0, 30.0]), st.floats(0, 2), st.floats(0.5, 40))
+def test_the_line_step_has_the_python_bits(pts, d1, beta, direction, ahead_deg, gamma, dm):
+    cost = LineCost(d1=d1, beta=beta, direction=direction, ahead_deg=ahead_deg)
+    view = _view(pack_scan(0, 0, 0.0, [list(p) for p in pts], [0.0, 0.0]))
+    e = cost.direction
+    fast = _answer.line_step(view[4], d1, beta, e[0], e[1], math.cos(math.radians(ahead_deg)),
+                             ahead_deg == 90.0, gamma, dm)
+    python = tuple(follower_step(cost, [tuple(p) for p in pts], gamma, dm))
+    assert fast == python or fast is None and _on_top(pts)
+
+
+def test_a_neighbour_on_top_of_the_robot_is_left_to_python():
+    view = _view(pack_scan(0, 0, 0.0, [[0.0, 0.0], [3.0, 4.0]], [0.0, 0.0]))
+    assert _answer.spacing_step(view[4], 8.0, 0.1, 28.0) is None
+
+
+def _params(**changes) -> RobotParams:
+    # amorphous first; east of x = 10 a line along +x; the V's other arm never fires here
+    costs = {"amorphous": CostSpec("spacing", d0=8.0),
+             "line": CostSpec("line", d1=6.0, beta=0.05, direction=(1.0, 0.0), ahead_deg=60.0)}
+    plan = SwitchPlanSpec("amorphous", ((TriggerSpec("halfplane", point=(10.0, 0.0), normal=(1.0, 0.0)), "line"),))
+    fields = dict(dim=2, dt_s=0.1, dm=28.5, gamma=0.1, costs=costs, plan=plan, leader_path=None)
+    return RobotParams(**{**fields, **changes})
+
+
+class _Kept:
+    def __init__(self):
+        self.payloads: list[bytes] = []
+
+    def put(self, payload: bytes) -> None:
+        self.payloads.append(payload)
+
+
+def _steps(responder: Responder, scans: list[bytes]) -> list[tuple]:
+    publisher = _Kept()
+    responder.publisher = publisher
+    for payload in scans:
+        responder.respond(payload, 0.0)
+    return [(c.seq, c.step) for c in (decode_command(p, 2) for p in publisher.payloads)]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(points, st.tuples(st.floats(-20, 40), st.floats(-5, 5)), st.integers(-1, 3)),
+                min_size=1, max_size=12))
+def test_a_robot_sends_the_same_commands_either_way(periods):
+    # a run's scans: the fix walks across the switch line; some scans repeat or go back (dropped)
+    scans, seq = [], 0
+    for pts, fix, jump in periods:
+        seq = max(0, seq + jump)
+        scans.append(pack_scan(4, seq, 0.1 * seq, [list(p) for p in pts], list(fix)))
+    fast = Responder(Controller(_params()), None, 4, 77, 2, DropCounter("fast"))
+    python = Responder(Controller(_params()), None, 4, 77, 2, DropCounter("python"))
+    python.fast = None
+    assert fast.fast is not None
+    assert _steps(fast, scans) == _steps(python, scans)
+    assert fast.controller.cost_name == python.controller.cost_name
+    assert fast.drops.counts() == python.drops.counts()
+
+
+def test_only_plain_followers_take_the_fast_path(monkeypatch):
+    leader = LeaderPathSpec(waypoints=((100.0, 0.0),), step_length=0.2, tolerance=1.0)
+    assert FastAnswer.of(Controller(_params())) is not None
+    assert FastAnswer.of(Controller(_params(leader_path=leader))) is None
+    three = _params(dim=3, costs={"amorphous": CostSpec("spacing", d0=8.0)}, plan=SwitchPlanSpec("amorphous"))
+    assert FastAnswer.of(Controller(three)) is None
+    monkeypatch.setenv(OFF_VARIABLE, "1")
+    assert FastAnswer.of(Controller(_params())) is None
