@@ -9,7 +9,7 @@ RUNS   := runs
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml world_server/_cone.c robot_agent/_answer.c
+$(STAMP): pyproject.toml world_server/_cone.c robot_agent/_answer.c swarm_contract/_wire_fast.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test,export,notebook]'

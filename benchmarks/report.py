@@ -8,8 +8,10 @@ Runs benchmarks.noise, benchmarks.tick, benchmarks.bare_floor, benchmarks.swarm_
 benchmarks.secure_cost, benchmarks.run_cpu and benchmarks.memory in turn, each in a child
 process of its own (so one benchmark's Zenoh session and threads never share a process with
 the next one's timings), with --markdown, and joins their tables under one heading each.
-Budget on a quiet 2-core machine: about 20 s (noise), 1 min (tick), 2.5 min (bare floor),
-8 min (the real swarm), 18 min (1,000 and 2,000 robots), 3 min (the locked bus), 40 s (CPU), 15 s (memory); on a
+The floor against us comes first: each of its rows is a pair, the bare Zenoh floor and our swarm
+at the same N, period and scan size, minutes apart. Budget on a quiet 2-core machine: about
+20 min (the floor against us), 20 s (noise), 1 min (tick), 2.5 min (bare floor), 6 min (the
+real swarm), 3 min (the locked bus), 40 s (CPU), 15 s (memory); on a
 busy one, plus up to 5 min of waiting for quiet per benchmark (and per N of the bare floor).
 """
 
@@ -26,15 +28,15 @@ from benchmarks.common import PYTHON, ROOT, load_note
 # (title, module, full arguments, --quick arguments). Full runs wait (up to 5 min) for a quiet
 # machine and re-run a bare-floor configuration that something else disturbed.
 SECTIONS = [
+    ("The floor against us: 300, 1,000 and 2,000 robots (issue 23)", "benchmarks.swarm_scale",
+     ["--pairs", "300:100", "1000:250", "2000:500", "1000:500", "--steps", "300", "--no-strict", "--memory"],
+     ["--pairs", "100:500", "--steps", "20", "--no-strict", "--memory"]),
     ("Machine noise", "benchmarks.noise", [], ["--seconds", "2"]),
     ("World tick", "benchmarks.tick", ["--wait-quiet", "300"], ["--sizes", "10", "100", "300", "--contracted", "100"]),
     ("Bare Zenoh floor", "benchmarks.bare_floor", ["--wait-quiet", "300", "--retries", "2"],
      ["--sizes", "20", "50", "--count", "30"]),
-    ("The real swarm (scenarios/scale.toml)", "benchmarks.swarm_scale", [],
+    ("The real swarm (scenarios/scale.toml)", "benchmarks.swarm_scale", ["--sizes", "50", "100", "200"],
      ["--sizes", "20", "50", "--periods-ms", "100", "--steps", "40"]),
-    ("A thousand and two thousand robots", "benchmarks.swarm_scale",
-     ["--pairs", "1000:500", "1000:250", "2000:500", "--no-strict", "--memory"],
-     ["--pairs", "100:500", "--steps", "20", "--no-strict", "--memory"]),
     ("The locked bus against the open one", "benchmarks.secure_cost", [],
      ["--sizes", "20", "--steps", "40"]),
     ("Where the CPU goes", "benchmarks.run_cpu", [],

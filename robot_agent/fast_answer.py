@@ -1,6 +1,6 @@
-"""A follower's plain answer in C (robot_agent/_answer.c): the scan read from its bytes and the
-spacing or line step clamped by (1) and (2), the same bits as the Python path, at a fraction of
-its cost per answer in a crowded run (docs/performance.md, "the robot's answer in C").
+"""A follower's plain answer in C: the scan read from its bytes (swarm_contract/_wire_fast.c) and
+the spacing or line step clamped by (1) and (2) (robot_agent/_answer.c), the same bits as the
+Python path, at a fraction of its cost per answer in a crowded run (docs/performance.md).
 
 Plain means: a 2-D follower with no range finder, no robust clamp and no free clock, a spacing or
 line cost, and a scan the C reader takes whole. Anything else, or a C module that was not built,
@@ -15,7 +15,7 @@ import os
 from robot_agent.controller import Controller
 from robot_agent.costs import LineCost, SpacingCost
 from robot_agent.switching import advance
-from swarm_contract.wire import MAX_ARRAY_LEN, MAX_MESSAGE_BYTES, WIRE_VERSION
+from swarm_contract.wire import C_READER, plain_scan
 
 try:    # built by `pip install -e .` where a C compiler is (pyproject.toml: optional)
     import robot_agent._answer as _answer
@@ -41,14 +41,14 @@ class FastAnswer:
     def of(controller: Controller) -> FastAnswer | None:
         """The fast path for this controller, or None where its answers are not plain."""
         p = controller.params
-        if (_answer is None or os.environ.get(OFF_VARIABLE) or p.dim != 2 or controller.is_leader
+        if (_answer is None or not C_READER or os.environ.get(OFF_VARIABLE) or p.dim != 2 or controller.is_leader
                 or p.walls is not None or p.robust_clamp is not None or p.free_clock is not None
                 or not (math.isfinite(p.gamma) and p.gamma >= 0.0 and math.isfinite(p.dm) and p.dm > 0.0)):
             return None
         return FastAnswer(controller)
 
     def answer(self, payload: bytes, slot: int, last_seq: int) -> tuple[int, tuple[float, float]] | None:
-        view = _answer.scan_view(payload, WIRE_VERSION, MAX_MESSAGE_BYTES, MAX_ARRAY_LEN)
+        view = plain_scan(payload)
         if view is None or view[0] != slot or view[1] <= last_seq:
             return None
         c = self.controller

@@ -29,6 +29,7 @@ from robot_agent.memtrace import trace_on_request
 from swarm_runtime.drop_counter import DropCounter
 from swarm_contract.clock_domain import boot_id
 from swarm_contract.keys import Keys
+from swarm_runtime.batch_policy import run_as_batch
 from swarm_runtime.parent_death import die_with_parent
 from swarm_runtime.process_title import robot_title, set_title
 from swarm_contract.wire import (Claim, JoinRequest, Refusal, Welcome, WireError, decode_reply,
@@ -148,6 +149,7 @@ def run_robot(options: RobotOptions) -> int:
 
     set_title(robot_title(options.keys.prefix))     # ps: which run; its slot once it has one
     use_one_runtime_thread()
+    run_as_batch()          # its scan does not preempt the world publishing the others'
     trace_on_request()      # QUIETSWARM_TRACEMALLOC=DIR only (robot_agent/memtrace.py)
     while True:
         deadline = time.monotonic() + options.join_timeout_s
@@ -298,8 +300,11 @@ def _answer(session, keys: Keys, welcome: Welcome, watch: WorldWatch, held: list
     unanswered_since: float | None = None     # the start of a silence no world has answered
     while True:
         if clock is None:
-            while not ended.wait(0.5) and responder.silent_for() < silence_s:
-                pass     # wakes now and then so signals are handled promptly
+            # Wakes only when a silence could have reached silence_s: a wait is cut short by a
+            # signal (SIGTERM raises here at once), so there is nothing to poll for.
+            while not ended.wait(max(0.0, silence_s - responder.silent_for())):
+                if responder.silent_for() >= silence_s:
+                    break
         else:
             answer_on_own_clock(responder, latest, ended, clock, silence_s)
         if ended.is_set():

@@ -27,6 +27,12 @@ from swarm_contract.specs import CostSpec, FreeClockSpec, LeaderPathSpec, SpecEr
 from swarm_contract.wall_specs import (AutonomousSpec, ClampNoiseSpec, WallSpec, dequantize_ranges,
                                        quantize_ranges)
 
+try:    # the period's two messages read in C (swarm_contract/_wire_fast.c), where it was built
+    import swarm_contract._wire_fast as _wire_fast
+except ImportError:
+    _wire_fast = None
+C_READER = _wire_fast is not None       # plain_scan can read scans (and decode_command reads in C)
+
 # 2: commands carry the robot's clock readings, joins its boot id
 # 3: the locked bus: a welcome carries the tenancy and its credential, a join may claim a slot
 # 4: walls sensed: a scan may carry range-finder readings, a welcome the beams, autonomous
@@ -313,7 +319,19 @@ def decode_scan(payload: bytes, dim: int, walls: WallSpec | None = None) -> Scan
                 ranges=ranges)
 
 
+def plain_scan(payload: bytes) -> tuple | None:
+    """A plain 2-D scan (no range readings) read in C: (slot, seq, t_s, fix, points as 2n native
+    doubles in a bytes object), the values decode_scan(payload, 2) gives; None where it is not
+    plain or the C reader was not built (decode_scan then decodes it, or says what is wrong)."""
+    return None if _wire_fast is None else _wire_fast.scan_view(payload, WIRE_VERSION, MAX_MESSAGE_BYTES,
+                                                                MAX_ARRAY_LEN)
+
+
 def decode_command(payload: bytes, dim: int) -> Command:
+    if dim == 2 and _wire_fast is not None:     # the world's intake: the Python decoder's values, in C
+        view = _wire_fast.command_view(payload, WIRE_VERSION, MAX_MESSAGE_BYTES)
+        if view is not None:
+            return Command(*view)
     obj = _unpack(payload, "cmd", {"slot", "lease", "seq", "step", "compute_s", "heard_at", "sent_at"})
     return Command(slot=_int(obj, "slot"), lease=_int(obj, "lease"), seq=_int(obj, "seq"),
                    step=_vector(obj["step"], "'step'", dim), compute_s=_float(obj, "compute_s"),

@@ -1,13 +1,10 @@
-"""The follower's answer in C (robot_agent/_answer.c) against the Python path it stands in for:
-the same scan fields, the same step bits, the same commands, and never a scan the Python decoder
-refuses."""
+"""The follower's step in C (robot_agent/_answer.c) against the Python path it stands in for: the
+same step bits, the same commands (the scan reader's own tests: tests/test_wire_fast.py)."""
 
 from __future__ import annotations
 
 import math
-import struct
 
-import msgpack
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -18,11 +15,11 @@ from robot_agent.fast_answer import OFF_VARIABLE, FastAnswer
 from robot_agent.responder import Responder
 from robot_agent.steering import follower_step
 from swarm_contract.specs import CostSpec, LeaderPathSpec, SwitchPlanSpec, TriggerSpec
-from swarm_contract.wire import (MAX_ARRAY_LEN, MAX_MESSAGE_BYTES, WIRE_VERSION, RobotParams, WireError,
-                                 decode_command, decode_scan, pack_scan)
+from swarm_contract.wire import RobotParams, decode_command, pack_scan, plain_scan
 from swarm_runtime.drop_counter import DropCounter
 
-_answer = pytest.importorskip("robot_agent._answer", reason="the C answer was not built (no C compiler)")
+_answer = pytest.importorskip("robot_agent._answer", reason="the C step was not built (no C compiler)")
+pytest.importorskip("swarm_contract._wire_fast", reason="the C reader was not built (no C compiler)")
 
 coord = st.floats(-40.0, 40.0, allow_nan=False)
 # A few coordinates drawn from a small set, so that ties (equal distances, equal points, a point on
@@ -32,91 +29,15 @@ point = st.one_of(st.tuples(coord, coord), st.tuples(tie_coord, tie_coord))
 points = st.lists(point, max_size=24)
 
 
-def _view(payload: bytes):
-    return _answer.scan_view(payload, WIRE_VERSION, MAX_MESSAGE_BYTES, MAX_ARRAY_LEN)
-
-
-def _unpacked(view) -> list[tuple[float, float]]:
-    flat = struct.unpack(f"{len(view[4]) // 8}d", view[4])
-    return list(zip(flat[0::2], flat[1::2]))
-
-
-@settings(max_examples=300, deadline=None)
-@given(points, st.tuples(coord, coord), st.integers(0, 2**63 - 1), st.integers(0, 2**63 - 1),
-       st.floats(0, 1e6))
-def test_the_c_reader_gives_the_python_decoders_fields(pts, fix, slot, seq, t_s):
-    payload = pack_scan(slot, seq, t_s, [list(p) for p in pts], list(fix))
-    scan, view = decode_scan(payload, 2), _view(payload)
-    assert view is not None
-    assert (view[0], view[1], view[2], view[3]) == (scan.slot, scan.seq, scan.t_s, scan.fix)
-    assert _unpacked(view) == list(scan.points)
-
-
-@settings(max_examples=200, deadline=None)
-@given(points, st.permutations(["v", "type", "slot", "seq", "t_s", "points", "fix"]),
-       st.booleans(), st.booleans())
-def test_any_key_order_and_number_form_the_python_decoder_takes(pts, order, single, as_ints):
-    # msgpack's other encodings of the same values: float32, integers for coordinates, keys in any order
-    values = {"v": WIRE_VERSION, "type": "scan", "slot": 5, "seq": 9, "t_s": 2,
-              "points": [[round(x) if as_ints else x for x in p] for p in pts], "fix": [1, -2.5]}
-    payload = msgpack.packb({k: values[k] for k in order}, use_single_float=single)
-    scan, view = decode_scan(payload, 2), _view(payload)
-    assert view is not None
-    assert (view[0], view[1], view[2], view[3]) == (scan.slot, scan.seq, scan.t_s, scan.fix)
-    assert _unpacked(view) == list(scan.points)
-
-
 def _on_top(pts) -> bool:
     """A neighbour too close to have a direction without rescaling: the C path leaves it to Python."""
     return any(math.hypot(*p) <= 1e-150 for p in pts)
 
 
-def _python_takes(payload: bytes) -> bool:
-    try:
-        decode_scan(payload, 2)
-        return True
-    except WireError:
-        return False
-
-
-@settings(max_examples=500, deadline=None)
-@given(points, st.data())
-def test_a_damaged_scan_is_taken_only_where_python_takes_it(pts, data):
-    payload = bytearray(pack_scan(1, 2, 0.5, [list(p) for p in pts], [0.0, 0.0]))
-    cut = data.draw(st.sampled_from(["flip", "truncate", "append"]))
-    if cut == "flip":
-        at = data.draw(st.integers(0, len(payload) - 1))
-        payload[at] = data.draw(st.integers(0, 255))
-    elif cut == "truncate":
-        payload = payload[:data.draw(st.integers(0, len(payload) - 1))]
-    else:
-        payload += bytes(data.draw(st.lists(st.integers(0, 255), min_size=1, max_size=4)))
-    view = _view(bytes(payload))
-    if view is not None:
-        assert _python_takes(bytes(payload))
-        scan = decode_scan(bytes(payload), 2)
-        assert (view[0], view[1], view[3]) == (scan.slot, scan.seq, scan.fix)
-        assert _unpacked(view) == list(scan.points)
-
-
-@pytest.mark.parametrize("body, why", [
-    ({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": 1, "t_s": 0.0, "points": [], "fix": [0.0, 0.0],
-      "ranges": b"\x00\x00"}, "a range finder's readings"),
-    ({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": 1, "t_s": 0.0, "points": [[0.0, 0.0, 0.0]],
-      "fix": [0.0, 0.0]}, "a 3-D point"),
-    ({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": -1, "t_s": 0.0, "points": [], "fix": [0.0, 0.0]},
-     "a negative sequence"),
-    ({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": 1, "t_s": True, "points": [], "fix": [0.0, 0.0]},
-     "a boolean time"),
-    ({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": 1, "t_s": 0.0, "points": [[math.inf, 0.0]],
-      "fix": [0.0, 0.0]}, "an infinite coordinate"),
-    ({"v": WIRE_VERSION - 1, "type": "scan", "slot": 1, "seq": 1, "t_s": 0.0, "points": [], "fix": [0.0, 0.0]},
-     "another wire version"),
-    ({"v": WIRE_VERSION, "type": "cmd", "slot": 1, "seq": 1, "t_s": 0.0, "points": [], "fix": [0.0, 0.0]},
-     "another message type"),
-])
-def test_what_is_not_a_plain_scan_is_left_to_python(body, why):
-    assert _view(msgpack.packb(body)) is None, why
+def _view(payload: bytes):
+    view = plain_scan(payload)
+    assert view is not None
+    return view
 
 
 @settings(max_examples=400, deadline=None)
