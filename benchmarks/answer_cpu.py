@@ -8,8 +8,9 @@ The in-process reference (quietswarm.simulate's parts: WorldCore, one Controller
 density; then each phase of an answer is timed over every slot's scan of the last period, on
 this thread's CPU (time.thread_time), `--repeat` times:
 
-    ours   decode (decode_scan: the bounded msgpack decoder and its field checks), steering
-           (Controller.decide), encode (pack_command)
+    ours   the path our robots take: decode (the C reader, swarm_contract.wire.plain_scan),
+           steering (robot_agent.fast_answer: the switch plan and the C step), encode (pack_command);
+           beside it the Python path (decode_scan, Controller.decide: QUIETSWARM_PYTHON_ANSWER=1)
     bare   decode (msgpack.unpackb of the same scan bytes), encode (msgpack.packb of a command)
 
 What an answer costs beyond those, in a real run, is Zenoh's and the kernel's: the scan's receipt,
@@ -56,7 +57,8 @@ def scans_of_a_run(n: int, steps: int) -> tuple[list[bytes], list]:
 def account(n: int, steps: int, repeat: int) -> dict:
     import msgpack
 
-    from swarm_contract.wire import decode_scan, pack_command
+    from robot_agent.fast_answer import FastAnswer
+    from swarm_contract.wire import decode_scan, pack_command, plain_scan
     payloads, controllers = scans_of_a_run(n, steps)
     dim = controllers[0].params.dim
     walls = controllers[0].params.walls
@@ -70,10 +72,19 @@ def account(n: int, steps: int, repeat: int) -> dict:
 
     scans = [decode_scan(p, dim, walls) for p in payloads]
     steps_out = [c.decide(s) for c, s in zip(controllers, scans)]
-    ours = {"decode": per_answer_ms(lambda: [decode_scan(p, dim, walls) for p in payloads]),
-            "steering": per_answer_ms(lambda: [c.decide(s) for c, s in zip(controllers, scans)]),
-            "encode": per_answer_ms(lambda: [pack_command(k, 123456789, 7, st, 1e-4, 1.0, 1.0)
-                                             for k, st in enumerate(steps_out)])}
+    encode = per_answer_ms(lambda: [pack_command(k, 123456789, 7, st, 1e-4, 1.0, 1.0)
+                                    for k, st in enumerate(steps_out)])
+    python = {"decode": per_answer_ms(lambda: [decode_scan(p, dim, walls) for p in payloads]),
+              "steering": per_answer_ms(lambda: [c.decide(s) for c, s in zip(controllers, scans)]),
+              "encode": encode}
+    # The path each robot takes: read and step in C where its answers are plain (every follower of
+    # scale.toml), the Python path where not (its leader).
+    fast = [FastAnswer.of(c) for c in controllers]
+    read = per_answer_ms(lambda: [plain_scan(p) if f is not None else decode_scan(p, dim, walls)
+                                  for f, p in zip(fast, payloads)])
+    whole = per_answer_ms(lambda: [f.answer(p, k, -1) if f is not None else c.decide(decode_scan(p, dim, walls))
+                                   for k, (f, c, p) in enumerate(zip(fast, controllers, payloads))])
+    ours = {"decode": read, "steering": whole - read, "encode": encode}
     unpack, pack = msgpack.unpackb, msgpack.packb
     bare = {"decode": per_answer_ms(lambda: [unpack(p) for p in payloads]),
             "steering": 0.0,
@@ -82,7 +93,7 @@ def account(n: int, steps: int, repeat: int) -> dict:
                                                    "heard_at": 0.0, "sent_at": 0.0}) for k in range(n)])}
     points = sorted(len(s.points) for s in scans)
     sizes = sorted(len(p) for p in payloads)
-    return {"ours": ours, "bare": bare, "points_p50": points[n // 2], "bytes_p50": sizes[n // 2]}
+    return {"ours": ours, "python": python, "bare": bare, "points_p50": points[n // 2], "bytes_p50": sizes[n // 2]}
 
 
 def main(argv=None) -> int:
@@ -98,9 +109,11 @@ def main(argv=None) -> int:
     r = account(a.robots, a.steps, a.repeat)
     rows = []
     for phase in ("decode", "steering", "encode"):
-        rows.append({"phase": phase, "ours": r["ours"][phase], "bare": r["bare"][phase]})
+        rows.append({"phase": phase, "ours": r["ours"][phase], "python": r["python"][phase],
+                     "bare": r["bare"][phase]})
     ours_in, bare_in = sum(r["ours"].values()), sum(r["bare"].values())
-    rows.append({"phase": "in the answer's own code", "ours": ours_in, "bare": bare_in})
+    rows.append({"phase": "in the answer's own code", "ours": ours_in, "python": sum(r["python"].values()),
+                 "bare": bare_in})
     if a.ours_total_ms is not None and a.bare_total_ms is not None:
         rows.append({"phase": "Zenoh, kernel: receipt, put, wake-ups (the rest)",
                      "ours": a.ours_total_ms - ours_in, "bare": a.bare_total_ms - bare_in})
@@ -110,7 +123,8 @@ def main(argv=None) -> int:
         row["ratio"] = row["ours"] / row["bare"] if row["bare"] > 0 else float("nan")
     print_table(f"CPU per answer, ms ({a.robots} robots after {a.steps} periods: scans of {r['points_p50']} "
                 f"points, {r['bytes_p50']} B at the median)", rows,
-                [("phase", "phase", "s"), ("ours", "our robot ms", ".4f"), ("bare", "bare client ms", ".4f"),
+                [("phase", "phase", "s"), ("ours", "our robot ms", ".4f"),
+                 ("python", "ours, Python path ms", ".4f"), ("bare", "bare client ms", ".4f"),
                  ("ratio", "ours / bare", ".2f")], a.markdown,
                 notes=["on this thread's CPU (time.thread_time), in-process; the rest from the runs' /proc totals."])
     return 0

@@ -4,14 +4,14 @@
     python -m benchmarks.report --out docs/performance.md
     python -m benchmarks.report --quick               # smaller sizes, for a smoke test
 
-Runs benchmarks.noise, benchmarks.tick, benchmarks.bare_floor, benchmarks.swarm_scale,
-benchmarks.secure_cost, benchmarks.run_cpu and benchmarks.memory in turn, each in a child
-process of its own (so one benchmark's Zenoh session and threads never share a process with
-the next one's timings), with --markdown, and joins their tables under one heading each.
-The floor against us comes first: each of its rows is a pair, the bare Zenoh floor and our swarm
-at the same N, period and scan size, minutes apart. Budget on a quiet 2-core machine: about
-20 min (the floor against us), 20 s (noise), 1 min (tick), 2.5 min (bare floor), 6 min (the
-real swarm), 3 min (the locked bus), 40 s (CPU), 15 s (memory); on a
+Runs the floor against us (benchmarks.swarm_scale's pairs: the bare Zenoh floor and our swarm at
+the same N, period and scan size, minutes apart), benchmarks.answer_cpu, benchmarks.noise,
+benchmarks.tick, benchmarks.bare_floor, benchmarks.swarm_scale, benchmarks.secure_cost,
+benchmarks.run_cpu and benchmarks.memory in turn, each in a child process of its own (so one
+benchmark's Zenoh session and threads never share a process with the next one's timings), with
+--markdown, and joins their tables under one heading each. Budget on a quiet 2-core machine:
+about 20 min (the floor against us), 30 s (the CPU account), 20 s (noise), 1 min (tick), 2.5 min
+(bare floor), 6 min (the real swarm), 3 min (the locked bus), 40 s (CPU), 15 s (memory); on a
 busy one, plus up to 5 min of waiting for quiet per benchmark (and per N of the bare floor).
 """
 
@@ -31,6 +31,8 @@ SECTIONS = [
     ("The floor against us: 300, 1,000 and 2,000 robots (issue 23)", "benchmarks.swarm_scale",
      ["--pairs", "300:100", "1000:250", "2000:500", "1000:500", "--steps", "300", "--no-strict", "--memory"],
      ["--pairs", "100:500", "--steps", "20", "--no-strict", "--memory"]),
+    ("The CPU account of one answer", "benchmarks.answer_cpu", ["--robots", "300"],
+     ["--robots", "50", "--steps", "5", "--repeat", "2"]),
     ("Machine noise", "benchmarks.noise", [], ["--seconds", "2"]),
     ("World tick", "benchmarks.tick", ["--wait-quiet", "300"], ["--sizes", "10", "100", "300", "--contracted", "100"]),
     ("Bare Zenoh floor", "benchmarks.bare_floor", ["--wait-quiet", "300", "--retries", "2"],
