@@ -91,7 +91,8 @@ test-deploy: deploy-setup
 
 # Benchmarks (not part of `make test`): tick, bare Zenoh floor, the real swarm, memory.
 bench: install
-	$(BIN)/python -m benchmarks.report --preface benchmarks/performance_preface.md --out docs/performance.md
+	$(BIN)/python -m benchmarks.report --preface benchmarks/performance_preface.md \
+		--afterword benchmarks/performance_afterword.md --out docs/performance.md
 
 # What the world's public state costs its tick at 300 robots (docs/wire.md, section 12), a few minutes.
 bench-state: install

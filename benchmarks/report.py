@@ -71,10 +71,13 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, help="write the Markdown here instead of stdout")
     p.add_argument("--quick", action="store_true", help="small sizes: a smoke test, not figures")
     p.add_argument("--preface", type=Path, help="a Markdown file to put before the measured tables")
+    p.add_argument("--afterword", type=Path, help="a Markdown file to put after them")
     a = p.parse_args(argv)
     text = report(a.quick)
     if a.preface:
         text = a.preface.read_text() + "\n" + text
+    if a.afterword:
+        text = text + "\n" + a.afterword.read_text()
     if a.out:
         a.out.write_text(text)
         print(f"[report] wrote {a.out}", file=sys.stderr)

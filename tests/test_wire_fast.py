@@ -77,14 +77,6 @@ def test_any_key_order_and_number_form_the_python_decoder_takes(pts, order, sing
     assert _unpacked(view) == list(scan.points)
 
 
-def _python_takes(payload: bytes) -> bool:
-    try:
-        decode_scan(payload, 2)
-        return True
-    except WireError:
-        return False
-
-
 @settings(max_examples=500, deadline=None)
 @given(points, st.data())
 def test_a_damaged_scan_is_taken_only_where_python_takes_it(pts, data):
