@@ -52,11 +52,12 @@ class FastAnswer:
         if view is None or view[0] != slot or view[1] <= last_seq:
             return None
         c = self.controller
-        name, next_switch = advance(c.plan, c.next_switch, view[3])
-        args = self._steps[name]
-        if args is None:
-            return None
-        step = args[0](view[4], *args[1:])
+        try:
+            name, next_switch = advance(c.plan, c.next_switch, view[3])
+            args = self._steps[name]
+            step = None if args is None else args[0](view[4], *args[1:])
+        except (ArithmeticError, ValueError):   # (a fix past the float range): the Python path
+            return None                         # then takes the scan as its own and raises so
         if step is None:    # an edge the C path leaves to Python (a neighbour on top of the robot)
             return None
         c.cost_name, c.next_switch = name, next_switch

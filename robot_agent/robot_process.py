@@ -45,6 +45,7 @@ LOST_WORLD = -1     # _serve's outcome when the world's token went before its st
 # A robot that hears no scan for this long (and at least this many periods) asks the world
 # whether it still holds its slot.
 SILENCE_MIN_S, SILENCE_PERIODS = 2.0, 20
+SIGNAL_WAKE_S = 1.0     # the main thread's longest wait: a signal taken by another thread waits this long
 
 
 @dataclass(frozen=True)
@@ -300,9 +301,10 @@ def _answer(session, keys: Keys, welcome: Welcome, watch: WorldWatch, held: list
     unanswered_since: float | None = None     # the start of a silence no world has answered
     while True:
         if clock is None:
-            # Wakes only when a silence could have reached silence_s: a wait is cut short by a
-            # signal (SIGTERM raises here at once), so there is nothing to poll for.
-            while not ended.wait(max(0.0, silence_s - responder.silent_for())):
+            # Wakes when a silence could have reached silence_s, and at least once a second: Linux
+            # may hand a SIGTERM to a Zenoh thread (a paused robot's, on SIGCONT), and then only
+            # the next wake runs Python's handler here; the supervisor escalates after 3 s.
+            while not ended.wait(min(SIGNAL_WAKE_S, max(0.0, silence_s - responder.silent_for()))):
                 if responder.silent_for() >= silence_s:
                     break
         else:

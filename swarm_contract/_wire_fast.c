@@ -170,7 +170,10 @@ static PyObject *scan_view(PyObject *self, PyObject *args) {
         } else if (is_key(key, len, "points")) {
             size_t n;
             bit = 64;
-            if (points != NULL || !read_array(&r, &n) || n > (size_t)max_array) goto plain_no;
+            /* every point takes 3 bytes or more: a header beyond the payload allocates nothing */
+            if (points != NULL || !read_array(&r, &n) || max_array < 0 || n > (size_t)max_array ||
+                n > (size_t)(r.end - r.p) / 3)
+                goto plain_no;
             points = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)(2 * n * sizeof(double)));
             if (points == NULL) goto done;
             double *xy = (double *)PyBytes_AS_STRING(points);

@@ -239,7 +239,8 @@ def _unpack(payload: bytes, type_: str, fields: set[str], optional: frozenset[st
         raise WireError("type", f"expected a {type_!r} message, got {obj.get('type')!r}")
     keys = set(obj) - {"v", "type"} - (optional & set(obj))
     if keys != fields:
-        missing, extra = sorted(fields - keys), sorted(keys - fields)
+        # (by repr: a peer may send bin keys beside str ones, which do not compare)
+        missing, extra = sorted(fields - keys), sorted(keys - fields, key=repr)
         raise WireError("field", f"{type_}: missing {missing}, unexpected {extra}")
     return obj
 
@@ -270,7 +271,7 @@ def decode_reply(payload: bytes) -> Welcome | Refusal:
     optional = {"walls", "autonomous", "robust_clamp"}
     if not expected <= set(raw) <= expected | optional:
         raise WireError("field", f"params: missing {sorted(expected - set(raw))}, "
-                                 f"unexpected {sorted(set(raw) - expected - optional)}")
+                                 f"unexpected {sorted(set(raw) - expected - optional, key=repr)}")
     try:
         if not isinstance(raw["costs"], dict):
             raise SpecError("params.costs must be a map of name -> cost")

@@ -4,6 +4,7 @@ same step bits, the same commands (the scan reader's own tests: tests/test_wire_
 from __future__ import annotations
 
 import math
+import struct
 
 import pytest
 from hypothesis import given, settings
@@ -21,7 +22,9 @@ from swarm_runtime.drop_counter import DropCounter
 _answer = pytest.importorskip("robot_agent._answer", reason="the C step was not built (no C compiler)")
 pytest.importorskip("swarm_contract._wire_fast", reason="the C reader was not built (no C compiler)")
 
-coord = st.floats(-40.0, 40.0, allow_nan=False)
+# ordinary distances, and now and then one near the ends of the float range (an overflow the C
+# step leaves to Python) or next to zero (a neighbour on top of the robot)
+coord = st.one_of(st.floats(-40.0, 40.0, allow_nan=False), st.sampled_from([1e300, -1e300, 5e-324, -0.0]))
 # A few coordinates drawn from a small set, so that ties (equal distances, equal points, a point on
 # the direction's normal) come up often.
 tie_coord = st.sampled_from([-6.0, -3.0, 0.0, 3.0, 4.0, 6.0])
@@ -32,6 +35,11 @@ points = st.lists(point, max_size=24)
 def _on_top(pts) -> bool:
     """A neighbour too close to have a direction without rescaling: the C path leaves it to Python."""
     return any(math.hypot(*p) <= 1e-150 for p in pts)
+
+
+def _same_bits(fast, python) -> bool:
+    """Equal to the bit: == alone would take -0.0 for 0.0."""
+    return fast is not None and struct.pack("2d", *fast) == struct.pack("2d", *python)
 
 
 def _view(payload: bytes):
@@ -46,7 +54,7 @@ def test_the_spacing_step_has_the_python_bits(pts, d0, gamma, dm):
     view = _view(pack_scan(0, 0, 0.0, [list(p) for p in pts], [0.0, 0.0]))
     fast = _answer.spacing_step(view[4], d0, gamma, dm)
     python = tuple(follower_step(SpacingCost(d0), [tuple(p) for p in pts], gamma, dm))
-    assert fast == python or fast is None and _on_top(pts)
+    assert _same_bits(fast, python) or fast is None and _on_top(pts)
 
 
 @settings(max_examples=400, deadline=None)
@@ -59,7 +67,7 @@ def test_the_line_step_has_the_python_bits(pts, d1, beta, direction, ahead_deg, 
     fast = _answer.line_step(view[4], d1, beta, e[0], e[1], math.cos(math.radians(ahead_deg)),
                              ahead_deg == 90.0, gamma, dm)
     python = tuple(follower_step(cost, [tuple(p) for p in pts], gamma, dm))
-    assert fast == python or fast is None and _on_top(pts)
+    assert _same_bits(fast, python) or fast is None and _on_top(pts)
 
 
 def test_a_neighbour_on_top_of_the_robot_is_left_to_python():
@@ -118,3 +126,19 @@ def test_only_plain_followers_take_the_fast_path(monkeypatch):
     assert FastAnswer.of(Controller(three)) is None
     monkeypatch.setenv(OFF_VARIABLE, "1")
     assert FastAnswer.of(Controller(_params())) is None
+
+
+def test_a_fix_past_the_float_range_fails_as_on_the_python_path():
+    # the half-plane's test overflows (math.fsum): both paths raise, and both then count the
+    # scan as answered, so its repeat is dropped as old
+    plan = SwitchPlanSpec("amorphous", ((TriggerSpec("halfplane", point=(0.0, 0.0), normal=(1.0, 1.0)), "line"),))
+    outcomes = []
+    for use_c in (True, False):
+        responder = Responder(Controller(_params(plan=plan)), _Kept(), 4, 77, 2, DropCounter("x"))
+        if not use_c:
+            responder.fast = None
+        with pytest.raises(OverflowError):
+            responder.respond(pack_scan(4, 1, 0.1, [[3.0, 4.0]], [1.7e308, 1.7e308]), 0.0)
+        responder.respond(pack_scan(4, 1, 0.1, [[3.0, 4.0]], [0.0, 0.0]), 0.0)
+        outcomes.append((responder.last_seq, responder.publisher.payloads, responder.drops.counts()))
+    assert outcomes[0] == outcomes[1] and outcomes[0][2].get("old_scan") == 1

@@ -145,3 +145,19 @@ def test_a_three_d_command_is_left_to_python():
     payload = pack_command(1, 2, 3, (0.1, 0.2, 0.3), 0.0, 0.0, 0.0)
     assert wire._wire_fast.command_view(payload, WIRE_VERSION, wire.MAX_MESSAGE_BYTES) is None
     assert decode_command(payload, 3).step == (0.1, 0.2, 0.3)
+
+
+def test_unknown_keys_of_both_kinds_are_a_field_error():
+    # msgpack lets a peer send bin keys beside str ones; naming them must not fail to compare
+    body = {"v": WIRE_VERSION, "type": "cmd", "slot": 1, "lease": 2, "seq": 3, "step": [0.0, 0.0],
+            "compute_s": 0.0, "heard_at": 0.0, "sent_at": 0.0, b"x": 1, "y": 2}
+    with pytest.raises(WireError) as refused:
+        decode_command(msgpack.packb(body), 2)
+    assert refused.value.kind == "field" and "unexpected" in str(refused.value)
+
+
+def test_an_array_header_longer_than_the_scan_is_left_to_python():
+    head = msgpack.packb({"v": WIRE_VERSION, "type": "scan", "slot": 1, "seq": 1, "t_s": 0.0,
+                          "fix": [0.0, 0.0]})
+    payload = bytes([head[0] + 1]) + head[1:] + msgpack.packb("points") + b"\xdd\x00\x00\x27\x10"
+    assert _view(payload) is None and not _python_takes(payload)
