@@ -52,6 +52,7 @@ MOVING = 0.05         # below this remembered speed (units a period) a robot cou
 MIN_DRIFT = 0.05      # ... and below this slow-memory speed it has no "ahead"
 STAY_FRACTION = 0.75  # lined up, an opening ahead within this share of the lookahead counts
 HOLD_FACTOR = 4       # a line-up for an opening holds wide readings for this x leave_periods
+TURN_COS = math.cos(math.radians(45.0))  # corners: an axis further than this from e_l is a turn
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +64,8 @@ class SwitchRule:
     enter_periods: int
     leave_periods: int
     lookahead: float = 24.0
+    corners: bool = False       # [autonomous] round_corners: e_l turns at sharp corners (turn_heading)
+    diameter: float = 1.5       # the robots' D (turn_heading: a new leg is wider than 2 D)
 
     def __post_init__(self) -> None:
         if not (0.0 < self.narrow_width < self.wide_width and math.isfinite(self.wide_width)):
@@ -135,6 +138,69 @@ def gap_ahead(view: WallView, drift: Vector, motion: Vector,
     return best
 
 
+def wall_pieces(view: WallView, reach: float) -> list[tuple[Vector, Vector]]:
+    """(piece t = q - p, its middle) of neighbouring returns of one wall surface, both within
+    ``reach``: the walls a passage's axis is read from, with where they lie."""
+    out = []
+    for run in view.surfaces:
+        for b1, b2 in zip(run, run[1:]):
+            p, q = view.points[b1], view.points[b2]
+            if p is None or q is None or max(view.ranges[b1], view.ranges[b2]) > reach:
+                continue
+            t = (q[0] - p[0], q[1] - p[1])
+            if t != (0.0, 0.0):
+                out.append((t, ((p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0)))
+    return out
+
+
+def _two_sides(pieces: list[tuple[Vector, Vector]], e: Vector, least: float) -> bool:
+    """The pieces lie on two lines along ``e`` more than ``least`` apart, each at least
+    ``least`` long: two walls of a passage, not one face."""
+    across = [m[0] * -e[1] + m[1] * e[0] for _, m in pieces]
+    lo, hi = min(across), max(across)
+    if hi - lo <= least:
+        return False
+    cut = (lo + hi) / 2.0
+    low = sum(math.hypot(*t) for (t, _), c in zip(pieces, across) if c < cut)
+    high = sum(math.hypot(*t) for (t, _), c in zip(pieces, across) if c >= cut)
+    return low >= least and high >= least
+
+
+def turn_heading(heading: Vector, view: WallView, reach: float, diameter: float) -> Vector:
+    """e_l after this period's walls, for [autonomous] round_corners: a corner of more than 90
+    degrees has an axis that, smoothed as an axis, comes round the short way and points the
+    line back up the leg it came from. So the walls within ``reach`` are split: pieces within 45
+    degrees of e_l (this leg's) and the rest. Where the rest form a passage (pieces on two
+    sides, more than 2 ``diameter`` apart across their axis: a new leg, not the faces of a
+    mouth or an end wall, which lie on one line), e_l turns toward that leg's axis, signed away
+    from this leg's walls (the way the passage goes on, not back); else it follows this leg's
+    axis on its own side. Smoothed as a signed direction (AXIS_GAIN)."""
+    pieces = wall_pieces(view, reach)
+    if not pieces:
+        return heading
+    hx, hy = heading
+    old = [(t, m) for t, m in pieces if abs(t[0] * hx + t[1] * hy) >= TURN_COS * math.hypot(*t)]
+    new = [(t, m) for t, m in pieces if abs(t[0] * hx + t[1] * hy) < TURN_COS * math.hypot(*t)]
+    signed = None
+    doubled, length = passage_axis([t for t, _ in new])
+    e = axis_of(doubled) if length > 0.0 else None
+    if e is not None and _two_sides(new, e, 2.0 * diameter) and old:
+        weight = sum(math.hypot(*t) for t, _ in old)
+        behind = sum(math.hypot(*t) * (m[0] * e[0] + m[1] * e[1]) for t, m in old) / weight
+        if weight >= 2.0 * diameter and abs(behind) >= 2.0 * diameter:
+            signed = (-e[0], -e[1]) if behind > 0.0 else e
+    if signed is None:
+        doubled, length = passage_axis([t for t, _ in old])
+        e = axis_of(doubled) if length > 0.0 else None
+        if e is None:
+            return heading
+        signed = e if e[0] * hx + e[1] * hy >= 0.0 else (-e[0], -e[1])
+    a = 1.0 - AXIS_GAIN
+    x, y = a * hx + AXIS_GAIN * signed[0], a * hy + AXIS_GAIN * signed[1]
+    n = math.hypot(x, y)
+    return heading if n == 0.0 else (x / n, y / n)
+
+
 def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector) -> AutoState:
     """The state after this period's beams (``view``, robot_agent/beams.read_walls) and the
     robot's own step of the period before. The mode follows the narrower of the width at the
@@ -168,7 +234,10 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     hold = state.narrow and not inside and state.age < HOLD_FACTOR * rule.leave_periods
     narrow, streak = next_mode(state.narrow, state.streak, min(width, ahead_width), rule, hold)
     heading = None
-    if narrow and state.narrow:             # lined up: follow the axis, keep the side
+    if narrow and state.narrow and rule.corners and state.heading is not None:
+        heading = state.heading if width > rule.narrow_width else \
+            turn_heading(state.heading, view, rule.wide_width, rule.diameter)
+    elif narrow and state.narrow:           # lined up: follow the axis, keep the side
         e = axis_of(smoothed)
         heading = state.heading if e is None else choose_sign(e, state.heading, motion)
     elif narrow:                            # lining up now: pick the side once
