@@ -141,7 +141,7 @@ def gap_ahead(view: WallView, drift: Vector, motion: Vector,
 def wall_pieces(view: WallView, reach: float) -> list[tuple[Vector, Vector]]:
     """(piece t = q - p, its middle) of neighbouring returns of one wall surface, both within
     ``reach``: the walls a passage's axis is read from, with where they lie."""
-    out = []
+    out: list[tuple[Vector, Vector]] = []
     for run in view.surfaces:
         for b1, b2 in zip(run, run[1:]):
             p, q = view.points[b1], view.points[b2]
