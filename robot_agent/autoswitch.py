@@ -109,6 +109,7 @@ class AutoState:
     inside: bool = False                    # lined up, and been in the passage since
     age: int = 0                            # periods lined up
     drift: Vector = (0.0, 0.0)              # own steps smoothed slowly: where it has been going
+    leg: Vector | None = None               # round_corners: the signed axis of the leg followed
 
 
 def _doubled(e: Vector) -> tuple[float, float]:
@@ -154,51 +155,55 @@ def wall_pieces(view: WallView, reach: float) -> list[tuple[Vector, Vector]]:
 
 
 def _two_sides(pieces: list[tuple[Vector, Vector]], e: Vector, least: float) -> bool:
-    """The pieces lie on two lines along ``e`` more than ``least`` apart, each at least
-    ``least`` long: two walls of a passage, not one face."""
-    across = [m[0] * -e[1] + m[1] * e[0] for _, m in pieces]
-    lo, hi = min(across), max(across)
-    if hi - lo <= least:
-        return False
-    cut = (lo + hi) / 2.0
-    low = sum(math.hypot(*t) for (t, _), c in zip(pieces, across) if c < cut)
-    high = sum(math.hypot(*t) for (t, _), c in zip(pieces, across) if c >= cut)
-    return low >= least and high >= least
+    """The pieces lie on both sides of the robot across ``e``, at least ``least`` of them on
+    each: the two walls of a passage the robot is in, not one face or the walls of a leg beside."""
+    left = right = 0.0
+    for t, m in pieces:
+        across = m[0] * -e[1] + m[1] * e[0]
+        if across > 0.0:
+            left += math.hypot(*t)
+        else:
+            right += math.hypot(*t)
+    return left >= least and right >= least
 
 
-def turn_heading(heading: Vector, view: WallView, reach: float, diameter: float) -> Vector:
-    """e_l after this period's walls, for [autonomous] round_corners: a corner of more than 90
-    degrees has an axis that, smoothed as an axis, comes round the short way and points the
-    line back up the leg it came from. So the walls within ``reach`` are split: pieces within 45
-    degrees of e_l (this leg's) and the rest. Where the rest form a passage (pieces on two
-    sides, more than 2 ``diameter`` apart across their axis: a new leg, not the faces of a
-    mouth or an end wall, which lie on one line), e_l turns toward that leg's axis, signed away
-    from this leg's walls (the way the passage goes on, not back); else it follows this leg's
-    axis on its own side. Smoothed as a signed direction (AXIS_GAIN)."""
+def turn_heading(heading: Vector, leg: Vector | None, view: WallView, reach: float,
+                 diameter: float) -> tuple[Vector, Vector]:
+    """(e_l, the leg's signed axis) after this period's walls, for [autonomous] round_corners.
+    A corner of more than 90 degrees has an axis that, smoothed as an axis, comes round the
+    short way and points the line back up the leg it came from. So the robot keeps the axis of
+    the leg it follows (``leg``, signed; e_l until it has one) and splits the walls within
+    ``reach``: pieces within 45 degrees of it (this leg's) and the rest. Where the rest form a
+    passage the robot is in (pieces on both sides of it, 2 ``diameter`` on each: not the faces
+    of a mouth or an end wall ahead, which lie on one side) and this leg's walls lie behind it
+    (their mean 2 ``diameter`` or more along the new axis: it has left them), the new leg's
+    axis becomes ``leg``, signed away from this leg's walls (the way the passage goes on, not
+    back); else ``leg`` follows this leg's walls on its own side. e_l turns toward ``leg``,
+    smoothed as a signed direction (AXIS_GAIN)."""
+    ref = heading if leg is None else leg
     pieces = wall_pieces(view, reach)
-    if not pieces:
-        return heading
-    hx, hy = heading
-    old = [(t, m) for t, m in pieces if abs(t[0] * hx + t[1] * hy) >= TURN_COS * math.hypot(*t)]
-    new = [(t, m) for t, m in pieces if abs(t[0] * hx + t[1] * hy) < TURN_COS * math.hypot(*t)]
+    rx, ry = ref
+    old = [(t, m) for t, m in pieces if abs(t[0] * rx + t[1] * ry) >= TURN_COS * math.hypot(*t)]
+    new = [(t, m) for t, m in pieces if abs(t[0] * rx + t[1] * ry) < TURN_COS * math.hypot(*t)]
     signed = None
     doubled, length = passage_axis([t for t, _ in new])
     e = axis_of(doubled) if length > 0.0 else None
-    if e is not None and _two_sides(new, e, 2.0 * diameter) and old:
+    if e is not None and _two_sides(new, e, 2.0 * diameter):
         weight = sum(math.hypot(*t) for t, _ in old)
-        behind = sum(math.hypot(*t) * (m[0] * e[0] + m[1] * e[1]) for t, m in old) / weight
+        behind = sum(math.hypot(*t) * (m[0] * e[0] + m[1] * e[1]) for t, m in old) / max(weight, 1e-12)
         if weight >= 2.0 * diameter and abs(behind) >= 2.0 * diameter:
             signed = (-e[0], -e[1]) if behind > 0.0 else e
     if signed is None:
         doubled, length = passage_axis([t for t, _ in old])
         e = axis_of(doubled) if length > 0.0 else None
-        if e is None:
-            return heading
-        signed = e if e[0] * hx + e[1] * hy >= 0.0 else (-e[0], -e[1])
+        if e is not None:
+            signed = e if e[0] * rx + e[1] * ry >= 0.0 else (-e[0], -e[1])
+    if signed is None:
+        return heading, ref
     a = 1.0 - AXIS_GAIN
-    x, y = a * hx + AXIS_GAIN * signed[0], a * hy + AXIS_GAIN * signed[1]
+    x, y = a * heading[0] + AXIS_GAIN * signed[0], a * heading[1] + AXIS_GAIN * signed[1]
     n = math.hypot(x, y)
-    return heading if n == 0.0 else (x / n, y / n)
+    return (heading if n == 0.0 else (x / n, y / n)), signed
 
 
 def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector) -> AutoState:
@@ -233,10 +238,10 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     inside = state.narrow and (state.inside or width <= rule.narrow_width)
     hold = state.narrow and not inside and state.age < HOLD_FACTOR * rule.leave_periods
     narrow, streak = next_mode(state.narrow, state.streak, min(width, ahead_width), rule, hold)
-    heading = None
+    heading, leg = None, None
     if narrow and state.narrow and rule.corners and state.heading is not None:
-        heading = state.heading if width > rule.narrow_width else \
-            turn_heading(state.heading, view, rule.wide_width, rule.diameter)
+        heading, leg = (state.heading, state.leg) if width > rule.narrow_width else \
+            turn_heading(state.heading, state.leg, view, rule.wide_width, rule.diameter)
     elif narrow and state.narrow:           # lined up: follow the axis, keep the side
         e = axis_of(smoothed)
         heading = state.heading if e is None else choose_sign(e, state.heading, motion)
@@ -251,4 +256,4 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     elif not state.narrow:
         inside = width <= rule.narrow_width
     return AutoState(narrow, streak, smoothed, heading, motion, inside,
-                     state.age + 1 if narrow and state.narrow else 0, drift)
+                     state.age + 1 if narrow and state.narrow else 0, drift, leg)

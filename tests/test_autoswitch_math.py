@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robot_agent.autoswitch import AutoState, SwitchRule, choose_sign, next_mode, update
+from robot_agent.autoswitch import AutoState, SwitchRule, choose_sign, next_mode, turn_heading, update
 from robot_agent.beams import BeamRing, read_walls
 from tests.test_wall_math import CORRIDOR, D, ring_ranges
 
@@ -121,3 +121,49 @@ def test_bounded_noise_flips_the_mode_at_most_once(rule, true_width, data):
     modes = run(rule, [true_width + e for e in readings])
     changes = sum(1 for a, b in zip([False] + modes, modes) if a != b)
     assert changes <= 1, (true_width, rule)
+
+
+# ---------------------------------------------------------------- round_corners: e_l at a sharp corner
+
+def _corner_view(at_leg: int, along: float, turn_deg: float = -100.0, width: float = 6.0):
+    """Exact beams of a robot ``along`` into leg ``at_leg`` (0: the leg before the corner, from
+    its end; 1: the leg after it) of a passage turning ``turn_deg`` at the origin."""
+    from quietswarm.maps.generator import Passage
+    a = math.radians(turn_deg)
+    d2 = (math.cos(a), math.sin(a))
+    p = Passage(((-30.0, 0.0), (0.0, 0.0), (30.0 * d2[0], 30.0 * d2[1])), (width,) * 3)
+    at = (-along, 0.0) if at_leg == 0 else (along * d2[0], along * d2[1])
+    walls = [((x0 - at[0], y0 - at[1]), (x1 - at[0], y1 - at[1])) for (x0, y0), (x1, y1) in p.walls()]
+    ring = BeamRing.of(72, 30.0)
+    return read_walls(ring, ring_ranges(ring, walls), D, 0.0, 18.0), d2
+
+
+@pytest.mark.parametrize("turn", [-100.0, -120.0, 110.0, 60.0])
+def test_round_corners_turns_the_line_into_the_next_leg_not_back_up_it(turn):
+    """Smoothed as an axis, a turn of more than 90 degrees comes round the short way: e_l would
+    point back up the new leg. turn_heading signs it away from the leg behind."""
+    view, d2 = _corner_view(1, 5.0, turn)
+    heading, leg = (1.0, 0.0), None
+    for _ in range(30):
+        heading, leg = turn_heading(heading, leg, view, 18.0, D)
+    assert heading == pytest.approx(d2, abs=0.15)       # within ~8 degrees: the mitre reads too
+
+
+@pytest.mark.parametrize("along", [20.0, 6.0])
+def test_round_corners_keeps_the_line_along_its_leg_before_the_corner(along):
+    """In the leg before the corner the new leg's far wall is an end face (one line): no turn."""
+    view, _ = _corner_view(0, along)
+    heading, leg = (1.0, 0.0), None
+    for _ in range(30):
+        heading, leg = turn_heading(heading, leg, view, 18.0, D)
+    assert heading == pytest.approx((1.0, 0.0), abs=0.05)
+
+
+def test_round_corners_in_a_straight_corridor_follows_it_on_its_side():
+    ring = BeamRing.of(72, 30.0)
+    view = read_walls(ring, ring_ranges(ring, CORRIDOR), D, 0.0, 18.0)
+    for start in ((-0.9, 0.3), (0.8, -0.6)):
+        heading, leg = start, None
+        for _ in range(30):
+            heading, leg = turn_heading(heading, leg, view, 18.0, D)
+        assert heading == pytest.approx((math.copysign(1.0, start[0]), 0.0), abs=0.01)

@@ -1,0 +1,78 @@
+"""The real-time arm of the corridor study (issue 26): a sample of map runs with real processes
+(`swarm run`, one OS process per robot over Zenoh, real dt), each beside its lockstep verdict
+(quietswarm.maps.study.run_map, bit for bit a `--lockstep` run), to show how late and missing
+commands change what the study says.
+
+    python -m benchmarks.autonomous_realtime --families straight_5D,bend,s_bend --seeds 2 --size 10
+
+Per run: the leader at its end (within its path's tolerance, at any recorded step), disconnected
+steps (the link graph split), the share of robot-steps whose command was not applied (late or
+missing), and whether the verdict (leader at end, and 0 disconnected steps) equals lockstep's.
+A real run goes to its scenario's step cap (the lockstep study may stop earlier: the verdict
+does not change once the leader is at its end or has stalled for 400 periods).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from quietswarm.maps.generator import corridor_map
+from quietswarm.maps.study import run_map
+from quietswarm.maps.toml_out import dumps
+from quietswarm.scenario_run import run_scenario
+from world_server.connectivity import components
+
+
+def realtime_run(family: str, seed: int, size: int, mode: str, workdir: Path) -> dict:
+    """One map run with real processes: its verdict and how many commands missed their step."""
+    m = corridor_map(family, seed, size)
+    raw = m.scenario_dict(mode)
+    path = workdir / f"{family}-{seed}-{size}-{mode}.toml"
+    path.write_text(dumps(raw), encoding="utf-8")
+    run = run_scenario(path, workdir / f"{path.stem}.qsrec", timeout_s=3600)
+    n = run.positions.shape[1]
+    leader = raw["robots"]["leader"]
+    goal = np.array(m.waypoints[-1])
+    reached = bool((np.linalg.norm(run.positions[:, leader] - goal, axis=1) <= raw["leader"]["tolerance"]).any())
+    disconnected = sum(1 for links in run.links if len(components(n, links)) > 1)
+    missed = float(1.0 - run.applied[1:].mean()) if len(run.applied) > 1 else 0.0
+    return {"reached": reached, "disconnected_steps": disconnected, "missed": missed,
+            "steps": int(len(run.positions) - 1)}
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--families", default="straight_5D,bend,s_bend,sharp_bend")
+    ap.add_argument("--seeds", type=int, default=2, help="seeds 0..N-1")
+    ap.add_argument("--size", type=int, default=10)
+    ap.add_argument("--mode", default="autonomous")
+    a = ap.parse_args(argv)
+    rows, kept, start = [], 0, time.time()
+    print(f"load average at the start: {os.getloadavg()[0]:.1f}")
+    print("| map | robots | seed | lockstep: leader at end | real time: leader at end | disc. "
+          "| commands not applied | same verdict |")
+    print("| --- | ---: | ---: | --- | --- | ---: | ---: | --- |")
+    with tempfile.TemporaryDirectory(prefix="qs-realtime-") as tmp:
+        for family in a.families.split(","):
+            for seed in range(a.seeds):
+                lock = run_map(family, seed, a.mode, size=a.size)
+                real = realtime_run(family, seed, a.size, a.mode, Path(tmp))
+                same = (lock.reached == real["reached"]
+                        and (lock.disconnected_steps == 0) == (real["disconnected_steps"] == 0))
+                kept += same
+                rows.append(real)
+                yes = lambda r: "yes" if r else "no"     # noqa: E731
+                print(f"| {family} | {a.size} | {seed} | {yes(lock.reached)} | {yes(real['reached'])} | "
+                      f"{real['disconnected_steps']} | {100 * real['missed']:.1f} % | {yes(same)} |", flush=True)
+    print(f"\n{kept} of {len(rows)} lockstep verdicts kept in real time ({a.mode}, {a.size} robots); "
+          f"{time.time() - start:.0f} s wall, load average at the end: {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
