@@ -53,6 +53,7 @@ MIN_DRIFT = 0.05      # ... and below this slow-memory speed it has no "ahead"
 STAY_FRACTION = 0.75  # lined up, an opening ahead within this share of the lookahead counts
 HOLD_FACTOR = 4       # a line-up for an opening holds wide readings for this x leave_periods
 TURN_COS = math.cos(math.radians(45.0))  # corners: an axis further than this from e_l is a turn
+BEHIND_SHARE = 0.8    # corners: this share of the old leg's walls lies behind a robot that has left it
 
 
 @dataclass(frozen=True, slots=True)
@@ -154,15 +155,16 @@ def wall_pieces(view: WallView, reach: float) -> list[tuple[Vector, Vector]]:
     return out
 
 
-def _two_sides(pieces: list[tuple[Vector, Vector]], e: Vector, least: float) -> bool:
+def _two_sides(pieces: list[tuple[Vector, Vector]], e: Vector, least: float, width: float) -> bool:
     """The pieces lie on both sides of the robot across ``e``, at least ``least`` of them on
-    each: the two walls of a passage the robot is in, not one face or the walls of a leg beside."""
+    each within ``width`` (the passage's width at the robot) of it: the two walls of a passage
+    the robot is in, not one face, nor the walls of the legs before and after its own."""
     left = right = 0.0
     for t, m in pieces:
         across = m[0] * -e[1] + m[1] * e[0]
-        if across > 0.0:
+        if 0.0 < across <= width:
             left += math.hypot(*t)
-        else:
+        elif -width <= across <= 0.0:
             right += math.hypot(*t)
     return left >= least and right >= least
 
@@ -174,9 +176,11 @@ def turn_heading(heading: Vector, leg: Vector | None, view: WallView, reach: flo
     short way and points the line back up the leg it came from. So the robot keeps the axis of
     the leg it follows (``leg``, signed; e_l until it has one) and splits the walls within
     ``reach``: pieces within 45 degrees of it (this leg's) and the rest. Where the rest form a
-    passage the robot is in (pieces on both sides of it, 2 ``diameter`` on each: not the faces
+    passage the robot is in (pieces on both sides of it, 2 ``diameter`` on each within the
+    width it reads: not the faces
     of a mouth or an end wall ahead, which lie on one side) and this leg's walls lie behind it
-    (their mean 2 ``diameter`` or more along the new axis: it has left them), the new leg's
+    (their mean 2 ``diameter`` or more along the new axis, BEHIND_SHARE of them on that side:
+    it has left them), the new leg's
     axis becomes ``leg``, signed away from this leg's walls (the way the passage goes on, not
     back); else ``leg`` follows this leg's walls on its own side. e_l turns toward ``leg``,
     smoothed as a signed direction (AXIS_GAIN)."""
@@ -188,10 +192,11 @@ def turn_heading(heading: Vector, leg: Vector | None, view: WallView, reach: flo
     signed = None
     doubled, length = passage_axis([t for t, _ in new])
     e = axis_of(doubled) if length > 0.0 else None
-    if e is not None and _two_sides(new, e, 2.0 * diameter):
+    if e is not None and _two_sides(new, e, 2.0 * diameter, view.width):
         weight = sum(math.hypot(*t) for t, _ in old)
         behind = sum(math.hypot(*t) * (m[0] * e[0] + m[1] * e[1]) for t, m in old) / max(weight, 1e-12)
-        if weight >= 2.0 * diameter and abs(behind) >= 2.0 * diameter:
+        side = sum(math.hypot(*t) for t, m in old if (m[0] * e[0] + m[1] * e[1]) * behind > 0.0)
+        if weight >= 2.0 * diameter and abs(behind) >= 2.0 * diameter and side >= BEHIND_SHARE * weight:
             signed = (-e[0], -e[1]) if behind > 0.0 else e
     if signed is None:
         doubled, length = passage_axis([t for t, _ in old])
