@@ -30,6 +30,7 @@ from swarm_contract.wire import RobotParams, Scan
 AUTO_LINE = "auto_line"     # the name of the autonomous line cost, as the reference reports it
 PRESSED = 0.5               # round_corners: a wall term that leaves less than this share of the step
 CORNER_COS = -0.5           # round_corners: a neighbour within 120 deg of e_l may be the one round a corner
+CORNER_CONE_DEG = 1.0       # ... and the line cost toward it takes it alone as robot a
 
 
 def build_cost(spec: CostSpec, dim: int):
@@ -150,5 +151,7 @@ class Controller:
             e = self.auto.heading
             best = max(scan.points, key=lambda q: (q[0] * e[0] + q[1] * e[1]) / max(math.hypot(*q), 1e-12))
             if (best[0] * e[0] + best[1] * e[1]) >= CORNER_COS * math.hypot(*best) and any(best):
-                cost = LineCost(d1=a.d1, beta=a.beta, direction=best, ahead_deg=a.ahead_deg)
+                # that neighbour is robot a itself (a narrow cone): with the half-plane along it,
+                # the nearest robot of the line behind, on the near side, took its place
+                cost = LineCost(d1=a.d1, beta=a.beta, direction=best, ahead_deg=CORNER_CONE_DEG)
         return cost
