@@ -141,3 +141,11 @@ def test_round_corners_brings_round_a_group_that_today_s_rule_leaves_stuck():
     today, slide = (run_map("offset", 4, mode) for mode in ("autonomous", "autonomous_corners"))
     assert not today.reached and slide.reached
     assert today.disconnected_steps == slide.disconnected_steps == 0
+
+
+@pytest.mark.slow
+def test_round_corners_brings_a_line_round_two_corners_sharper_than_90_degrees():
+    # sharp_bend seed 2 (10 robots): today's rule turns e_l back up the second leg and jams
+    today, corners = (run_map("sharp_bend", 2, mode) for mode in ("autonomous", "autonomous_corners"))
+    assert not today.reached and corners.reached
+    assert today.disconnected_steps == corners.disconnected_steps == 0
