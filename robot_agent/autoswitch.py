@@ -244,10 +244,9 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     hold = state.narrow and not inside and state.age < HOLD_FACTOR * rule.leave_periods
     narrow, streak = next_mode(state.narrow, state.streak, min(width, ahead_width), rule, hold)
     heading, leg = None, None
-    if narrow and state.narrow and rule.corners and state.heading is not None and inside:
-        # in a passage it follows the leg's walls; between two (a wide corner) it holds e_l
-        heading, leg = (turn_heading(state.heading, state.leg, view, rule.wide_width, rule.diameter)
-                        if width <= rule.narrow_width else (state.heading, state.leg))
+    if narrow and state.narrow and rule.corners and state.heading is not None:
+        heading, leg = (state.heading, state.leg) if width > rule.narrow_width else \
+            turn_heading(state.heading, state.leg, view, rule.wide_width, rule.diameter)
     elif narrow and state.narrow:           # lined up: follow the axis, keep the side
         e = axis_of(smoothed)
         heading = state.heading if e is None else choose_sign(e, state.heading, motion)
