@@ -5,9 +5,10 @@ commands change what the study says.
 
     python -m benchmarks.autonomous_realtime --families straight_5D,bend,s_bend --seeds 2 --size 10
 
-Per run: the leader at its end (within its path's tolerance, at any recorded step), disconnected
-steps (the link graph split), the share of robot-steps whose command was not applied (late or
-missing), and whether the verdict (leader at end, and 0 disconnected steps) equals lockstep's.
+Per run: the leader at its end (within its path's tolerance, at any recorded step; and the closest
+it came), disconnected steps (the link graph split), the shares of robot-steps whose command came
+late or was missed (the record's timing), and whether the verdict (leader at end, and 0
+disconnected steps) equals lockstep's.
 A real run goes to its scenario's step cap (the lockstep study may stop earlier: the verdict
 does not change once the leader is at its end or has stalled for 400 periods).
 """
@@ -41,9 +42,11 @@ def realtime_run(family: str, seed: int, size: int, mode: str, workdir: Path) ->
     goal = np.array(m.waypoints[-1])
     reached = bool((np.linalg.norm(run.positions[:, leader] - goal, axis=1) <= raw["leader"]["tolerance"]).any())
     disconnected = sum(1 for links in run.links if len(components(n, links)) > 1)
-    missed = float(1.0 - run.applied[1:].mean()) if len(run.applied) > 1 else 0.0
-    return {"reached": reached, "disconnected_steps": disconnected, "missed": missed,
-            "steps": int(len(run.positions) - 1)}
+    share = {k: float(run.timing[k].mean()) if k in run.timing and run.timing[k].size else float("nan")
+             for k in ("late_command", "miss")}
+    short = float(np.linalg.norm(run.positions[:, leader] - goal, axis=1).min())
+    return {"reached": reached, "disconnected_steps": disconnected, "late": share["late_command"],
+            "missed": share["miss"], "steps": int(len(run.positions) - 1), "short": short}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -55,9 +58,9 @@ def main(argv: list[str] | None = None) -> None:
     a = ap.parse_args(argv)
     rows, kept, start = [], 0, time.time()
     print(f"load average at the start: {os.getloadavg()[0]:.1f}")
-    print("| map | robots | seed | lockstep: leader at end | real time: leader at end | disc. "
-          "| commands not applied | same verdict |")
-    print("| --- | ---: | ---: | --- | --- | ---: | ---: | --- |")
+    print("| map | robots | seed | lockstep: leader at end | real time: leader at end (closest to its goal) "
+          "| disc. | commands late | commands missed | same verdict |")
+    print("| --- | ---: | ---: | --- | --- | ---: | ---: | ---: | --- |")
     with tempfile.TemporaryDirectory(prefix="qs-realtime-") as tmp:
         for family in a.families.split(","):
             for seed in range(a.seeds):
@@ -68,8 +71,9 @@ def main(argv: list[str] | None = None) -> None:
                 kept += same
                 rows.append(real)
                 yes = lambda r: "yes" if r else "no"     # noqa: E731
-                print(f"| {family} | {a.size} | {seed} | {yes(lock.reached)} | {yes(real['reached'])} | "
-                      f"{real['disconnected_steps']} | {100 * real['missed']:.1f} % | {yes(same)} |", flush=True)
+                print(f"| {family} | {a.size} | {seed} | {yes(lock.reached)} | {yes(real['reached'])} "
+                      f"({real['short']:.1f}) | {real['disconnected_steps']} | {100 * real['late']:.1f} % | "
+                      f"{100 * real['missed']:.1f} % | {yes(same)} |", flush=True)
     print(f"\n{kept} of {len(rows)} lockstep verdicts kept in real time ({a.mode}, {a.size} robots); "
           f"{time.time() - start:.0f} s wall, load average at the end: {os.getloadavg()[0]:.1f}")
 
