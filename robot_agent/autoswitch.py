@@ -52,6 +52,8 @@ MOVING = 0.05         # below this remembered speed (units a period) a robot cou
 MIN_DRIFT = 0.05      # ... and below this slow-memory speed it has no "ahead"
 STAY_FRACTION = 0.75  # lined up, an opening ahead within this share of the lookahead counts
 HOLD_FACTOR = 4       # a line-up for an opening holds wide readings for this x leave_periods
+TURN_COS = math.cos(math.radians(45.0))  # corners: an axis further than this from e_l is a turn
+BEHIND_SHARE = 0.8    # corners: this share of the old leg's walls lies behind a robot that has left it
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +65,8 @@ class SwitchRule:
     enter_periods: int
     leave_periods: int
     lookahead: float = 24.0
+    corners: bool = False       # [autonomous] round_corners: e_l turns at sharp corners (turn_heading)
+    diameter: float = 1.5       # the robots' D (turn_heading: a new leg is wider than 2 D)
 
     def __post_init__(self) -> None:
         if not (0.0 < self.narrow_width < self.wide_width and math.isfinite(self.wide_width)):
@@ -106,6 +110,7 @@ class AutoState:
     inside: bool = False                    # lined up, and been in the passage since
     age: int = 0                            # periods lined up
     drift: Vector = (0.0, 0.0)              # own steps smoothed slowly: where it has been going
+    leg: Vector | None = None               # round_corners: the signed axis of the leg followed
 
 
 def _doubled(e: Vector) -> tuple[float, float]:
@@ -133,6 +138,77 @@ def gap_ahead(view: WallView, drift: Vector, motion: Vector,
     if speed > MOVING:
         return best[0], (motion[0] / speed, motion[1] / speed)
     return best
+
+
+def wall_pieces(view: WallView, reach: float) -> list[tuple[Vector, Vector]]:
+    """(piece t = q - p, its middle) of neighbouring returns of one wall surface, both within
+    ``reach``: the walls a passage's axis is read from, with where they lie."""
+    out: list[tuple[Vector, Vector]] = []
+    for run in view.surfaces:
+        for b1, b2 in zip(run, run[1:]):
+            p, q = view.points[b1], view.points[b2]
+            if p is None or q is None or max(view.ranges[b1], view.ranges[b2]) > reach:
+                continue
+            t = (q[0] - p[0], q[1] - p[1])
+            if t != (0.0, 0.0):
+                out.append((t, ((p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0)))
+    return out
+
+
+def _two_sides(pieces: list[tuple[Vector, Vector]], e: Vector, least: float, width: float) -> bool:
+    """The pieces lie on both sides of the robot across ``e``, at least ``least`` of them on
+    each within ``width`` (the passage's width at the robot) of it: the two walls of a passage
+    the robot is in, not one face, nor the walls of the legs before and after its own."""
+    left = right = 0.0
+    for t, m in pieces:
+        across = m[0] * -e[1] + m[1] * e[0]
+        if 0.0 < across <= width:
+            left += math.hypot(*t)
+        elif -width <= across <= 0.0:
+            right += math.hypot(*t)
+    return left >= least and right >= least
+
+
+def turn_heading(heading: Vector, leg: Vector | None, view: WallView, reach: float,
+                 diameter: float) -> tuple[Vector, Vector]:
+    """(e_l, the leg's signed axis) after this period's walls, for [autonomous] round_corners.
+    A corner of more than 90 degrees has an axis that, smoothed as an axis, comes round the
+    short way and points the line back up the leg it came from. So the robot keeps the axis of
+    the leg it follows (``leg``, signed; e_l until it has one) and splits the walls within
+    ``reach``: pieces within 45 degrees of it (this leg's) and the rest. Where the rest form a
+    passage the robot is in (pieces on both sides of it, 2 ``diameter`` on each within the
+    width it reads: not the faces
+    of a mouth or an end wall ahead, which lie on one side) and this leg's walls lie behind it
+    (their mean 2 ``diameter`` or more along the new axis, BEHIND_SHARE of them on that side:
+    it has left them), the new leg's
+    axis becomes ``leg``, signed away from this leg's walls (the way the passage goes on, not
+    back); else ``leg`` follows this leg's walls on its own side. e_l turns toward ``leg``,
+    smoothed as a signed direction (AXIS_GAIN)."""
+    ref = heading if leg is None else leg
+    pieces = wall_pieces(view, reach)
+    rx, ry = ref
+    old = [(t, m) for t, m in pieces if abs(t[0] * rx + t[1] * ry) >= TURN_COS * math.hypot(*t)]
+    new = [(t, m) for t, m in pieces if abs(t[0] * rx + t[1] * ry) < TURN_COS * math.hypot(*t)]
+    signed = None
+    doubled, length = passage_axis([t for t, _ in new])
+    e = axis_of(doubled) if length > 0.0 else None
+    if e is not None and _two_sides(new, e, 2.0 * diameter, view.width):
+        weight = sum(math.hypot(*t) for t, _ in old)
+        behind = sum(math.hypot(*t) * (m[0] * e[0] + m[1] * e[1]) for t, m in old) / max(weight, 1e-12)
+        side = sum(math.hypot(*t) for t, m in old if (m[0] * e[0] + m[1] * e[1]) * behind > 0.0)
+        if weight >= 2.0 * diameter and abs(behind) >= 2.0 * diameter and side >= BEHIND_SHARE * weight:
+            signed = (-e[0], -e[1]) if behind > 0.0 else e
+    if signed is None:
+        doubled, length = passage_axis([t for t, _ in old])
+        e = axis_of(doubled) if length > 0.0 else None
+        if e is not None:
+            signed = e if e[0] * rx + e[1] * ry >= 0.0 else (-e[0], -e[1])
+    if signed is None:
+        return heading, ref
+    a = 1.0 - AXIS_GAIN
+    x, y = a * heading[0] + AXIS_GAIN * signed[0], a * heading[1] + AXIS_GAIN * signed[1]
+    n = math.hypot(x, y)
+    return (heading if n == 0.0 else (x / n, y / n)), signed
 
 
 def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector) -> AutoState:
@@ -167,8 +243,11 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     inside = state.narrow and (state.inside or width <= rule.narrow_width)
     hold = state.narrow and not inside and state.age < HOLD_FACTOR * rule.leave_periods
     narrow, streak = next_mode(state.narrow, state.streak, min(width, ahead_width), rule, hold)
-    heading = None
-    if narrow and state.narrow:             # lined up: follow the axis, keep the side
+    heading, leg = None, None
+    if narrow and state.narrow and rule.corners and state.heading is not None:
+        heading, leg = (state.heading, state.leg) if width > rule.narrow_width else \
+            turn_heading(state.heading, state.leg, view, rule.wide_width, rule.diameter)
+    elif narrow and state.narrow:           # lined up: follow the axis, keep the side
         e = axis_of(smoothed)
         heading = state.heading if e is None else choose_sign(e, state.heading, motion)
     elif narrow:                            # lining up now: pick the side once
@@ -182,4 +261,4 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     elif not state.narrow:
         inside = width <= rule.narrow_width
     return AutoState(narrow, streak, smoothed, heading, motion, inside,
-                     state.age + 1 if narrow and state.narrow else 0, drift)
+                     state.age + 1 if narrow and state.narrow else 0, drift, leg)
