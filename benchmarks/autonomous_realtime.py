@@ -5,10 +5,11 @@ commands change what the study says.
 
     python -m benchmarks.autonomous_realtime --families straight_5D,bend,s_bend --seeds 2 --size 10
 
-Per run: the leader at its end (within its path's tolerance, at any recorded step; and the closest
-it came), disconnected steps (the link graph split), the shares of robot-steps whose command came
-late or was missed (the record's timing), and whether the verdict (leader at end, and 0
-disconnected steps) equals lockstep's.
+Per run: the leader at its end (the record's own verdict, as the world and the lockstep study
+judge it: within its path's tolerance plus the fix error; and the closest it came), disconnected
+steps (the link graph split), the shares of robot-steps whose command came late or was missed
+(the record's timing), and whether the verdict (leader at end, and 0 disconnected steps) equals
+lockstep's.
 A real run goes to its scenario's step cap (the lockstep study may stop earlier: the verdict
 does not change once the leader is at its end or has stalled for 400 periods).
 """
@@ -40,7 +41,9 @@ def realtime_run(family: str, seed: int, size: int, mode: str, workdir: Path) ->
     n = run.positions.shape[1]
     leader = raw["robots"]["leader"]
     goal = np.array(m.waypoints[-1])
-    reached = bool((np.linalg.norm(run.positions[:, leader] - goal, axis=1) <= raw["leader"]["tolerance"]).any())
+    # The world's own verdict, as the lockstep study's (WorldCore.leader_at_end): within the path's
+    # tolerance plus the fix error, since the leader stops on its own noisy fix.
+    reached = (run.summary or {}).get("leader_reached_end_step") is not None
     disconnected = sum(1 for links in run.links if len(components(n, links)) > 1)
     share = {k: float(run.timing[k].mean()) if k in run.timing and run.timing[k].size else float("nan")
              for k in ("late_command", "miss")}
