@@ -187,8 +187,10 @@ def turn_heading(heading: Vector, leg: Vector | None, view: WallView, reach: flo
     ref = heading if leg is None else leg
     pieces = wall_pieces(view, reach)
     rx, ry = ref
-    old = [(t, m) for t, m in pieces if abs(t[0] * rx + t[1] * ry) >= TURN_COS * math.hypot(*t)]
-    new = [(t, m) for t, m in pieces if abs(t[0] * rx + t[1] * ry) < TURN_COS * math.hypot(*t)]
+    old: list[tuple[Vector, Vector]] = []
+    new: list[tuple[Vector, Vector]] = []
+    for t, m in pieces:     # one test per piece: this leg's walls, or the rest
+        (old if abs(t[0] * rx + t[1] * ry) >= TURN_COS * math.hypot(*t) else new).append((t, m))
     signed = None
     doubled, length = passage_axis([t for t, _ in new])
     e = axis_of(doubled) if length > 0.0 else None
