@@ -118,11 +118,11 @@ def _doubled(e: Vector) -> tuple[float, float]:
 
 
 def gap_ahead(view: WallView, drift: Vector, motion: Vector,
-              reach: float) -> tuple[float, Vector] | None:
+              reach: float, toward: bool = False) -> tuple[float, Vector] | None:
     """The narrowest opening (beams.find_gaps) whose middle lies within ``reach`` on the side
     ``drift`` (where the robot has long been going) points to: (its width, the direction to
     line up along: the way the robot has lately been going, ``motion``, or, if it has hardly
-    moved, the way to the opening), or None."""
+    moved or with ``toward`` (round_corners), the way to the opening), or None."""
     if math.hypot(drift[0], drift[1]) < MIN_DRIFT:
         return None                 # it has not been going anywhere: nothing is ahead
     best = None
@@ -135,7 +135,7 @@ def gap_ahead(view: WallView, drift: Vector, motion: Vector,
     if best is None:
         return None
     speed = math.hypot(motion[0], motion[1])
-    if speed > MOVING:
+    if speed > MOVING and not toward:
         return best[0], (motion[0] / speed, motion[1] / speed)
     return best
 
@@ -207,10 +207,26 @@ def turn_heading(heading: Vector, leg: Vector | None, view: WallView, reach: flo
             signed = e if e[0] * rx + e[1] * ry >= 0.0 else (-e[0], -e[1])
     if signed is None:
         return heading, ref
+    return turn_toward(heading, signed), signed
+
+
+def turn_toward(heading: Vector, e: Vector) -> Vector:
+    """``heading`` turned toward the unit ``e``, smoothed as a signed direction (AXIS_GAIN)."""
     a = 1.0 - AXIS_GAIN
-    x, y = a * heading[0] + AXIS_GAIN * signed[0], a * heading[1] + AXIS_GAIN * signed[1]
+    x, y = a * heading[0] + AXIS_GAIN * e[0], a * heading[1] + AXIS_GAIN * e[1]
     n = math.hypot(x, y)
-    return (heading if n == 0.0 else (x / n, y / n)), signed
+    return heading if n == 0.0 else (x / n, y / n)
+
+
+def never_back(step: Vector, e: Vector) -> Vector:
+    """round_corners: ``step`` without its part along -``e`` (unit). A robot in line that is
+    nearer than d1 to the one ahead holds there instead of backing off: in a large group,
+    packed before a mouth, every robot backing off drove the group back until its links went
+    taut and nothing could move (docs/autonomous.md). Never longer than ``step``."""
+    along = step[0] * e[0] + step[1] * e[1]
+    if along >= 0.0:
+        return step
+    return (step[0] - along * e[0], step[1] - along * e[1])
 
 
 def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector) -> AutoState:
@@ -225,7 +241,7 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
              g * state.drift[1] + DRIFT_GAIN * last_step[1])
     width = view.width
     reach = rule.lookahead * (STAY_FRACTION if state.narrow else 1.0)
-    ahead = gap_ahead(view, drift, motion, reach)
+    ahead = gap_ahead(view, drift, motion, reach, toward=rule.corners)
     ahead_width = math.inf if ahead is None else ahead[0]
     smoothed = state.axis
     # The walls describe a passage's axis only where there is one: in it (a narrow width at
@@ -247,8 +263,12 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     narrow, streak = next_mode(state.narrow, state.streak, min(width, ahead_width), rule, hold)
     heading, leg = None, None
     if narrow and state.narrow and rule.corners and state.heading is not None:
-        heading, leg = (state.heading, state.leg) if width > rule.narrow_width else \
-            turn_heading(state.heading, state.leg, view, rule.wide_width, rule.diameter)
+        if width <= rule.narrow_width:      # in a passage: its legs' walls
+            heading, leg = turn_heading(state.heading, state.leg, view, rule.wide_width, rule.diameter)
+        elif not inside and ahead is not None and ahead_width <= rule.narrow_width:
+            heading, leg = turn_toward(state.heading, ahead[1]), state.leg     # still before the mouth
+        else:                               # between passages: hold
+            heading, leg = state.heading, state.leg
     elif narrow and state.narrow:           # lined up: follow the axis, keep the side
         e = axis_of(smoothed)
         heading = state.heading if e is None else choose_sign(e, state.heading, motion)

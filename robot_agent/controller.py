@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from robot_agent.autoswitch import AutoState, SwitchRule, update
+from robot_agent.autoswitch import AutoState, SwitchRule, never_back, update
 from robot_agent.constraints import clamp_step, robust_clamp_step
 from robot_agent.costs import LineCost, MaxDistanceCost, SpacingCost
 from robot_agent.steering import LeaderPath, follower_step, gradient_step, leader_step, leader_target
@@ -108,7 +108,10 @@ class Controller:
         if self.path is not None:
             desired, self.waypoint = leader_target(self.path, self.waypoint, scan.fix)
         else:
-            desired = gradient_step(self._follower_cost(scan, view), scan.points, p.gamma)
+            cost = self._follower_cost(scan, view)
+            desired = gradient_step(cost, scan.points, p.gamma)
+            if self.rule is not None and self.rule.corners and isinstance(cost, LineCost):
+                desired = never_back(desired, cost.direction)
         if walls is not None and walls.slide:
             radius = walls.robot_radius + walls.margin + walls.error_bound
             assert view is not None                 # read above for a sliding robot

@@ -12,7 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robot_agent.autoswitch import AutoState, SwitchRule, choose_sign, next_mode, turn_heading, update
+from robot_agent.autoswitch import (AutoState, SwitchRule, choose_sign, gap_ahead, never_back, next_mode,
+                                   turn_heading, update)
 from robot_agent.beams import BeamRing, read_walls
 from tests.test_wall_math import CORRIDOR, D, ring_ranges
 
@@ -167,3 +168,53 @@ def test_round_corners_in_a_straight_corridor_follows_it_on_its_side():
         for _ in range(30):
             heading, leg = turn_heading(heading, leg, view, 18.0, D)
         assert heading == pytest.approx((math.copysign(1.0, start[0]), 0.0), abs=0.01)
+
+
+# ---------------------------------------------------------------- round_corners: long lines before a mouth
+
+def test_never_back_drops_only_the_part_of_the_step_back_along_the_line():
+    assert never_back((0.3, 0.4), (1.0, 0.0)) == (0.3, 0.4)          # forward: unchanged
+    assert never_back((-0.3, 0.4), (1.0, 0.0)) == (0.0, 0.4)         # back off: held, sideways kept
+    assert never_back((-0.5, 0.0), (0.0, 1.0)) == (-0.5, 0.0)        # across the line: unchanged
+    assert never_back((0.0, -1.0), (0.0, 1.0)) == (0.0, 0.0)
+
+
+@given(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), st.floats(0.0, 2.0 * math.pi))
+def test_never_back_never_steps_back_never_grows_and_keeps_what_goes_forward(step, angle):
+    e = (math.cos(angle), math.sin(angle))
+    out = never_back(step, e)
+    assert out[0] * e[0] + out[1] * e[1] >= -1e-12
+    assert math.hypot(*out) <= math.hypot(*step) + 1e-12
+    if step[0] * e[0] + step[1] * e[1] >= 0.0:
+        assert out == step
+    across = (-e[1], e[0])          # the part across the line is the step's own
+    assert out[0] * across[0] + out[1] * across[1] == pytest.approx(step[0] * across[0] + step[1] * across[1],
+                                                                    abs=1e-9)
+
+
+def _mouth_view():
+    """Exact beams of a robot 12 before a barrier (x = 12) with a 6-wide passage's mouth at
+    y in [-3, 3] straight ahead: the passage's walls run on along +x."""
+    walls = [((12.0, 3.0), (12.0, 40.0)), ((12.0, -3.0), (12.0, -40.0)),
+             ((12.0, 3.0), (40.0, 3.0)), ((12.0, -3.0), (40.0, -3.0))]
+    ring = BeamRing.of(72, 30.0)
+    return read_walls(ring, ring_ranges(ring, walls), D, 0.0, 18.0)
+
+
+def test_lining_up_for_a_mouth_round_corners_heads_for_it_not_the_way_it_drifted():
+    """A robot pushed sideways in a crowd lined up along that push, and held it (today's rule);
+    with round_corners it lines up toward the opening."""
+    view, drift, sideways = _mouth_view(), (0.3, 0.0), (0.0, 0.4)
+    width, along = gap_ahead(view, drift, sideways, 24.0)
+    assert along == pytest.approx((0.0, 1.0))
+    width, toward = gap_ahead(view, drift, sideways, 24.0, toward=True)
+    assert width <= 12.0 and toward[0] > 0.99                    # straight at the mouth
+
+
+def test_round_corners_turns_a_line_still_before_the_mouth_toward_it():
+    rule = SwitchRule(12.0, 18.0, 1, 5, corners=True)
+    view = _mouth_view()
+    state = AutoState(narrow=True, heading=(0.0, 1.0), drift=(0.3, 0.0), motion=(0.0, 0.4), age=1)
+    for _ in range(30):
+        state = update(state, rule, view, (0.0, 0.0))
+    assert state.narrow and state.heading[0] > 0.99
