@@ -4,6 +4,11 @@
 commands change what the study says.
 
     python -m benchmarks.autonomous_realtime --families straight_5D,bend,s_bend --seeds 2 --size 10
+    python -m benchmarks.autonomous_realtime --drop-command 0.2 --delay-command 0.2:0.02:0.06
+
+``--drop-command`` and ``--delay-command`` put a `[faults]` table in every map's scenario
+(docs/faults.md: seeded, injected by the world): commands go missing or come late on purpose,
+and the table shows which verdicts that changes.
 
 Per run: the leader at its end (the record's own verdict, as the world and the lockstep study
 judge it: within its path's tolerance plus the fix error; and the closest it came), disconnected
@@ -31,10 +36,14 @@ from quietswarm.scenario_run import run_scenario
 from world_server.connectivity import components
 
 
-def realtime_run(family: str, seed: int, size: int, mode: str, workdir: Path) -> dict:
-    """One map run with real processes: its verdict and how many commands missed their step."""
+def realtime_run(family: str, seed: int, size: int, mode: str, workdir: Path,
+                 faults: dict | None = None) -> dict:
+    """One map run with real processes (and ``faults``, a `[faults]` table): its verdict and how
+    many commands missed their step."""
     m = corridor_map(family, seed, size)
     raw = m.scenario_dict(mode)
+    if faults:
+        raw["faults"] = dict(faults)
     path = workdir / f"{family}-{seed}-{size}-{mode}.toml"
     path.write_text(dumps(raw), encoding="utf-8")
     run = run_scenario(path, workdir / f"{path.stem}.qsrec", timeout_s=3600)
@@ -52,15 +61,34 @@ def realtime_run(family: str, seed: int, size: int, mode: str, workdir: Path) ->
             "missed": share["miss"], "steps": int(len(run.positions) - 1), "short": short}
 
 
+def fault_table(drop: float, delay: str) -> dict:
+    """The `[faults]` table of the command line's --drop-command and --delay-command."""
+    out: dict = {}
+    if drop:
+        out["drop_command"] = drop
+    if delay:
+        try:
+            p, lo, hi = (float(x) for x in delay.split(":"))
+        except ValueError:
+            raise SystemExit(f"--delay-command: want P:MIN:MAX (three numbers), got {delay!r}") from None
+        out["delay_command"] = {"probability": p, "min_s": lo, "max_s": hi}
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--families", default="straight_5D,bend,s_bend,sharp_bend")
     ap.add_argument("--seeds", type=int, default=2, help="seeds 0..N-1")
     ap.add_argument("--size", type=int, default=10)
     ap.add_argument("--mode", default="autonomous")
+    ap.add_argument("--drop-command", type=float, default=0.0, metavar="P",
+                    help="the world discards a received command with probability P (docs/faults.md)")
+    ap.add_argument("--delay-command", default="", metavar="P:MIN:MAX",
+                    help="a command reaches the inbox after a uniform delay in [MIN, MAX] s, with probability P")
     a = ap.parse_args(argv)
+    faults = fault_table(a.drop_command, a.delay_command)
     rows, kept, start = [], 0, time.time()
-    print(f"load average at the start: {os.getloadavg()[0]:.1f}")
+    print(f"load average at the start: {os.getloadavg()[0]:.1f}; faults: {faults or 'none'}")
     print("| map | robots | seed | lockstep: leader at end | real time: leader at end (closest to its goal) "
           "| disc. | commands late | commands missed | same verdict |")
     print("| --- | ---: | ---: | --- | --- | ---: | ---: | ---: | --- |")
@@ -68,7 +96,7 @@ def main(argv: list[str] | None = None) -> None:
         for family in a.families.split(","):
             for seed in range(a.seeds):
                 lock = run_map(family, seed, a.mode, size=a.size)
-                real = realtime_run(family, seed, a.size, a.mode, Path(tmp))
+                real = realtime_run(family, seed, a.size, a.mode, Path(tmp), faults)
                 same = (lock.reached == real["reached"]
                         and (lock.disconnected_steps == 0) == (real["disconnected_steps"] == 0))
                 kept += same

@@ -178,9 +178,11 @@ class AutonomousSpec:
     `enter_periods` periods in a row; it returns to its group's initial cost once it has read
     >= `wide_width` for `leave_periods` periods in a row. Lengths in world units.
     `round_corners` (off by default; written only when on, so welcomes without it are as before):
-    a lined-up robot whose wanted step the wall term cuts below half slides along the wall the
-    way its line goes instead, and one with no one in its cone ahead lines up toward the
-    neighbour most ahead within 120 deg of e_l (robot_agent/controller.py; docs/autonomous.md)."""
+    the rule for long lines and sharp corners: a robot in line never steps back along e_l, lines
+    up and turns toward an opening it is still before, keeps the signed axis of the leg it
+    follows, slides along a wall the way its line goes where the wall term cuts its step below
+    half, and with no one in its cone ahead lines up toward the neighbour most ahead within
+    120 deg of e_l (robot_agent/autoswitch.py, controller.py; docs/autonomous.md)."""
     d1: float = 4.0
     beta: float = 0.02
     ahead_deg: float = 90.0     # the line's cone "ahead" (90: the paper's half-plane; costs.LineCost)

@@ -42,6 +42,7 @@ TIERS = ("pure", "process", "slow", "browser", "deploy")
 # The tier of a file's tests that neither carry a marker nor reach PROCESS_NAMES.
 FILE_TIERS = {
     "test_animate.py": "pure", "test_fast_answer.py": "pure", "test_wire_fast.py": "pure",
+    "test_realtime_arm.py": "pure",
     "test_answer_memory.py": "pure", "test_api.py": "process",
     "test_autoswitch_math.py": "pure", "test_browser.py": "browser", "test_cli_errors.py": "pure",
     "test_clock_domain.py": "pure", "test_cone_kernel.py": "pure", "test_deploy.py": "deploy",

@@ -149,3 +149,12 @@ def test_round_corners_brings_a_line_round_two_corners_sharper_than_90_degrees()
     today, corners = (run_map("sharp_bend", 2, mode) for mode in ("autonomous", "autonomous_corners"))
     assert not today.reached and corners.reached
     assert today.disconnected_steps == corners.disconnected_steps == 0
+
+
+@pytest.mark.slow
+def test_round_corners_takes_a_long_line_through_a_wide_corridor_today_s_rule_jams_before():
+    # straight_10D seed 0, 20 robots: today's rule lines robots up the way the crowd pushed them
+    # and backs them off the one ahead, till every link is taut short of the mouth
+    today, long_lines = (run_map("straight_10D", 0, mode, size=20) for mode in ("autonomous", "autonomous_corners"))
+    assert not today.reached and long_lines.reached
+    assert today.disconnected_steps == long_lines.disconnected_steps == 0
