@@ -1,7 +1,8 @@
 """The real-time arm of the corridor study (issue 26): a sample of map runs with real processes
-(`swarm run`, one OS process per robot over Zenoh, real dt), each beside its lockstep verdict
-(quietswarm.maps.study.run_map, bit for bit a `--lockstep` run), to show how late and missing
-commands change what the study says.
+(`swarm run`, one OS process per robot over Zenoh, real dt), each beside the in-process run of
+the same map to the same step cap (bit for bit a `--lockstep` run) and the study's own verdict
+(quietswarm.maps.study.run_map, which ends a run 400 periods into a stall of the leader), to show
+how late and missing commands change what the study says.
 
     python -m benchmarks.autonomous_realtime --families straight_5D,bend,s_bend --seeds 2 --size 10
     python -m benchmarks.autonomous_realtime --drop-command 0.2 --delay-command 0.2:0.02:0.06
@@ -33,6 +34,7 @@ from quietswarm.maps.generator import corridor_map
 from quietswarm.maps.study import run_map
 from quietswarm.maps.toml_out import dumps
 from quietswarm.scenario_run import run_scenario
+from quietswarm.simulation import simulate
 from world_server.connectivity import components
 
 
@@ -59,6 +61,16 @@ def realtime_run(family: str, seed: int, size: int, mode: str, workdir: Path,
     short = float(np.linalg.norm(run.positions[:, leader] - goal, axis=1).min())
     return {"reached": reached, "disconnected_steps": disconnected, "late": share["late_command"],
             "missed": share["miss"], "steps": int(len(run.positions) - 1), "short": short}
+
+
+def lockstep_to_cap(family: str, seed: int, size: int, mode: str) -> dict:
+    """The in-process run (bit for bit `--lockstep`) of the same map to the same step cap as the
+    real run. The study's own verdict (run_map) may differ: it ends a run 400 periods into a
+    stall of the leader, and a jam can still clear after that."""
+    result = simulate(corridor_map(family, seed, size).scenario(mode))
+    n = result.positions.shape[1]
+    return {"reached": result.leader_reached_step is not None,
+            "disconnected_steps": sum(1 for links in result.pairs if len(components(n, links)) > 1)}
 
 
 def fault_table(drop: float, delay: str) -> dict:
@@ -89,23 +101,25 @@ def main(argv: list[str] | None = None) -> None:
     faults = fault_table(a.drop_command, a.delay_command)
     rows, kept, start = [], 0, time.time()
     print(f"load average at the start: {os.getloadavg()[0]:.1f}; faults: {faults or 'none'}")
-    print("| map | robots | seed | lockstep: leader at end | real time: leader at end (closest to its goal) "
-          "| disc. | commands late | commands missed | same verdict |")
-    print("| --- | ---: | ---: | --- | --- | ---: | ---: | ---: | --- |")
+    print("| map | robots | seed | study: leader at end | lockstep to the cap | real time: leader at end "
+          "(closest to its goal) | disc. | commands late | commands missed | same verdict |")
+    print("| --- | ---: | ---: | --- | --- | --- | ---: | ---: | ---: | --- |")
     with tempfile.TemporaryDirectory(prefix="qs-realtime-") as tmp:
         for family in a.families.split(","):
             for seed in range(a.seeds):
-                lock = run_map(family, seed, a.mode, size=a.size)
+                study = run_map(family, seed, a.mode, size=a.size)
+                lock = lockstep_to_cap(family, seed, a.size, a.mode)
                 real = realtime_run(family, seed, a.size, a.mode, Path(tmp), faults)
-                same = (lock.reached == real["reached"]
-                        and (lock.disconnected_steps == 0) == (real["disconnected_steps"] == 0))
+                same = (lock["reached"] == real["reached"]
+                        and (lock["disconnected_steps"] == 0) == (real["disconnected_steps"] == 0))
                 kept += same
                 rows.append(real)
                 yes = lambda r: "yes" if r else "no"     # noqa: E731
-                print(f"| {family} | {a.size} | {seed} | {yes(lock.reached)} | {yes(real['reached'])} "
+                print(f"| {family} | {a.size} | {seed} | {yes(study.reached)} | {yes(lock['reached'])} | "
+                      f"{yes(real['reached'])} "
                       f"({real['short']:.1f}) | {real['disconnected_steps']} | {100 * real['late']:.1f} % | "
                       f"{100 * real['missed']:.1f} % | {yes(same)} |", flush=True)
-    print(f"\n{kept} of {len(rows)} lockstep verdicts kept in real time ({a.mode}, {a.size} robots); "
+    print(f"\n{kept} of {len(rows)} lockstep verdicts (to the cap) kept in real time ({a.mode}, {a.size} robots); "
           f"{time.time() - start:.0f} s wall, load average at the end: {os.getloadavg()[0]:.1f}")
 
 
