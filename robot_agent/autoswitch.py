@@ -33,6 +33,12 @@ The rule (docs/autonomous.md says why each part is there):
   doubled angles: an axis has no sign), read only where the robot is in a passage (or across
   the opening ahead: elsewhere the walls in reach are faces and arena sides), and keeps the
   side of the e_l before (e_l . e_l_before >= 0): it turns with a bend and never reverses.
+- With ``corners`` ([autonomous] round_corners, the rule for long lines and sharp corners):
+  lining up for an opening, e_l is the way to it and keeps turning toward it until the robot has
+  been in the passage (turn_toward); in a passage e_l keeps the signed axis of its leg
+  (turn_heading); and the controller drops the part of a lined-up step back along e_l
+  (never_back): in a crowd of 20 or more, robots backing off the one ahead drove the group
+  back till every link was taut.
 Every step is still clamped by (1) and (2) afterwards (robot_agent/controller.py): which cost the
 rule picks changes where a robot wants to go, never how far the clamp lets it.
 """
