@@ -35,7 +35,7 @@ from quietswarm.maps.study import run_map
 from quietswarm.maps.toml_out import dumps
 from quietswarm.scenario_run import run_scenario
 from quietswarm.simulation import simulate
-from world_server.connectivity import components
+from world_server.connectivity import disconnected_steps
 
 
 def realtime_run(family: str, seed: int, size: int, mode: str, workdir: Path,
@@ -55,7 +55,7 @@ def realtime_run(family: str, seed: int, size: int, mode: str, workdir: Path,
     # The world's own verdict, as the lockstep study's (WorldCore.leader_at_end): within the path's
     # tolerance plus the fix error, since the leader stops on its own noisy fix.
     reached = (run.summary or {}).get("leader_reached_end_step") is not None
-    disconnected = sum(1 for links in run.links if len(components(n, links)) > 1)
+    disconnected = disconnected_steps(n, run.links)
     share = {k: float(run.timing[k].mean()) if k in run.timing and run.timing[k].size else float("nan")
              for k in ("late_command", "miss")}
     short = float(np.linalg.norm(run.positions[:, leader] - goal, axis=1).min())
@@ -68,9 +68,8 @@ def lockstep_to_cap(family: str, seed: int, size: int, mode: str) -> dict:
     real run. The study's own verdict (run_map) may differ: it ends a run 400 periods into a
     stall of the leader, and a jam can still clear after that."""
     result = simulate(corridor_map(family, seed, size).scenario(mode))
-    n = result.positions.shape[1]
     return {"reached": result.leader_reached_step is not None,
-            "disconnected_steps": sum(1 for links in result.pairs if len(components(n, links)) > 1)}
+            "disconnected_steps": disconnected_steps(result.positions.shape[1], result.pairs)}
 
 
 def fault_table(drop: float, delay: str) -> dict:

@@ -27,3 +27,8 @@ def components(n: int, pairs: Iterable[Iterable[int]]) -> list[list[int]]:
 
 def is_connected(n: int, pairs: Iterable[Iterable[int]]) -> bool:
     return n <= 1 or len(components(n, pairs)) == 1
+
+
+def disconnected_steps(n: int, link_sets: Iterable[Iterable[Iterable[int]]]) -> int:
+    """How many of the steps' link sets leave the n robots in more than one piece."""
+    return sum(1 for links in link_sets if not is_connected(n, links))

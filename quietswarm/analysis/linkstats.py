@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from world_server.connectivity import is_connected
+from world_server.connectivity import disconnected_steps
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,6 @@ def link_stats_of(positions: np.ndarray, links_per_step, dmax: float) -> LinkSta
         far = int(np.sum(d > dmax))
         range_breaks += far
         other += len(gone) - far
-    disconnected = sum(1 for links in link_sets if not is_connected(n, links))
+    disconnected = disconnected_steps(n, link_sets)
     return LinkStats(len(link_sets), sum(len(s) for s in link_sets), range_breaks, other,
                      disconnected, min((len(s) for s in link_sets), default=0))

@@ -30,7 +30,7 @@ from quietswarm.analysis.stall import Stall, StallWatch
 from quietswarm.maps.generator import ALL_MODES, D, FAMILIES, MODES, CorridorMap, corridor_map
 from quietswarm.simulation import SimulationResult, simulate
 from swarm_contract.scenario import Scenario
-from world_server.connectivity import components
+from world_server.connectivity import disconnected_steps
 from world_server.motion import overlapping_pairs, wall_clearance
 
 CONTACT = 1e-6      # touching: within this of contact (the world stops disks 1e-9 short)
@@ -80,7 +80,7 @@ def measure(m: CorridorMap, mode: str, result: SimulationResult, stall: str = ""
     positions = result.positions                        # (T, n, 2)
     n = positions.shape[1]
     walls = np.array(m.walls(), dtype=float)
-    disconnected = sum(1 for pairs in result.pairs if len(components(n, pairs)) > 1)
+    disconnected = disconnected_steps(n, result.pairs)
     clearances = [wall_clearance(p, walls) for p in positions]
     wall_contacts = int(sum(np.count_nonzero(c < D / 2 + CONTACT) for c in clearances))
     disk_contacts = int(sum(len(overlapping_pairs(p, D, -CONTACT)) for p in positions))
