@@ -7,7 +7,10 @@ The rule (docs/autonomous.md says why each part is there):
 - Two readings of narrowness (robot_agent/beams.py): ``width``, the narrowest wall-to-wall chord
   through the robot (it is in a passage), and the width of the narrowest opening ahead within
   ``lookahead`` (a passage's mouth seen from outside; "ahead": on the side the robot has long
-  been moving to, DRIFT_GAIN). The mode follows the narrower of the two.
+  been moving to, DRIFT_GAIN). The mode follows the narrower of the two. With
+  ``passage_width`` (wider than narrow_width) a chord that wide counts as a passage, and is read
+  against the thresholds that much narrower: 20 or 40 robots go through a 10 D corridor (15)
+  amorphous too slowly, while an opening that wide, seen from outside, is no reason to line up.
 - Mode. Open, a robot counts the periods in a row with a reading <= narrow_width and lines up
   when the count reaches enter_periods; lined up, it counts those >= wide_width and returns to
   its group's initial cost when that count reaches leave_periods; any other reading resets the
@@ -73,11 +76,20 @@ class SwitchRule:
     lookahead: float = 24.0
     corners: bool = False       # [autonomous] round_corners: e_l turns at sharp corners (turn_heading)
     diameter: float = 1.5       # the robots' D (turn_heading: a new leg is wider than 2 D)
+    passage_width: float | None = None  # the chord through the robot that counts as in a passage
+    #                                     (default narrow_width; openings ahead keep narrow_width)
+
+    @property
+    def passage(self) -> float:
+        """The chord at most which a robot counts as in a passage."""
+        return self.narrow_width if self.passage_width is None else self.passage_width
 
     def __post_init__(self) -> None:
         if not (0.0 < self.narrow_width < self.wide_width and math.isfinite(self.wide_width)):
             raise ValueError(f"need 0 < narrow_width < wide_width, got {self.narrow_width!r}, "
                              f"{self.wide_width!r}")
+        if self.passage_width is not None and not self.passage_width >= self.narrow_width:
+            raise ValueError(f"need passage_width >= narrow_width, got {self.passage_width!r}")
         for name in ("enter_periods", "leave_periods"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
@@ -254,7 +266,8 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     # the robot: its walls are all it sees), or else inside the opening ahead; elsewhere the
     # walls in reach are faces and arena sides, and the axis is kept as it was.
     a = 1.0 - AXIS_GAIN
-    doubled, length = passage_axis(view.pieces) if width <= rule.narrow_width else ((0.0, 0.0), 0.0)
+    in_passage = width <= rule.passage
+    doubled, length = passage_axis(view.pieces) if in_passage else ((0.0, 0.0), 0.0)
     if length > 0.0:                                    # as a unit doubled angle x coherence
         smoothed = (a * smoothed[0] + AXIS_GAIN * doubled[0] / length,
                     a * smoothed[1] + AXIS_GAIN * doubled[1] / length)
@@ -264,12 +277,14 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     # A robot lined up for an opening ahead counts no wide reading before it has been in a
     # narrow place itself (the tail of a line waits outside longer than leave_periods), unless
     # it has waited HOLD_FACTOR times that long (an opening it never reached).
-    inside = state.narrow and (state.inside or width <= rule.narrow_width)
+    inside = state.narrow and (state.inside or in_passage)
     hold = state.narrow and not inside and state.age < HOLD_FACTOR * rule.leave_periods
-    narrow, streak = next_mode(state.narrow, state.streak, min(width, ahead_width), rule, hold)
+    # a chord is read against the passage width: shifted by its excess over narrow_width
+    chord = width - (rule.passage - rule.narrow_width)
+    narrow, streak = next_mode(state.narrow, state.streak, min(chord, ahead_width), rule, hold)
     heading, leg = None, None
     if narrow and state.narrow and rule.corners and state.heading is not None:
-        if width <= rule.narrow_width:      # in a passage: its legs' walls
+        if in_passage:                      # in a passage: its legs' walls
             heading, leg = turn_heading(state.heading, state.leg, view, rule.wide_width, rule.diameter)
         elif not inside and ahead is not None and ahead_width <= rule.narrow_width:
             heading, leg = turn_toward(state.heading, ahead[1]), state.leg     # still before the mouth
@@ -279,7 +294,7 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
         e = axis_of(smoothed)
         heading = state.heading if e is None else choose_sign(e, state.heading, motion)
     elif narrow:                            # lining up now: pick the side once
-        if ahead is not None and ahead_width <= width:      # toward the opening ahead
+        if ahead is not None and ahead_width <= chord:      # toward the opening ahead
             heading, smoothed = ahead[1], _doubled(ahead[1])
         else:
             e = axis_of(smoothed)
@@ -287,6 +302,6 @@ def update(state: AutoState, rule: SwitchRule, view: WallView, last_step: Vector
     if not narrow:
         inside = False
     elif not state.narrow:
-        inside = width <= rule.narrow_width
+        inside = in_passage
     return AutoState(narrow, streak, smoothed, heading, motion, inside,
                      state.age + 1 if narrow and state.narrow else 0, drift, leg)

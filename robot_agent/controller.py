@@ -72,7 +72,8 @@ class Controller:
         self.rule = None if auto is None else SwitchRule(auto.narrow_width, auto.wide_width,
                                                          auto.enter_periods, auto.leave_periods,
                                                          auto.lookahead, auto.round_corners,
-                                                         2.0 * walls.robot_radius if walls else 1.5)
+                                                         2.0 * walls.robot_radius if walls else 1.5,
+                                                         auto.passage_width)
         self.auto = AutoState()
         self.last_step = zero(params.dim)
 

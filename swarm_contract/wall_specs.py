@@ -182,7 +182,10 @@ class AutonomousSpec:
     up and turns toward an opening it is still before, keeps the signed axis of the leg it
     follows, slides along a wall the way its line goes where the wall term cuts its step below
     half, and with no one in its cone ahead lines up toward the neighbour most ahead within
-    120 deg of e_l (robot_agent/autoswitch.py, controller.py; docs/autonomous.md)."""
+    120 deg of e_l (robot_agent/autoswitch.py, controller.py; docs/autonomous.md).
+    `passage_width` (optional, written only when set; >= narrow_width): the chord through the
+    robot that counts as in a passage, where openings ahead keep `narrow_width` (a chord is read
+    against the hysteresis shifted by the difference)."""
     d1: float = 4.0
     beta: float = 0.02
     ahead_deg: float = 90.0     # the line's cone "ahead" (90: the paper's half-plane; costs.LineCost)
@@ -192,10 +195,11 @@ class AutonomousSpec:
     leave_periods: int = 120
     lookahead: float = 24.0
     round_corners: bool = False
+    passage_width: float | None = None
 
     @staticmethod
     def from_dict(table: Any, path: str) -> AutonomousSpec:
-        check_keys(table, path, set(), set(AUTONOMOUS_KEYS) | {"round_corners"})
+        check_keys(table, path, set(), set(AUTONOMOUS_KEYS) | {"round_corners", "passage_width"})
         d = AutonomousSpec()
         values = {k: getattr(d, k) for k in AUTONOMOUS_KEYS}
         for key in ("d1", "narrow_width", "wide_width", "lookahead"):
@@ -211,16 +215,24 @@ class AutonomousSpec:
         slide = table.get("round_corners", False)
         if type(slide) is not bool:
             raise SpecError(f"{path}.round_corners: must be true or false, got {slide!r}")
-        spec = AutonomousSpec(**values, round_corners=slide)
+        passage = None
+        if "passage_width" in table:
+            passage = number(table, "passage_width", path, 0.0, lo_open=True)
+        spec = AutonomousSpec(**values, round_corners=slide, passage_width=passage)
         if not spec.wide_width > spec.narrow_width:
             raise SpecError(f"{path}.wide_width: must be larger than {path}.narrow_width "
                             f"({spec.narrow_width:g}): the gap is the switch's hysteresis")
+        if passage is not None and passage < spec.narrow_width:
+            raise SpecError(f"{path}.passage_width: must be at least {path}.narrow_width "
+                            f"({spec.narrow_width:g}), got {passage:g}")
         return spec
 
     def to_dict(self) -> dict[str, Any]:
         out = {k: getattr(self, k) for k in AUTONOMOUS_KEYS}
         if self.round_corners:
             out["round_corners"] = True
+        if self.passage_width is not None:
+            out["passage_width"] = self.passage_width
         return out
 
     def check_against(self, walls: WallSpec, path: str) -> None:

@@ -218,3 +218,45 @@ def test_round_corners_turns_a_line_still_before_the_mouth_toward_it():
     for _ in range(30):
         state = update(state, rule, view, (0.0, 0.0))
     assert state.narrow and state.heading[0] > 0.99
+
+
+# ---------------------------------------------------------------- passage_width: a wider corridor counts as a passage
+
+def _corridor_view(width: float):
+    """Exact beams at the middle of a corridor ``width`` wide along x."""
+    h = width / 2.0
+    walls = [((-40.0, h), (40.0, h)), ((-40.0, -h), (40.0, -h))]
+    ring = BeamRing.of(72, 30.0)
+    return read_walls(ring, ring_ranges(ring, walls), D, 0.0, 22.0)
+
+
+def test_passage_width_lines_up_in_a_corridor_wider_than_narrow_width():
+    """15 wide (10 D): today's 12 leaves a robot amorphous there; passage_width 16 lines it up
+    along the corridor, the way it was going."""
+    view = _corridor_view(15.0)
+    assert 14.9 < view.width < 15.1
+    plain = SwitchRule(12.0, 18.0, 1, 5, corners=True)
+    wider = SwitchRule(12.0, 18.0, 1, 5, corners=True, passage_width=16.0)
+    for rule, lined in ((plain, False), (wider, True)):
+        state = AutoState(drift=(0.3, 0.0), motion=(0.3, 0.0))
+        for _ in range(3):
+            state = update(state, rule, view, (0.3, 0.0))
+        assert state.narrow is lined
+        if lined:
+            assert state.inside and state.heading[0] > 0.99
+
+
+def test_passage_width_shifts_a_chord_so_the_hysteresis_keeps_its_gap():
+    """A chord is read passage_width - narrow_width narrower: it returns only at wide_width plus
+    that shift (22 here), so the gap a noisy width needs to cross is still wide - narrow."""
+    rule = SwitchRule(12.0, 18.0, 1, 1, corners=True, passage_width=16.0)
+    state = AutoState(drift=(0.3, 0.0), motion=(0.3, 0.0))
+    state = update(state, rule, _corridor_view(15.0), (0.3, 0.0))
+    assert state.narrow
+    assert update(state, rule, _corridor_view(20.0), (0.3, 0.0)).narrow        # 20 - 4 < 18
+    assert not update(state, rule, _corridor_view(23.0), (0.3, 0.0)).narrow    # 23 - 4 >= 18
+
+
+def test_passage_width_below_narrow_width_is_refused():
+    with pytest.raises(ValueError, match="passage_width"):
+        SwitchRule(12.0, 18.0, 1, 5, passage_width=10.0)

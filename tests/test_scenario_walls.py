@@ -55,6 +55,14 @@ def test_round_corners_is_off_unless_asked_and_travels_only_when_on():
     assert on.robot_params(0).autonomous == on.autonomous
 
 
+def test_passage_width_travels_only_when_set():
+    s = load_scenario(CORRIDORS)
+    assert s.autonomous.passage_width is None and "passage_width" not in s.autonomous.to_dict()
+    on = parse_scenario(_with(lambda r: r["autonomous"].__setitem__("passage_width", 16.0)))
+    assert on.autonomous.passage_width == 16.0 and on.autonomous.to_dict()["passage_width"] == 16.0
+    assert on.robot_params(0).autonomous == on.autonomous
+
+
 @pytest.mark.parametrize("change, named", [
     (lambda r: r["rangefinder"].__setitem__("beams", 71), "rangefinder.beams"),
     (lambda r: r["rangefinder"].__setitem__("beams", 3), "rangefinder.beams"),
@@ -68,6 +76,8 @@ def test_round_corners_is_off_unless_asked_and_travels_only_when_on():
     (lambda r: r["autonomous"].__setitem__("ahead_deg", 95.0), "autonomous.ahead_deg"),
     (lambda r: r["autonomous"].__setitem__("shape", "V"), "shape"),
     (lambda r: r["autonomous"].__setitem__("round_corners", 1), "autonomous.round_corners"),
+    (lambda r: r["autonomous"].__setitem__("passage_width", 11.0), "autonomous.passage_width"),
+    (lambda r: r["autonomous"].__setitem__("passage_width", "wide"), "autonomous.passage_width"),
     (lambda r: r.pop("rangefinder"), "autonomous"),
     (lambda r: r["groups"][0].__setitem__("switches", [
         {"at": {"kind": "halfplane", "point": [0.0, 0.0], "normal": [1.0, 0.0]}, "cost": "amorphous"}]),

@@ -20,7 +20,9 @@ with a 72-beam range finder, the same in every mode; only the switching differs:
   PRE units before the mouth (a half-plane across the axis), a new direction at each bend (the
   half-plane through the vertex along the bisector), amorphous again POST units past the exit;
   where two passages are closer than PRE + POST the group stays in line between them;
-- "none": amorphous only.
+- "none": amorphous only;
+- "autonomous_corners": [autonomous] with round_corners and passage_width 16, the rule for long
+  lines and sharp corners (docs/autonomous.md).
 Families: straight corridors 3, 5, 7 and 10 D wide; "offset" (a corridor at 20-40 deg to the
 leader's first heading, entered after a turn); "bend" (a bend of 30-50 deg inside); "double"
 (two corridors in a row, laterally shifted); "funnel" (walls converging from 4 times the width);
@@ -47,6 +49,7 @@ PRE, POST = 40.0, 40.0      # the pre-loaded rule's distances before a mouth and
 MODES = ("autonomous", "preloaded", "none")
 CORNERS_MODE = "autonomous_corners"     # autonomous with [autonomous] round_corners, measured beside today's rule
 ALL_MODES = MODES + (CORNERS_MODE,)
+CORNERS_PASSAGE = 16.0      # ... and [autonomous] passage_width: a 10 D corridor (15) counts as a passage
 FAMILIES = ("straight_3D", "straight_5D", "straight_7D", "straight_10D", "offset", "bend",
             "double", "funnel", "sharp_bend", "s_bend")
 SIZES = (5, 10, 20, 40)     # the study's group sizes (docs/autonomous.md)
@@ -157,7 +160,7 @@ class CorridorMap:
         if mode == "autonomous":
             raw["autonomous"] = {}
         elif mode == CORNERS_MODE:
-            raw["autonomous"] = {"round_corners": True}
+            raw["autonomous"] = {"round_corners": True, "passage_width": CORNERS_PASSAGE}
         return raw
 
     def scenario(self, mode: str, **overrides) -> Scenario:
