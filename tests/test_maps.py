@@ -158,3 +158,18 @@ def test_round_corners_takes_a_long_line_through_a_wide_corridor_today_s_rule_ja
     today, long_lines = (run_map("straight_10D", 0, mode, size=20) for mode in ("autonomous", "autonomous_corners"))
     assert not today.reached and long_lines.reached
     assert today.disconnected_steps == long_lines.disconnected_steps == 0
+
+
+@pytest.mark.slow
+def test_passage_width_takes_20_robots_through_a_10D_corridor_in_line():
+    # straight_10D seed 3, 20 robots: 15 wide is wider than narrow_width 12, so without
+    # passage_width the group goes through amorphous and the leader is still short at the cap
+    from quietswarm.maps.generator import CORNERS_MODE
+    from quietswarm.simulation import simulate
+    m = corridor_map("straight_10D", 3, 20)
+    raw = m.scenario_dict(CORNERS_MODE)
+    assert raw["autonomous"]["passage_width"] == 16.0
+    with_it = simulate(parse_scenario(raw))
+    del raw["autonomous"]["passage_width"]
+    without = simulate(parse_scenario(raw))
+    assert with_it.leader_reached_step is not None and without.leader_reached_step is None
