@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quietswarm.maps.generator import D, FAMILIES, MODES, SIZES, block_shape, corridor_map
+from quietswarm.maps.generator import CORNERS_MODE, D, FAMILIES, MODES, SIZES, block_shape, corridor_map
 from quietswarm.maps.study import markdown_table, run_map, size_table, summarize, summarize_sizes
 from quietswarm.maps.toml_out import dumps
+from quietswarm.simulation import simulate
 from swarm_contract.scenario import load_scenario, parse_scenario
 from world_server.placement import initial_positions, start_problem
 
@@ -164,8 +165,6 @@ def test_round_corners_takes_a_long_line_through_a_wide_corridor_today_s_rule_ja
 def test_passage_width_takes_20_robots_through_a_10D_corridor_in_line():
     # straight_10D seed 3, 20 robots: 15 wide is wider than narrow_width 12, so without
     # passage_width the group goes through amorphous and the leader is still short at the cap
-    from quietswarm.maps.generator import CORNERS_MODE
-    from quietswarm.simulation import simulate
     m = corridor_map("straight_10D", 3, 20)
     raw = m.scenario_dict(CORNERS_MODE)
     assert raw["autonomous"]["passage_width"] == 16.0
